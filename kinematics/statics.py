@@ -1,0 +1,331 @@
+"""Statics of cable- and chamber-driven sections: which efforts hold a shape.
+
+Model (conventions doc, "Statics: cables only pull"): straight routing, frictionless
+guides, a linear elastic backbone. Unknowns ``x`` are the actuator efforts in actuator
+order -- cable tensions [N] (``>= 0``: cables only pull) and, for chamber-driven sections,
+chamber pressures [Pa] (chambers only push, with force ``p * area``) -- followed by the
+central-chamber pressure [Pa] of every section that has one. For each section ``k``, in its
+own (torsion-free) frame at the section's middle, three equations hold:
+
+- bending: ``EI_k (kx_k, ky_k) = sum_j r_j tau_j e_j - sum_i r_i a_i p_i e_i + m_ext,k``
+  over cables ``j`` that end in section ``k`` or beyond and chambers ``i`` of section ``k``,
+  ``e = (cos psi, sin psi)``;
+- axial: ``sum_j tau_j - sum_i a_i p_i - A_k P_k = F_ext,k . t_k - k_k (s_k - s0_k)``.
+
+Both are linear in ``x``: ``A x = b(q)`` with a constant ``A`` (3 rows per section) and
+``b(q)`` from the shape. External loads (when a gravity vector is given): each section's
+mass is lumped into :data:`MASS_POINTS` equal point masses at arc fractions
+``(j + 1/2)/MASS_POINTS``, the payload sits at the tip; ``F_ext,k`` and ``M_ext,k`` are the
+total weight and its moment about the middle of section ``k`` of every load distal to that
+point, and ``m_ext = (M_y, -M_x)`` in the local frame. Evaluating the (in reality varying)
+load moment at the middle is the constant-curvature approximation of a distributed load.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from kinematics import backend as bk
+from kinematics.arc import arc_transform_xy
+from kinematics.chain import section_frames, section_params
+from kinematics.robot import ActuationKind, Robot
+
+#: Point masses per section used to model its distributed mass.
+MASS_POINTS = 4
+
+
+@dataclass(frozen=True)
+class EffortLayout:
+    """The unknowns ``x`` of the statics: names, units and bounds ``(nx,)``."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    #: Force per unit of each unknown [N per N or N per Pa]: 1 for tensions, area otherwise.
+    force_per_unit: np.ndarray = field(repr=False)
+    n_actuators: int = 0
+    central_sections: tuple[int, ...] = ()
+
+
+def effort_layout(robot: Robot) -> EffortLayout:
+    """Unknowns of ``A x = b``: the actuators, then the central chambers."""
+    names, units, lo, hi, fpu = [], [], [], [], []
+    for name, k in zip(robot.actuator_names(), _actuator_section(robot), strict=True):
+        a = robot.sections[k].actuation
+        names.append(name)
+        if a.kind is ActuationKind.CABLES:
+            units.append("N")
+            lo.append(a.tension[0])
+            hi.append(a.tension[1])
+            fpu.append(1.0)
+        else:
+            units.append("Pa")
+            lo.append(a.pressure[0])
+            hi.append(a.pressure[1])
+            fpu.append(a.area)
+    central = tuple(k for k, sec in enumerate(robot.sections) if sec.chamber is not None)
+    for k in central:
+        ch = robot.sections[k].chamber
+        names.append(f"section {k + 1} central chamber")
+        units.append("Pa")
+        lo.append(ch.pressure[0])
+        hi.append(ch.pressure[1])
+        fpu.append(ch.area)
+    return EffortLayout(tuple(names), tuple(units), np.array(lo, float), np.array(hi, float),
+                        np.array(fpu, float), robot.n_actuators, central)
+
+
+def _actuator_section(robot: Robot) -> list[int]:
+    return [k for k, sec in enumerate(robot.sections) for _ in range(sec.actuation.count)]
+
+
+def statics_matrix(robot: Robot) -> np.ndarray:
+    """The constant ``A`` of ``A x = b(q)``: ``(3 n_sections, nx)``, rows per section
+    ``(moment x, moment y, axial)``."""
+    layout = effort_layout(robot)
+    n = robot.n_sections
+    A = np.zeros((3 * n, len(layout.names)))
+    owner = _actuator_section(robot)
+    for j, route in enumerate(robot.routes):
+        e = np.array([np.cos(route.psi), np.sin(route.psi)])
+        if robot.sections[owner[j]].actuation.kind is ActuationKind.CABLES:
+            for k in range(route.first, route.last + 1):
+                A[3 * k:3 * k + 2, j] = route.offset * e
+                A[3 * k + 2, j] = 1.0
+        else:
+            k, area = owner[j], robot.sections[owner[j]].actuation.area
+            A[3 * k:3 * k + 2, j] = -route.offset * area * e
+            A[3 * k + 2, j] = -area
+    for col, k in enumerate(layout.central_sections, start=robot.n_actuators):
+        A[3 * k + 2, col] = -robot.sections[k].chamber.area
+    return A
+
+
+def _require_stiffness(robot: Robot) -> None:
+    missing = [k + 1 for k, sec in enumerate(robot.sections) if sec.stiffness is None]
+    if missing:
+        raise ValueError(f"statics need stiffness for every section; missing in section(s) "
+                         f"{', '.join(map(str, missing))}")
+
+
+def statics_rhs(
+    robot: Robot, q: Any, gravity: Any = None, payload_mass: float = 0.0
+) -> Any:
+    """``b(q)`` of ``A x = b(q)``: ``(3 n_sections,)`` NumPy or a CasADi column.
+
+    Args:
+        robot: with stiffness on every section.
+        q: one configuration, ``(n_sections, 3)`` NumPy or ``n x 3`` CasADi.
+        gravity: ``(3,)`` [m/s^2] in the world frame, or None for no external loads.
+        payload_mass: [kg] at the tip (used only with gravity).
+    """
+    _require_stiffness(robot)
+    frames = section_frames(q, robot.T_world_base)
+    loads = _point_loads(robot, q, frames, gravity, payload_mass)
+    rows = []
+    for k, sec in enumerate(robot.sections):
+        s, kx, ky = section_params(q, k)
+        st = sec.stiffness
+        m_x, m_y, f_t = 0.0, 0.0, 0.0
+        if loads:
+            T_mid = bk.matmul(frames[k], arc_transform_xy(0.5 * s, kx, ky))
+            R_mid, c_mid = T_mid[:3, :3], T_mid[:3, 3]
+            force = np.zeros(3) if not bk.is_symbolic(q) else ca.DM.zeros(3, 1)
+            moment = 0.0 * force
+            for (sec_idx, frac), point, weight in loads:
+                if sec_idx > k or (sec_idx == k and frac > 0.5):
+                    force = force + weight
+                    moment = moment + _cross(point - c_mid, weight)
+            local_m = bk.matmul(R_mid.T, moment)
+            local_f = bk.matmul(R_mid.T, force)
+            m_x, m_y, f_t = local_m[0], local_m[1], local_f[2]
+        # A x = EI kappa - m_ext, with m_ext = (M_y, -M_x).
+        rows += [st.bending * kx - m_y, st.bending * ky + m_x,
+                 f_t - st.axial * (s - st.rest_length)]
+    return bk.vector(rows)
+
+
+def _cross(a: Any, b: Any) -> Any:
+    return ca.cross(a, b) if bk.is_symbolic(a, b) else np.cross(a, b)
+
+
+def _point_loads(robot: Robot, q: Any, frames: list[Any], gravity: Any,
+                 payload_mass: float) -> list[tuple[tuple[int, float], Any, Any]]:
+    """``[((section, arc fraction), world point (3,), weight force (3,) [N]), ...]``."""
+    if gravity is None:
+        return []
+    g = np.asarray(gravity, dtype=float).reshape(3)
+    loads = []
+    for k, sec in enumerate(robot.sections):
+        if sec.mass <= 0.0:
+            continue
+        s, kx, ky = section_params(q, k)
+        for j in range(MASS_POINTS):
+            frac = (j + 0.5) / MASS_POINTS
+            T = bk.matmul(frames[k], arc_transform_xy(frac * s, kx, ky))
+            loads.append(((k, frac), T[:3, 3], g * (sec.mass / MASS_POINTS)))
+    if payload_mass > 0.0:
+        loads.append(((robot.n_sections - 1, 1.0), frames[-1][:3, 3], g * payload_mass))
+    return loads
+
+
+class StaticsStatus(enum.Enum):
+    """Outcome of a statics query, with a human message."""
+
+    FEASIBLE = "the shape is held with every effort inside its range"
+    INFEASIBLE = "no efforts inside their ranges hold this shape"
+
+
+@dataclass(frozen=True)
+class StaticsResult:
+    """Efforts that hold a shape.
+
+    ``efforts``: ``(nx,)`` in :func:`effort_layout` order (tensions [N], chamber pressures
+    [Pa], central-chamber pressures [Pa]); ``tensions`` is its first ``n_actuators``
+    entries. When infeasible, ``efforts`` is the closest solution (least total bound
+    violation) and ``violations`` names each actuator out of range and by how much.
+    """
+
+    status: StaticsStatus
+    efforts: np.ndarray = field(repr=False)
+    tensions: np.ndarray = field(repr=False)
+    central_pressures: np.ndarray = field(repr=False)
+    violations: tuple[str, ...] = ()
+
+    @property
+    def feasible(self) -> bool:
+        return self.status is StaticsStatus.FEASIBLE
+
+    @property
+    def message(self) -> str:
+        if self.feasible:
+            return self.status.value
+        return f"{self.status.value}: " + "; ".join(self.violations)
+
+
+class Statics:
+    """Per-process statics workspace for one robot and load case (holds built solvers).
+
+    Args:
+        robot: description with stiffness on every section.
+        gravity: ``(3,)`` [m/s^2] world gravity, or None.
+        payload_mass: tip payload [kg].
+        tol: feasibility tolerance on the efforts, in units of each effort's range width
+            times 1e-6 by default.
+    """
+
+    def __init__(self, robot: Robot, gravity: Any = None, payload_mass: float = 0.0,
+                 tol: float = 1e-6):
+        _require_stiffness(robot)
+        self.robot = robot
+        self.gravity = None if gravity is None else np.asarray(gravity, float).reshape(3)
+        self.payload_mass = float(payload_mass)
+        self.layout = effort_layout(robot)
+        self.A = statics_matrix(robot)
+        self.tol = tol
+        nx = self.A.shape[1]
+        # Scale every unknown by its range so the LPs are well conditioned.
+        width = self.layout.upper - self.layout.lower
+        self._scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
+        q = ca.SX.sym("q", robot.n_sections, 3)
+        self.rhs = ca.Function("statics_rhs", [q],
+                               [statics_rhs(robot, q, self.gravity, self.payload_mass)],
+                               ["q"], ["b"])
+        opts = {"error_on_fail": False, "highs": {"output_flag": False}}
+        As = self.A * self._scale
+        self._lp = ca.conic("statics_lp", "highs",
+                            {"a": ca.DM(As).sparsity(), "h": ca.Sparsity(nx, nx)}, opts)
+        ident = np.eye(nx)
+        a1 = np.block([[As, np.zeros((As.shape[0], 2 * nx))],
+                       [ident, ident, np.zeros((nx, nx))],
+                       [ident, np.zeros((nx, nx)), -ident]])
+        self._phase1_a = a1
+        self._phase1 = ca.conic("statics_phase1", "highs",
+                                {"a": ca.DM(a1).sparsity(), "h": ca.Sparsity(3 * nx, 3 * nx)},
+                                opts)
+
+    def residual(self, q: Any, efforts: Any) -> Any:
+        """``A x - b(q)``: ``(3 n_sections,)``, zero at equilibrium. NumPy or CasADi."""
+        b = statics_rhs(self.robot, q, self.gravity, self.payload_mass)
+        if bk.is_symbolic(q, efforts):
+            return ca.mtimes(ca.DM(self.A), efforts) - b
+        return self.A @ np.asarray(efforts, dtype=float) - b
+
+    def min_efforts(self, q: Any) -> StaticsResult:
+        """The efforts of least total force that hold ``q`` ``(n_sections, 3)`` with every
+        effort inside its range; if none exists, the closest one and what is violated."""
+        q = np.asarray(q, dtype=float)
+        self.robot.check_config(q)
+        b = np.asarray(self.rhs(q)).ravel()
+        lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
+        cost = self.layout.force_per_unit * sc
+        sol = self._lp(g=cost, a=self.A * sc, lba=b, uba=b, lbx=lo / sc, ubx=hi / sc)
+        z = np.asarray(sol["x"]).ravel()
+        x = z * sc
+        balanced = np.allclose(self.A @ x, b, atol=1e-7 * (1 + np.abs(b).max()))
+        if self._lp.stats()["success"] and balanced:
+            return self._result(StaticsStatus.FEASIBLE, x)
+        return self._closest(b)
+
+    def _closest(self, b: np.ndarray) -> StaticsResult:
+        nx = self.A.shape[1]
+        lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
+        inf = np.inf
+        g = np.concatenate([np.zeros(nx), np.ones(2 * nx)])
+        lba = np.concatenate([b, np.where(np.isfinite(lo), lo / sc, -inf), np.full(nx, -inf)])
+        uba = np.concatenate([b, np.full(nx, inf), np.where(np.isfinite(hi), hi / sc, inf)])
+        lbx = np.concatenate([np.full(nx, -inf), np.zeros(2 * nx)])
+        sol = self._phase1(g=g, a=self._phase1_a, lba=lba, uba=uba, lbx=lbx,
+                           ubx=np.full(3 * nx, inf))
+        x = np.asarray(sol["x"]).ravel()[:nx] * sc
+        return self._result(StaticsStatus.INFEASIBLE, x)
+
+    def _result(self, status: StaticsStatus, x: np.ndarray) -> StaticsResult:
+        lay = self.layout
+        violations = []
+        for name, unit, v, a, b_ in zip(lay.names, lay.units, x, lay.lower, lay.upper,
+                                        strict=True):
+            slack = self.tol * (b_ - a if np.isfinite(b_ - a) else 1.0)
+            if v < a - slack:
+                kind = "push (cables only pull)" if unit == "N" and v < 0 else "go below"
+                violations.append(f"{name} would need {v:.4g} {unit}: {kind}, min {a:g} {unit}")
+            elif v > b_ + slack:
+                violations.append(f"{name} would need {v:.4g} {unit}, above max {b_:g} {unit}")
+        if status is StaticsStatus.INFEASIBLE and not violations:
+            violations.append("the equilibrium equations have no solution for this shape")
+        x = np.clip(x, lay.lower, lay.upper) if status is StaticsStatus.FEASIBLE else x
+        central = np.full(self.robot.n_sections, np.nan)
+        for col, k in enumerate(lay.central_sections, start=lay.n_actuators):
+            central[k] = x[col]
+        return StaticsResult(status, x, x[:lay.n_actuators].copy(), central, tuple(violations))
+
+    def shape_from_efforts(self, efforts: Any, q_guess: Any = None) -> np.ndarray:
+        """Forward statics: the configuration ``(n_sections, 3)`` that the efforts ``(nx,)``
+        hold (Newton on ``A x = b(q)``; closed form without gravity)."""
+        x = np.asarray(efforts, dtype=float).reshape(-1)
+        if x.size != self.A.shape[1]:
+            raise ValueError(f"expected {self.A.shape[1]} efforts "
+                             f"({', '.join(self.layout.names)}), got {x.size}")
+        ax = self.A @ x
+        q0 = np.zeros((self.robot.n_sections, 3))
+        for k, sec in enumerate(self.robot.sections):
+            st = sec.stiffness
+            q0[k] = (st.rest_length - ax[3 * k + 2] / st.axial, ax[3 * k] / st.bending,
+                     ax[3 * k + 1] / st.bending)
+        if self.gravity is None:
+            return q0
+        qs = ca.SX.sym("q", self.robot.n_sections, 3)
+        res = ca.mtimes(ca.DM(self.A), ca.DM(x)) - statics_rhs(
+            self.robot, qs, self.gravity, self.payload_mass)
+        solver = ca.rootfinder("forward_statics", "newton",
+                               ca.Function("r", [ca.vec(qs)], [res]),
+                               {"error_on_fail": True, "abstol": 1e-12})
+        start = q0 if q_guess is None else np.asarray(q_guess, float)
+        sol = solver(ca.vec(ca.DM(start)))
+        return np.asarray(ca.reshape(sol, self.robot.n_sections, 3))

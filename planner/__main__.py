@@ -1,0 +1,5 @@
+"""``python -m planner``: the ``tentacle`` command."""
+
+from planner.cli import main
+
+raise SystemExit(main())

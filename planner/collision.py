@@ -1,0 +1,471 @@
+"""The collision world: FCL objects built from immutable obstacle descriptions.
+
+:class:`CollisionWorld` is a per-process workspace made from :mod:`planner.geometry`
+shapes (never stored in them): one FCL object per obstacle, posed by its ``pose``, held in
+a ``fcl.DynamicAABBTreeCollisionManager``. The arm is the capsule chain of
+:mod:`planner.arm_capsules` (it contains the true tube; distances to it are at most
+``distance_slack = 2 * max_inflation`` smaller than the tube's, never larger).
+
+Measured with python-fcl 0.7 (each is a test in ``tests/planner/test_collision.py``):
+
+- Unsigned ``fcl.distance`` of overlapping shapes returns ``-1`` (a placeholder), except
+  capsule-capsule; ``DistanceRequest(enable_signed_distance=True)`` gives minus the
+  penetration depth for primitive pairs (EPA, ~1e-6 m), but still ``-1`` for a mesh.
+- A mesh (``BVHModel``) is a surface without inside: a capsule wholly inside a closed mesh
+  reports no collision and a positive distance. Containment is caught here by the
+  generalised winding number of one axis point of every capsule whose box meets the mesh's
+  box: a capsule that crosses no triangle is either wholly inside or wholly outside.
+- Shape-mesh ``nearest_points`` come in the order (mesh, shape) whatever the argument
+  order (sphere-mesh even in local frames); witness points are therefore assigned by
+  geometry (the arm's is the one on the capsule's surface), never by position in the list.
+- Capsule-box and capsule-cylinder distances (GJK) overestimate by up to ~3.5e-4 m
+  (largest seen over 3000 random cases with r = 0.02 m; capsule-mesh ~1e-5 m), which is
+  not conservative. With ``refine=True`` (default) every pair within
+  ``max(1e-3, 1 %)`` of the best is re-evaluated exactly in NumPy
+  (:func:`planner.sdf.segment_distance`); sphere and capsule pairs are exact in FCL.
+- Continuous collision (``fcl.continuousCollide``) only models pure translation, so it is
+  not used: arcs sweep non-linearly.
+
+Penetration: for primitives, minus FCL's signed distance (the translational penetration
+depth). For meshes, NumPy: the deepest point of the capsule,
+``max over axis points p of (depth(p) + r)``, found by sampling the axis at spacing ``<=
+mesh_depth_spacing`` and polishing the best sample by golden-section search within its
+bracket (a local search: exact when the deepest point's basin is wider than the spacing,
+else within half the spacing); it is a lower bound on the translational depth, exact for a
+ball in a convex mesh.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from functools import singledispatch
+
+import fcl
+import numpy as np
+import trimesh
+
+from kinematics.robot import Robot
+from planner.arm_capsules import DEFAULT_TOLERANCE, ArmCapsules, arm_capsules
+from planner.geometry import Box, Capsule, Cylinder, Mesh, Pose, Shape, Sphere, pose_matrix
+from planner.sdf import (
+    closest_points_on_triangles,
+    closest_surface_points,
+    golden_min,
+    inside_mesh,
+    segment_distance,
+    to_local,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["Clearance", "CollisionCheck", "CollisionWorld", "Overlap", "OverlapKind",
+           "fcl_geometry", "fcl_transform"]
+
+
+# ---- results ----
+
+class OverlapKind(enum.StrEnum):
+    """How a capsule meets an obstacle: crossing its surface, or wholly inside a mesh."""
+
+    SURFACE = "surface"
+    CONTAINED = "contained"
+
+
+@dataclass(frozen=True)
+class Overlap:
+    """Capsule ``capsule`` of section ``section`` (0-based) overlaps obstacle ``obstacle``."""
+
+    obstacle: str
+    section: int
+    capsule: int
+    kind: OverlapKind
+
+
+@dataclass(frozen=True)
+class CollisionCheck:
+    """Every overlapping (capsule, obstacle) pair; true when there is any.
+
+    ``max_inflation`` [m] is the capsule chain's radius inflation (its conservatism).
+    """
+
+    overlaps: tuple[Overlap, ...]
+    max_inflation: float
+
+    def __bool__(self) -> bool:
+        return bool(self.overlaps)
+
+    @property
+    def colliding(self) -> bool:
+        return bool(self.overlaps)
+
+    @property
+    def obstacles(self) -> tuple[str, ...]:
+        """Names of the obstacles hit, sorted."""
+        return tuple(sorted({o.obstacle for o in self.overlaps}))
+
+    @property
+    def sections(self) -> tuple[int, ...]:
+        """0-based indices of the sections that hit something, sorted."""
+        return tuple(sorted({o.section for o in self.overlaps}))
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """Smallest signed distance between the arm's capsules and the world.
+
+    Attributes:
+        distance: [m]; negative when overlapping (minus the penetration depth), ``inf``
+            for an empty world.
+        obstacle, section, capsule: the nearest (or deepest) pair; None for an empty world.
+        point_arm, point_obstacle: ``(3,)`` world witness points [m]:
+            ``|point_arm - point_obstacle| = |distance|``; when overlapping, translating the
+            arm by ``point_obstacle - point_arm`` separates the pair.
+        max_inflation: the chain's radius inflation [m]; the distance to the true tube lies
+            in ``[distance, distance + 2 max_inflation]`` (for separated shapes).
+    """
+
+    distance: float
+    obstacle: str | None
+    section: int | None
+    capsule: int | None
+    point_arm: np.ndarray = field(compare=False)
+    point_obstacle: np.ndarray = field(compare=False)
+    max_inflation: float = 0.0
+
+    @property
+    def in_collision(self) -> bool:
+        return self.distance < 0.0
+
+    @property
+    def penetration_depth(self) -> float:
+        """``max(0, -distance)`` [m]."""
+        return max(0.0, -self.distance)
+
+    @property
+    def distance_slack(self) -> float:
+        """``2 * max_inflation`` [m]: the most the capsules can underestimate the distance."""
+        return 2.0 * self.max_inflation
+
+
+def _clearance(d: float, obstacle: str | None, section: int | None, capsule: int | None,
+               p_arm: np.ndarray, p_obs: np.ndarray, inflation: float) -> Clearance:
+    p_arm, p_obs = np.array(p_arm, float), np.array(p_obs, float)
+    p_arm.flags.writeable = p_obs.flags.writeable = False
+    return Clearance(float(d), obstacle, section, capsule, p_arm, p_obs, inflation)
+
+
+# ---- FCL objects ----
+
+def fcl_transform(pose: Pose) -> fcl.Transform:
+    """``fcl.Transform`` of a flat 16-tuple pose; raises ValueError unless rigid."""
+    T = pose_matrix(pose)
+    R = T[:3, :3]
+    if (not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0.0
+            or not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0])):
+        raise ValueError("pose must be a rigid transform (orthonormal, right-handed)")
+    return fcl.Transform(R, T[:3, 3].copy())
+
+
+@singledispatch
+def fcl_geometry(shape: Shape) -> fcl.CollisionGeometry:
+    """A new FCL geometry for ``shape``, in its local frame (meshes: ``fcl.BVHModel``)."""
+    raise TypeError(f"no FCL geometry for {type(shape).__name__}")
+
+
+@fcl_geometry.register
+def _(shape: Box) -> fcl.CollisionGeometry:
+    return fcl.Box(*map(float, shape.size))
+
+
+@fcl_geometry.register
+def _(shape: Sphere) -> fcl.CollisionGeometry:
+    return fcl.Sphere(float(shape.radius))
+
+
+@fcl_geometry.register
+def _(shape: Cylinder) -> fcl.CollisionGeometry:
+    return fcl.Cylinder(float(shape.radius), float(shape.length))
+
+
+@fcl_geometry.register
+def _(shape: Capsule) -> fcl.CollisionGeometry:
+    return fcl.Capsule(float(shape.radius), float(shape.length))
+
+
+@fcl_geometry.register
+def _(shape: Mesh) -> fcl.CollisionGeometry:
+    g = fcl.BVHModel()
+    g.beginModel(len(shape.vertices), len(shape.faces))
+    g.addSubModel(np.ascontiguousarray(shape.vertices), np.ascontiguousarray(shape.faces))
+    g.endModel()
+    return g
+
+
+#: A pair's result: (signed distance [m], capsule, obstacle, arm witness, obstacle witness).
+_Pair = tuple[float, int, int, np.ndarray, np.ndarray]
+
+
+class _Arm:
+    """FCL capsules of one chain, their broad-phase manager and geometry-id -> index."""
+
+    def __init__(self, caps: ArmCapsules) -> None:
+        self.geoms = [fcl.Capsule(float(r), float(lz)) for r, lz in zip(caps.radii, caps.lengths,
+                                                                     strict=True)]
+        self.objects = [fcl.CollisionObject(g, fcl.Transform(R, c)) for g, R, c
+                        in zip(self.geoms, caps.rotations, caps.centers, strict=True)]
+        self.index = {id(g): i for i, g in enumerate(self.geoms)}
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        self.manager.registerObjects(self.objects)
+        self.manager.setup()
+
+
+def _axis_distance(caps: ArmCapsules, i: int, p: np.ndarray) -> float:
+    """Distance [m] from point ``p`` to capsule ``i``'s axis segment."""
+    a, b = caps.starts[i], caps.ends[i]
+    d = b - a
+    dd = float(d @ d)
+    t = 0.0 if dd == 0.0 else min(1.0, max(0.0, float((p - a) @ d) / dd))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+# ---- the world ----
+
+class CollisionWorld:
+    """FCL objects of a scene's obstacles and the arm-vs-world queries.
+
+    Build with :meth:`from_shapes`. Holds FCL state: make one per process, do not pickle.
+    """
+
+    def __init__(self, shapes: Iterable[Shape]) -> None:
+        self.shapes: tuple[Shape, ...] = tuple(shapes)
+        names = [s.name for s in self.shapes]
+        if len(set(names)) != len(names):
+            raise ValueError(f"obstacle names must be unique, got {names}")
+        self._geoms = [fcl_geometry(s) for s in self.shapes]
+        self._objects = [fcl.CollisionObject(g, fcl_transform(s.pose))
+                         for g, s in zip(self._geoms, self.shapes, strict=True)]
+        self._index = {id(g): j for j, g in enumerate(self._geoms)}
+        self._by_name = {s.name: j for j, s in enumerate(self.shapes)}
+        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        self._manager.registerObjects(self._objects)
+        self._manager.setup()
+        # Per mesh: local triangles (F, 3, 3) and the world AABB of its vertices.
+        self._meshes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for j, s in enumerate(self.shapes):
+            if isinstance(s, Mesh):
+                if not trimesh.Trimesh(s.vertices, s.faces, process=False).is_watertight:
+                    logger.warning("mesh %r is not closed: its inside (containment, "
+                                   "penetration depth) is unreliable", s.name)
+                T = pose_matrix(s.pose)
+                v = s.vertices @ T[:3, :3].T + T[:3, 3]
+                self._meshes[j] = (s.vertices[s.faces], v.min(axis=0), v.max(axis=0))
+
+    @classmethod
+    def from_shapes(cls, shapes: Iterable[Shape]) -> CollisionWorld:
+        """The world of ``shapes`` (Box, Sphere, Cylinder, Capsule, Mesh; unique names)."""
+        return cls(shapes)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.shapes)
+
+    def __len__(self) -> int:
+        return len(self.shapes)
+
+    # ---- configuration-level queries ----
+    def in_collision(self, robot: Robot, q: np.ndarray, *,
+                     tolerance: float = DEFAULT_TOLERANCE) -> CollisionCheck:
+        """Which obstacles and sections the arm at ``q`` ``(n_sections, 3)`` overlaps.
+
+        ``tolerance`` [m] bounds the capsule chain's radius inflation ``sigma`` (see
+        :mod:`planner.arm_capsules`): the check is conservative, it may report an overlap
+        while the true tube is up to ``2 sigma`` away, never miss one.
+        """
+        return self.capsule_collisions(arm_capsules(robot, q, tolerance))
+
+    def min_distance(self, robot: Robot, q: np.ndarray, *,
+                     tolerance: float = DEFAULT_TOLERANCE, refine: bool = True) -> Clearance:
+        """Smallest signed distance [m] between the arm at ``q`` and any obstacle."""
+        return self.capsule_clearance(arm_capsules(robot, q, tolerance), refine=refine)
+
+    # ---- capsule-level queries ----
+    def capsule_collisions(self, caps: ArmCapsules) -> CollisionCheck:
+        """Every overlapping (capsule, obstacle) pair: FCL's narrow phase, plus the
+        winding-number containment test for meshes."""
+        return self._collisions(caps, _Arm(caps))
+
+    def _collisions(self, caps: ArmCapsules, arm: _Arm) -> CollisionCheck:
+        pairs = self._surface_pairs(arm)
+        overlaps = [(i, j, OverlapKind.SURFACE) for i, j in sorted(pairs)]
+        overlaps += [(i, j, OverlapKind.CONTAINED) for i, j in self._contained(caps, pairs)]
+        overlaps.sort(key=lambda o: (o[0], o[1]))
+        return CollisionCheck(tuple(Overlap(self.shapes[j].name, int(caps.sections[i]), i, kind)
+                                    for i, j, kind in overlaps), caps.max_inflation)
+
+    def capsule_clearance(self, caps: ArmCapsules, *, refine: bool = True,
+                          mesh_depth_spacing: float | None = None) -> Clearance:
+        """Smallest signed distance between the capsules and the world.
+
+        Args:
+            caps: the arm's capsule chain.
+            refine: re-evaluate near-minimal separated pairs exactly (see module notes).
+            mesh_depth_spacing: axis sample spacing [m] for mesh penetration depth;
+                default ``caps.tolerance``.
+        """
+        if not self.shapes or caps.n_capsules == 0:
+            nan = np.full(3, np.nan)
+            return _clearance(math.inf, None, None, None, nan, nan, caps.max_inflation)
+        arm = _Arm(caps)
+        check = self._collisions(caps, arm)
+        if check:
+            spacing = caps.tolerance if mesh_depth_spacing is None else mesh_depth_spacing
+            best = min((self._penetration(caps, arm, o.capsule, self._by_name[o.obstacle],
+                                          spacing) for o in check.overlaps),
+                       key=lambda r: r[0])
+        else:
+            best = self._separation(caps, arm, refine)
+        d, i, j, p_arm, p_obs = best
+        return _clearance(d, self.shapes[j].name, int(caps.sections[i]), i, p_arm, p_obs,
+                          caps.max_inflation)
+
+    # ---- internals ----
+    def _pair_of(self, g1: object, g2: object, arm: _Arm) -> tuple[int, int]:
+        """(capsule, obstacle) indices of two FCL geometries, in either order."""
+        if id(g1) in arm.index:
+            return arm.index[id(g1)], self._index[id(g2)]
+        return arm.index[id(g2)], self._index[id(g1)]
+
+    def _surface_pairs(self, arm: _Arm) -> set[tuple[int, int]]:
+        """(capsule, obstacle) pairs whose solids or mesh surfaces intersect (FCL)."""
+        request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+        pairs: set[tuple[int, int]] = set()
+        errors: list[BaseException] = []
+
+        def callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _data: object) -> bool:
+            try:
+                result = fcl.CollisionResult()
+                if fcl.collide(o1, o2, request, result) and result.contacts:
+                    c = result.contacts[0]
+                    pairs.add(self._pair_of(c.o1, c.o2, arm))
+            except BaseException as e:  # FCL's C++ caller would swallow it
+                errors.append(e)
+                return True
+            return False
+
+        self._manager.collide(arm.manager, None, callback)
+        if errors:
+            raise errors[0]
+        return pairs
+
+    def _contained(self, caps: ArmCapsules,
+                   surface: set[tuple[int, int]]) -> list[tuple[int, int]]:
+        """(capsule, mesh) pairs where the capsule lies wholly inside the mesh: no surface
+        crossing and one axis point inside (winding number)."""
+        out = []
+        lo, hi = caps.aabbs()
+        for j, (tri, m_lo, m_hi) in self._meshes.items():
+            near = np.all((lo <= m_hi) & (hi >= m_lo), axis=1)
+            cand = [i for i in np.flatnonzero(near) if (i, j) not in surface]
+            if cand:
+                inside = inside_mesh(tri, to_local(self.shapes[j], caps.starts[cand]))
+                out += [(int(i), j) for i in np.asarray(cand)[inside]]
+        return out
+
+    def _penetration(self, caps: ArmCapsules, arm: _Arm, i: int, j: int,
+                     spacing: float) -> _Pair:
+        """Signed distance (<= 0) and witnesses of an overlapping pair."""
+        shape = self.shapes[j]
+        if isinstance(shape, Mesh):
+            return self._mesh_penetration(caps, i, j, spacing)
+        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        result = fcl.DistanceResult()
+        d = fcl.distance(arm.objects[i], self._objects[j], request, result)
+        p_arm, p_obs = self._assign(caps, i, *result.nearest_points)
+        return min(float(d), 0.0), i, j, p_arm, p_obs
+
+    def _mesh_penetration(self, caps: ArmCapsules, i: int, j: int, spacing: float
+                          ) -> _Pair:
+        shape = self.shapes[j]
+        tri = self._meshes[j][0]
+        a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
+        n = max(2, math.ceil(float(np.linalg.norm(b - a)) / spacing) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        a_loc, b_loc = to_local(shape, np.stack([a, b]))
+
+        def sdf(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            p = a_loc + t[:, None] * (b_loc - a_loc)
+            dist, near = closest_points_on_triangles(tri, p)
+            return np.where(inside_mesh(tri, p), -dist, dist), p, near
+
+        k = int(sdf(t)[0].argmin())
+        # Polish inside the best sample's bracket (a local minimum of the signed distance).
+        lo, hi = t[max(k - 1, 0)], t[min(k + 1, n - 1)]
+        t_best, _ = golden_min(lambda x: sdf(lo + x * (hi - lo))[0], 1, iterations=40)
+        sd, p, near = sdf(lo + t_best * (hi - lo))
+        u = near[0] - p[0]
+        nu = float(np.linalg.norm(u))
+        u = u / nu if nu > 0.0 else np.array([1.0, 0.0, 0.0])
+        into = -u if sd[0] < 0.0 else u  # from the axis point toward the deepest arm point
+        T = pose_matrix(shape.pose)
+        p_arm = T[:3, :3] @ (p[0] + r * into) + T[:3, 3]
+        p_obs = T[:3, :3] @ near[0] + T[:3, 3]
+        return min(float(sd[0]) - r, 0.0), i, j, p_arm, p_obs
+
+    def _assign(self, caps: ArmCapsules, i: int, p: np.ndarray,
+                q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Order FCL's two nearest points as (arm, obstacle): the arm's lies on capsule
+        ``i``'s surface (FCL's order depends on the pair's types)."""
+        r = float(caps.radii[i])
+        if abs(_axis_distance(caps, i, p) - r) <= abs(_axis_distance(caps, i, q) - r):
+            return np.asarray(p, float), np.asarray(q, float)
+        return np.asarray(q, float), np.asarray(p, float)
+
+    def _separation(self, caps: ArmCapsules, arm: _Arm, refine: bool
+                    ) -> _Pair:
+        """Nearest separated pair: FCL broad phase + distances, optionally refined."""
+        request = fcl.DistanceRequest(enable_nearest_points=True)
+        records: list[_Pair] = []
+        best = [math.inf]
+        errors: list[BaseException] = []
+
+        def margin(d: float) -> float:
+            return d + max(1e-3, 0.01 * abs(d)) if refine else d
+
+        def callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject,
+                     _data: object) -> tuple[bool, float]:
+            try:
+                result = fcl.DistanceResult()
+                d = float(fcl.distance(o1, o2, request, result))
+                i, j = self._pair_of(result.o1, result.o2, arm)
+                records.append((d, i, j, *result.nearest_points))
+                best[0] = min(best[0], d)
+            except BaseException as e:  # FCL's C++ caller would swallow it
+                errors.append(e)
+                return True, best[0]
+            return False, margin(best[0])
+
+        self._manager.distance(arm.manager, None, callback)
+        if errors:
+            raise errors[0]
+        if not refine:
+            d, i, j, p, q = min(records, key=lambda r: r[0])
+            return (d, i, j, *self._assign(caps, i, p, q))
+        near = [(i, j) for d, i, j, _, _ in records if d <= margin(best[0])]
+        return min((self._exact(caps, i, j) for i, j in sorted(set(near))), key=lambda r: r[0])
+
+    def _exact(self, caps: ArmCapsules, i: int, j: int
+               ) -> _Pair:
+        """Exact separation of capsule ``i`` and obstacle ``j`` (NumPy, see sdf)."""
+        shape = self.shapes[j]
+        a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
+        d, t = segment_distance(shape, a[None], b[None])
+        p = a + t[0] * (b - a)
+        q = closest_surface_points(shape, p[None])[0]
+        u = q - p
+        nu = float(np.linalg.norm(u))
+        p_arm = p + (r / nu) * u if nu > 0.0 else p
+        return float(d[0]) - r, i, j, p_arm, q

@@ -1,0 +1,257 @@
+"""Pure-NumPy signed distances from points to obstacle shapes (negative inside).
+
+Exact for the primitives: the standard box SDF, the sphere, the cylinder as a 2D box SDF
+in (radial, axial) coordinates, the capsule as distance to its axis segment minus the
+radius. For a closed :class:`~planner.geometry.Mesh` the magnitude is the exact distance to
+the triangle surface and the sign comes from the generalised winding number (inside where
+``|w| > 1/2``), which is robust to either face orientation; cost ``O(N F)``.
+
+All functions take world-frame points ``(N, 3)`` [m] and return ``(N,)`` [m].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import singledispatch
+
+import numpy as np
+import trimesh
+
+from planner.geometry import Box, Capsule, Cylinder, Mesh, Shape, Sphere, pose_matrix
+
+#: Point-triangle pairs evaluated per chunk in the mesh routines (bounds memory).
+_CHUNK_PAIRS = 1 << 20
+
+
+def to_local(shape: Shape, points: np.ndarray) -> np.ndarray:
+    """World points ``(N, 3)`` -> the shape's frame, ``(N, 3)`` [m]."""
+    T = pose_matrix(shape.pose)
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    return (p - T[:3, 3]) @ T[:3, :3]
+
+
+def _box_sdf(p: np.ndarray, half: np.ndarray) -> np.ndarray:
+    d = np.abs(p) - half
+    return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(axis=-1), 0.0)
+
+
+@singledispatch
+def signed_distance(shape: Shape, points: np.ndarray) -> np.ndarray:
+    """Signed distance [m] from world points ``(N, 3)`` to ``shape``, ``(N,)``: positive
+    outside, negative inside, zero on the surface."""
+    raise TypeError(f"no signed distance for {type(shape).__name__}")
+
+
+@signed_distance.register
+def _(shape: Box, points: np.ndarray) -> np.ndarray:
+    return _box_sdf(to_local(shape, points), 0.5 * np.asarray(shape.size, float))
+
+
+@signed_distance.register
+def _(shape: Sphere, points: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(to_local(shape, points), axis=-1) - shape.radius
+
+
+@signed_distance.register
+def _(shape: Cylinder, points: np.ndarray) -> np.ndarray:
+    p = to_local(shape, points)
+    rz = np.stack([np.hypot(p[:, 0], p[:, 1]), p[:, 2]], axis=-1)
+    return _box_sdf(rz, np.array([shape.radius, 0.5 * shape.length]))
+
+
+@signed_distance.register
+def _(shape: Capsule, points: np.ndarray) -> np.ndarray:
+    p = to_local(shape, points)
+    z = np.clip(p[:, 2], -0.5 * shape.length, 0.5 * shape.length)
+    return np.linalg.norm(p - np.stack([0.0 * z, 0.0 * z, z], axis=-1), axis=-1) - shape.radius
+
+
+@signed_distance.register
+def _(shape: Mesh, points: np.ndarray) -> np.ndarray:
+    tri = shape.vertices[shape.faces]
+    p = to_local(shape, points)
+    dist, _ = closest_points_on_triangles(tri, p)
+    return np.where(inside_mesh(tri, p), -dist, dist)
+
+
+def closest_points_on_triangles(triangles: np.ndarray,
+                                points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of a triangle soup to each point, same frame as the inputs.
+
+    Args:
+        triangles: ``(F, 3, 3)`` vertices [m]. points: ``(N, 3)`` [m].
+
+    Returns:
+        ``(distance (N,), closest (N, 3))`` [m].
+    """
+    tri = np.asarray(triangles, float)
+    p = np.asarray(points, float).reshape(-1, 3)
+    n_f = tri.shape[0]
+    dist = np.empty(p.shape[0])
+    closest = np.empty_like(p)
+    step = max(1, _CHUNK_PAIRS // max(n_f, 1))
+    for i in range(0, p.shape[0], step):
+        chunk = p[i:i + step]
+        c = trimesh.triangles.closest_point(
+            np.broadcast_to(tri, (chunk.shape[0], *tri.shape)).reshape(-1, 3, 3),
+            np.repeat(chunk, n_f, axis=0)).reshape(chunk.shape[0], n_f, 3)
+        d = np.linalg.norm(c - chunk[:, None, :], axis=-1)
+        j = d.argmin(axis=1)
+        rows = np.arange(chunk.shape[0])
+        dist[i:i + step] = d[rows, j]
+        closest[i:i + step] = c[rows, j]
+    return dist, closest
+
+
+def winding_numbers(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number of a triangle soup about each point, ``(N,)``.
+
+    ``w = sum_f Omega_f / (4 pi)`` with the solid angle of Van Oosterom & Strackee (1983):
+    about +-1 inside a closed mesh (sign from the face orientation), about 0 outside.
+    """
+    tri = np.asarray(triangles, float)
+    p = np.asarray(points, float).reshape(-1, 3)
+    out = np.empty(p.shape[0])
+    step = max(1, _CHUNK_PAIRS // max(tri.shape[0], 1))
+    for i in range(0, p.shape[0], step):
+        v = tri[None] - p[i:i + step, None, None, :]  # (n, F, 3, 3)
+        a, b, c = v[..., 0, :], v[..., 1, :], v[..., 2, :]
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+        det = np.einsum("...i,...i->...", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("...i,...i->...", a, b) * lc
+               + np.einsum("...i,...i->...", b, c) * la + np.einsum("...i,...i->...", c, a) * lb)
+        out[i:i + step] = 2.0 * np.arctan2(det, den).sum(axis=-1) / (4.0 * np.pi)
+    return out
+
+
+def inside_mesh(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: points strictly inside the closed triangle mesh (``|w| > 1/2``)."""
+    return np.abs(winding_numbers(triangles, points)) > 0.5
+
+
+# ---- nearest points and segment minima ----
+
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def golden_min(f: Callable[[np.ndarray], np.ndarray], n: int,
+               iterations: int = 80) -> tuple[np.ndarray, np.ndarray]:
+    """Minimise ``n`` convex functions of ``t in [0, 1]`` at once by golden-section search.
+
+    Args:
+        f: maps ``t`` ``(n,)`` to values ``(n,)`` (row ``i`` is function ``i``).
+        n: number of functions. iterations: bracket shrinks by 0.618 per iteration.
+
+    Returns:
+        ``(t_min (n,), f_min (n,))``; the endpoints are checked too.
+    """
+    lo, hi = np.zeros(n), np.ones(n)
+    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(iterations):
+        left = f1 < f2  # the minimum lies in [lo, x2]
+        hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
+        new = np.where(left, hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo))
+        f_new = f(new)
+        x1, x2, f1, f2 = (np.where(left, new, x2), np.where(left, x1, new),
+                          np.where(left, f_new, f2), np.where(left, f1, f_new))
+    cand_t = np.stack([np.zeros(n), np.ones(n), x1, x2])
+    cand_f = np.stack([f(cand_t[0]), f(cand_t[1]), f1, f2])
+    k = cand_f.argmin(axis=0)
+    cols = np.arange(n)
+    return cand_t[k, cols], cand_f[k, cols]
+
+
+@singledispatch
+def closest_surface_points(shape: Shape, points: np.ndarray) -> np.ndarray:
+    """Nearest surface point [m] of ``shape`` to each world point ``(N, 3)`` **outside** it,
+    ``(N, 3)`` world frame (for a mesh, exact for any point)."""
+    raise TypeError(f"no closest point for {type(shape).__name__}")
+
+
+def _to_world(shape: Shape, p_local: np.ndarray) -> np.ndarray:
+    T = pose_matrix(shape.pose)
+    return p_local @ T[:3, :3].T + T[:3, 3]
+
+
+def _radial(p: np.ndarray, radius: float) -> np.ndarray:
+    """Points at distance ``radius`` from the origin along each row of ``p``."""
+    n = np.linalg.norm(p, axis=-1, keepdims=True)
+    u = np.divide(p, n, out=np.tile([1.0, 0.0, 0.0], (p.shape[0], 1)), where=n > 0.0)
+    return radius * u
+
+
+@closest_surface_points.register
+def _(shape: Box, points: np.ndarray) -> np.ndarray:
+    h = 0.5 * np.asarray(shape.size, float)
+    return _to_world(shape, np.clip(to_local(shape, points), -h, h))
+
+
+@closest_surface_points.register
+def _(shape: Sphere, points: np.ndarray) -> np.ndarray:
+    return _to_world(shape, _radial(to_local(shape, points), shape.radius))
+
+
+@closest_surface_points.register
+def _(shape: Cylinder, points: np.ndarray) -> np.ndarray:
+    p = to_local(shape, points)
+    rho = np.hypot(p[:, 0], p[:, 1])[:, None]
+    scale = np.divide(np.minimum(rho, shape.radius), rho, out=np.zeros_like(rho),
+                      where=rho > 0.0)
+    z = np.clip(p[:, 2:3], -0.5 * shape.length, 0.5 * shape.length)
+    return _to_world(shape, np.hstack([p[:, :2] * scale, z]))
+
+
+@closest_surface_points.register
+def _(shape: Capsule, points: np.ndarray) -> np.ndarray:
+    p = to_local(shape, points)
+    foot = np.zeros_like(p)
+    foot[:, 2] = np.clip(p[:, 2], -0.5 * shape.length, 0.5 * shape.length)
+    return _to_world(shape, foot + _radial(p - foot, shape.radius))
+
+
+@closest_surface_points.register
+def _(shape: Mesh, points: np.ndarray) -> np.ndarray:
+    _, c = closest_points_on_triangles(shape.vertices[shape.faces], to_local(shape, points))
+    return _to_world(shape, c)
+
+
+def segment_distance(shape: Shape, starts: np.ndarray,
+                     ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest signed distance from each segment to ``shape`` and where it occurs.
+
+    For a primitive (convex), ``t -> signed_distance(shape, a + t (b - a))`` is convex and
+    golden-section search finds its minimum to ~1e-15 of the segment. For a mesh the
+    distance to each triangle is convex along the segment; the minimum over the triangles
+    is the exact unsigned distance, valid for segments that neither cross nor lie inside it.
+
+    Args:
+        starts, ends: ``(K, 3)`` world endpoints [m].
+
+    Returns:
+        ``(distance (K,), t (K,))``: [m] and the segment fraction of the nearest point.
+    """
+    a, b = np.asarray(starts, float).reshape(-1, 3), np.asarray(ends, float).reshape(-1, 3)
+    if not isinstance(shape, Mesh):
+        t, d = golden_min(lambda t: signed_distance(shape, a + t[:, None] * (b - a)),
+                          a.shape[0])
+        return d, t
+    tri = shape.vertices[shape.faces]
+    lo_t, hi_t = tri.min(axis=1), tri.max(axis=1)
+    dist, t_out = np.empty(a.shape[0]), np.empty(a.shape[0])
+    for k, (pa, pb) in enumerate(zip(to_local(shape, a), to_local(shape, b), strict=True)):
+        # Upper bound from three samples; keep triangles whose box is within it.
+        bound = closest_points_on_triangles(tri, np.stack([pa, 0.5 * (pa + pb), pb]))[0].min()
+        gap = np.maximum(np.maximum(lo_t - np.maximum(pa, pb), np.minimum(pa, pb) - hi_t), 0.0)
+        keep = np.flatnonzero(np.linalg.norm(gap, axis=1) <= bound)
+        sub = tri[keep]
+
+        def f(t: np.ndarray, sub: np.ndarray = sub, pa: np.ndarray = pa,
+              pb: np.ndarray = pb) -> np.ndarray:
+            p = pa + t[:, None] * (pb - pa)
+            return np.linalg.norm(trimesh.triangles.closest_point(sub, p) - p, axis=1)
+
+        t, d = golden_min(f, keep.size)
+        j = d.argmin()
+        dist[k], t_out[k] = d[j], t[j]
+    return dist, t_out

@@ -1,0 +1,36 @@
+# Mesh obstacles: thread the tip through a ring, past a rock and a pipe.
+#
+# Every obstacle here is a closed triangle mesh made by scenes/make_meshes.py (rerun it to
+# rebuild scenes/meshes/): a torus ring.ply (PLY, metres, hole radius 52 mm), a lumpy
+# rock.stl (STL, modelled in centimetres, hence scale 0.01) on the ground, and a
+# thick-walled pipe.obj (OBJ, metres) lying along y. Paths are relative to this file.
+# The ring stands upright at x = 0.2 m, tilted 24 deg back, on the arc that a single
+# bend would follow from the base to the goal; the tip must come out through it and
+# arrive at (0.32, 0, 0.30) pointing along +x (within 15 deg).
+# The arm has two sections of four cables each (the distal pattern turned 45 deg). Its
+# straight start (0.18 + 0.18 m) is inside the limits and 11 cm or more from every mesh.
+version: 1
+name: mesh-obstacles
+robot:
+  sections:
+    - length: {min: 0.10, max: 0.30}
+      diameter: 0.035
+      actuation: {kind: cables, count: 4, offset: 0.013, tension: {min: 0, max: 60}}
+      stiffness: {bending: 0.06, axial: 400.0, rest_length: 0.20}
+    - length: {min: 0.10, max: 0.30}
+      diameter: 0.030
+      actuation: {kind: cables, count: 4, offset: 0.011, angle: 45, tension: {min: 0, max: 40}}
+      stiffness: {bending: 0.03, axial: 300.0, rest_length: 0.20}
+start:
+  - {length: 0.18, curvature: 0, direction: 0}
+  - {length: 0.18, curvature: 0, direction: 0}
+obstacles:
+  - {name: ring, kind: mesh, file: meshes/ring.ply, position: [0.20, 0.0, 0.27], rpy: [0, 66, 0]}
+  - {name: rock, kind: mesh, file: meshes/rock.stl, scale: 0.01, position: [0.30, -0.15, 0.04], rpy: [0, 0, 30]}
+  - {name: pipe, kind: mesh, file: meshes/pipe.obj, position: [0.10, 0.20, 0.05], rpy: [90, 0, 0]}
+goal:
+  kind: reach
+  position: [0.32, 0.0, 0.30]
+  tolerance: 0.005
+  direction: [1, 0, 0]
+  direction_tolerance: 15

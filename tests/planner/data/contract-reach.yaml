@@ -1,0 +1,45 @@
+version: 1
+name: reach-through-gap
+robot:
+  base: {position: [0, 0, 0], rpy: [0, 0, 0]}
+  sections:                      # proximal first
+    - length: {min: 0.10, max: 0.30}   # material limits s_l, s_m of eqs. (2)-(4)
+      diameter: 0.04                   # outer diameter d of eqs. (2)-(4)
+      actuation:
+        kind: cables                   # cables | chambers
+        count: 3                       # 3 (at 90, 210, 330 deg) or 4 (at 0, 90, 180, 270 deg)
+        offset: 0.015                  # radial distance of cables from the backbone
+        angle: 0                       # rotation of this section's cable pattern about z (deg)
+        guides: 7                      # cable guides per section; omit for the continuous model
+        tension: {min: 0.0, max: 60.0} # newtons; min >= 0: cables only pull
+        length: {min: 0.08, max: 0.34} # optional per-actuator length limits
+      stiffness: {bending: 0.08, axial: 400.0, rest_length: 0.20}  # EI [N m^2], k [N/m], s0 [m]
+      pressure: {min: 0, max: 150000, area: 0.0006}  # optional central chamber [Pa, m^2]
+      mass: 0.12                       # optional, kg, spread along the section
+    - length: {min: 0.10, max: 0.30}
+      diameter: 0.03
+      actuation: {kind: cables, count: 3, offset: 0.011, angle: 60, tension: {min: 0, max: 40}}
+      stiffness: {bending: 0.03, axial: 300.0, rest_length: 0.20}
+start:                           # one entry per section, proximal first
+  - {length: 0.20, curvature: 0.0, direction: 0}       # s [m], kappa [1/m], phi [deg]
+  - {length: 0.20, curvature: 0.0, direction: 0}
+gravity: [0, 0, -9.81]           # optional; omit for a weightless (horizontal-plane) model
+payload: {mass: 0.05}            # optional, at the tip
+obstacles:
+  - {name: wall-left,  kind: box, size: [0.05, 0.30, 0.60], position: [0.10, -0.20, 0.30]}
+  - {name: wall-right, kind: box, size: [0.05, 0.30, 0.60], position: [0.10,  0.20, 0.30]}
+  - {name: ball, kind: sphere, radius: 0.04, position: [0.25, 0.0, 0.35]}
+  - {name: pole, kind: cylinder, radius: 0.02, length: 0.5, position: [0.3, 0.1, 0.2], rpy: [90, 0, 0]}
+  - {name: bar,  kind: capsule,  radius: 0.015, length: 0.3, position: [0.0, 0.25, 0.4]}
+  - {name: rock, kind: mesh, file: meshes/rock.stl, scale: 0.01, position: [0.3, -0.1, 0.0]}
+goal:
+  kind: reach
+  position: [0.30, 0.0, 0.30]
+  tolerance: 0.005               # metres
+  direction: [1, 0, 0]           # optional: tip tangent, within direction_tolerance (deg)
+  direction_tolerance: 10
+planner:                         # all optional
+  clearance: 0.005               # minimum surface-to-surface distance kept from obstacles
+  waypoints: 24
+  seed: 0
+  time_limit: 10                 # seconds, wall clock, whole plan
