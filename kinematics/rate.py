@@ -26,8 +26,12 @@ from kinematics.functions import RobotFunctions
 from kinematics.robot import Robot
 from kinematics.statics import effort_layout, statics_matrix, statics_rhs
 
-#: Support directions bounding ``|kappa|`` in the linearised material limits.
+#: Support directions bounding ``|kappa|`` of a nearly straight section.
 POLYGON = 16
+#: ``kappa d / 2`` above which a section counts as bent for the material rows.
+KAPPA_SWITCH = 1e-4
+#: Smallest step length [m] used to normalise the QP (a zero request still solves).
+STEP_SCALE_MIN = 1e-6
 
 
 class RateStatus(enum.Enum):
@@ -84,28 +88,32 @@ class ResolvedRate:
         for sec in robot.sections:
             scale += [sec.length[1] - sec.length[0], 2.0 / sec.diameter, 2.0 / sec.diameter]
         self._D = np.array(scale)
-        self._qp: ca.Function | None = None
+        self._qp: dict[tuple[int, int], ca.Function] = {}
 
     def _material_rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Linear rows ``dg dq <= -g`` for eqs. (2)-(3) at ``q + dq``.
 
-        The fibre limits ``s (1 +- kappa d/2)`` have a kink at straight, where a smooth
+        The fibre limits ``s (1 +- |k| d/2)`` have a kink at straight, where a smooth
         (squared) form has zero gradient and would let a straight section at its length
-        limit bend freely. Instead ``|k + dk|`` is bounded through :data:`POLYGON` support
-        directions ``e_i`` (``(k + dk) . e_i / cos(pi/N) >= |k + dk|``: conservative by
-        ``1/cos(pi/N)``) and ``s |k|`` is linearised in ``ds`` only.
+        limit bend freely. A bent section (``|k| >= kappa_switch``) uses the exact first-order
+        row (``|k + dk| ~ |k| + k_hat . dk``); a nearly straight one bounds ``|k + dk|`` by
+        :data:`POLYGON` support rows ``(k + dk) . e_i / cos(pi/N)``, conservative by
+        ``1/cos(pi/N)`` on a term that is itself tiny there. ``s |k|`` is linearised in
+        ``ds``.
         """
         rows, rhs = [], []
         n3 = 3 * self.robot.n_sections
         angles = 2 * np.pi * np.arange(POLYGON) / POLYGON
-        dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1) / np.cos(np.pi / POLYGON)
+        polygon = np.stack([np.cos(angles), np.sin(angles)], axis=-1) / np.cos(np.pi / POLYGON)
         for k, sec in enumerate(self.robot.sections):
             s, kx, ky = q[k]
             kappa = np.hypot(kx, ky)
             half_d = sec.diameter / 2
             s_min, s_max = sec.length
+            bent = kappa * half_d >= KAPPA_SWITCH
+            dirs = [np.array([kx, ky]) / kappa] if bent else polygon
             for sign, bound in ((1.0, s_max), (-1.0, s_min)):
-                # sign * [s + ds + half_d * sign * (s |k_new| + |k| ds)] <= sign * bound
+                # sign * [s + ds + sign * half_d * (s |k_new| + |k| ds)] <= sign * bound
                 for e in dirs:
                     row = np.zeros(n3)
                     row[3 * k] = sign + half_d * kappa
@@ -115,14 +123,15 @@ class ResolvedRate:
         return -np.array(rhs), np.array(rows)
 
     def _solver(self, a_shape: tuple[int, int]) -> ca.Function:
-        # Dense pattern, built once: the QP's structure never changes for one robot.
-        if self._qp is None:
+        # Dense patterns, one solver per row count (bent and straight sections contribute
+        # different numbers of material rows), each built once.
+        if a_shape not in self._qp:
             nz = a_shape[1]
-            self._qp = ca.conic("rate_qp", "highs",
-                                {"h": ca.Sparsity.dense(nz, nz),
-                                 "a": ca.Sparsity.dense(*a_shape)},
-                                {"error_on_fail": False, "highs": {"output_flag": False}})
-        return self._qp
+            self._qp[a_shape] = ca.conic(
+                "rate_qp", "highs",
+                {"h": ca.Sparsity.dense(nz, nz), "a": ca.Sparsity.dense(*a_shape)},
+                {"error_on_fail": False, "highs": {"output_flag": False}})
+        return self._qp[a_shape]
 
     def step(self, q: Any, tip_velocity: Any, dt: float) -> RateStep:
         """Rates that best achieve ``tip_velocity`` over ``dt`` [s] inside every limit.
@@ -147,28 +156,32 @@ class ResolvedRate:
         lam2 = self.damping**2
         if sigma_min < self.singular_threshold:
             lam2 += self.singular_damping**2 * (1 - (sigma_min / self.singular_threshold) ** 2)
-        # Decision z = (dq / D, efforts / scale): everything O(1).
+        # Decision z = (dq / (D sigma), efforts / xs): O(1) entries and an O(1) cost, which
+        # HiGHS needs (its tolerances are absolute; an unscaled cost ~|v dt|^2 stops early).
+        sigma = max(float(np.linalg.norm(v)) * dt, STEP_SCALE_MIN)
+        Dq = self._D * sigma
         nx = self._A.shape[1] if self.with_statics else 0
         H = np.zeros((nq + nx, nq + nx))
         H[:nq, :nq] = 2 * (JD.T @ JD + lam2 * np.eye(nq))
         grad = np.zeros(nq + nx)
-        grad[:nq] = -2 * JD.T @ (v * dt)
+        grad[:nq] = -2 * JD.T @ (v * dt / sigma)
         rows, lo, hi = [], [], []
         g, dg = self._material_rows(q)
         rows.append(np.hstack([dg * self._D, np.zeros((dg.shape[0], nx))]))
         lo.append(np.full(dg.shape[0], -np.inf))
-        hi.append(-g.ravel())
+        hi.append(-g.ravel() / sigma)
         l_lo, l_hi = self.robot.actuator_length_bounds()
         rows.append(np.hstack([dl * self._D, np.zeros((dl.shape[0], nx))]))
-        lo.append(l_lo - l0)
-        hi.append(l_hi - l0)
+        lo.append((l_lo - l0) / sigma)
+        hi.append((l_hi - l0) / sigma)
         lbx = np.full(nq + nx, -np.inf)
         ubx = np.full(nq + nx, np.inf)
+        xs = np.ones(0)
         if self.with_statics:
             b, db = (np.asarray(a) for a in self._rhs(q))
             width = self._layout.upper - self._layout.lower
             xs = np.where(np.isfinite(width) & (width > 0), width, 1.0)
-            rows.append(np.hstack([-db * self._D, self._A * xs]))
+            rows.append(np.hstack([-db * Dq, self._A * xs]))
             lo.append(b.ravel())
             hi.append(b.ravel())
             lbx[nq:] = self._layout.lower / xs
@@ -179,7 +192,7 @@ class ResolvedRate:
                      lbx=lbx, ubx=ubx)
         ok = solver.stats()["success"]
         z = np.asarray(sol["x"]).ravel()
-        dq = z[:nq] * self._D
-        efforts = z[nq:] * xs if self.with_statics else np.zeros(0)
+        dq = z[:nq] * Dq
+        efforts = z[nq:] * xs
         status = RateStatus.OK if ok else RateStatus.INFEASIBLE
         return RateStep(status, (dq / dt).reshape(q.shape), dl @ dq / dt, J @ dq / dt, efforts)

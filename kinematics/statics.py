@@ -320,12 +320,31 @@ class Statics:
                      ax[3 * k + 1] / st.bending)
         if self.gravity is None:
             return q0
-        qs = ca.SX.sym("q", self.robot.n_sections, 3)
-        res = ca.mtimes(ca.DM(self.A), ca.DM(x)) - statics_rhs(
-            self.robot, qs, self.gravity, self.payload_mass)
+        return self._continuation(x, q0 if q_guess is None else np.asarray(q_guess, float))
+
+    def _continuation(self, x: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Newton on ``A x = b_0(q) + lam (b_g(q) - b_0(q))`` (``b`` is linear in gravity),
+        raising ``lam`` from 0 to 1 in steps that halve whenever Newton fails."""
+        n = self.robot.n_sections
+        qs = ca.SX.sym("q", n, 3)
+        lam = ca.SX.sym("lam")
+        b0 = statics_rhs(self.robot, qs)
+        bg = statics_rhs(self.robot, qs, self.gravity, self.payload_mass)
+        res = ca.mtimes(ca.DM(self.A), ca.DM(x)) - (b0 + lam * (bg - b0))
         solver = ca.rootfinder("forward_statics", "newton",
-                               ca.Function("r", [ca.vec(qs)], [res]),
-                               {"error_on_fail": True, "abstol": 1e-12})
-        start = q0 if q_guess is None else np.asarray(q_guess, float)
-        sol = solver(ca.vec(ca.DM(start)))
-        return np.asarray(ca.reshape(sol, self.robot.n_sections, 3))
+                               ca.Function("r", [ca.vec(qs), lam], [res]),
+                               {"error_on_fail": False, "abstol": 1e-12, "max_iter": 50})
+        z = ca.DM(ca.vec(ca.DM(start)))
+        done, step = 0.0, 1.0
+        while done < 1.0:
+            target = min(1.0, done + step)
+            trial = solver(z, target)
+            if solver.stats()["success"] and np.all(np.isfinite(np.asarray(trial))):
+                z, done = trial, target
+                step *= 2.0
+            else:
+                step /= 2.0
+                if step < 1e-4:
+                    raise RuntimeError(f"forward statics: no equilibrium found beyond "
+                                       f"{done:.0%} of the gravity load")
+        return np.asarray(ca.reshape(z, n, 3))

@@ -454,18 +454,33 @@ class CollisionWorld:
         if not refine:
             d, i, j, p, q = min(records, key=lambda r: r[0])
             return (d, i, j, *self._assign(caps, i, p, q))
-        near = [(i, j) for d, i, j, _, _ in records if d <= margin(best[0])]
-        return min((self._exact(caps, i, j) for i, j in sorted(set(near))), key=lambda r: r[0])
+        # FCL is exact for sphere and capsule obstacles: refine only the others.
+        exact_in_fcl = (Sphere, Capsule)
+        near = sorted({(i, j) for d, i, j, _, _ in records if d <= margin(best[0])
+                       and not isinstance(self.shapes[j], exact_in_fcl)})
+        fcl_best = min((r for r in records if isinstance(self.shapes[r[2]], exact_in_fcl)),
+                       key=lambda r: r[0], default=None)
+        by_shape: dict[int, list[int]] = {}
+        for i, j in near:
+            by_shape.setdefault(j, []).append(i)
+        candidates = [self._exact(caps, np.array(idx), j) for j, idx in by_shape.items()]
+        if fcl_best is not None:
+            d, i, j, p, q = fcl_best
+            candidates.append((d, i, j, *self._assign(caps, i, p, q)))
+        return min(candidates, key=lambda r: r[0])
 
-    def _exact(self, caps: ArmCapsules, i: int, j: int
-               ) -> _Pair:
-        """Exact separation of capsule ``i`` and obstacle ``j`` (NumPy, see sdf)."""
+    def _exact(self, caps: ArmCapsules, idx: np.ndarray, j: int) -> _Pair:
+        """Nearest of capsules ``idx`` to obstacle ``j``, exactly (NumPy, see sdf): one
+        vectorised segment query for all of them."""
         shape = self.shapes[j]
-        a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
-        d, t = segment_distance(shape, a[None], b[None])
-        p = a + t[0] * (b - a)
+        a, b = caps.starts[idx], caps.ends[idx]
+        d, t = segment_distance(shape, a, b)
+        d = d - caps.radii[idx]
+        best = int(np.argmin(d))
+        i, r = int(idx[best]), float(caps.radii[idx[best]])
+        p = a[best] + t[best] * (b[best] - a[best])
         q = closest_surface_points(shape, p[None])[0]
         u = q - p
         nu = float(np.linalg.norm(u))
         p_arm = p + (r / nu) * u if nu > 0.0 else p
-        return float(d[0]) - r, i, j, p_arm, q
+        return float(d[best]), i, j, p_arm, q

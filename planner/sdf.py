@@ -135,12 +135,13 @@ _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 def golden_min(f: Callable[[np.ndarray], np.ndarray], n: int,
-               iterations: int = 80) -> tuple[np.ndarray, np.ndarray]:
+               iterations: int = 50) -> tuple[np.ndarray, np.ndarray]:
     """Minimise ``n`` convex functions of ``t in [0, 1]`` at once by golden-section search.
 
     Args:
         f: maps ``t`` ``(n,)`` to values ``(n,)`` (row ``i`` is function ``i``).
-        n: number of functions. iterations: bracket shrinks by 0.618 per iteration.
+        n: number of functions. iterations: bracket shrinks by 0.618 per iteration
+            (50: to 3.5e-11 of the interval).
 
     Returns:
         ``(t_min (n,), f_min (n,))``; the endpoints are checked too.

@@ -6,8 +6,10 @@
 # points along +x (rpy [0, 90, 0] turns the base's +z onto world +x). Sections taper
 # from 9 to 5 cm in diameter and extend by 50 % (0.28-0.42, 0.26-0.39, 0.24-0.36 m).
 # A low wall stands 0.6 m in front; the goal is behind it, 0.15 m above the ground, so
-# the arm reaches over the wall and bends down, carrying a 0.2 kg payload under gravity.
-# The start is straight at its shortest (0.30 + 0.28 + 0.26 m), 20 cm above the wall.
+# the arm reaches over the wall and bends down, carrying a 0.1 kg payload under gravity.
+# The start is straight and extended (0.38 + 0.34 + 0.29 m): held level against gravity,
+# which takes pressure (the lower chambers push harder), and every chamber pressure adds
+# axial force, so a straight arm at rest length cannot be held -- `tentacle kin` shows it.
 version: 1
 name: octarm
 robot:
@@ -21,25 +23,25 @@ robot:
         offset: 0.028
         pressure: {min: 0, max: 550000, area: 0.0008}   # Pa, m^2 (per chamber group)
       stiffness: {bending: 2.5, axial: 3000.0, rest_length: 0.30}
-      mass: 1.2
+      mass: 0.6
     - length: {min: 0.26, max: 0.39}
       diameter: 0.070
       actuation: {kind: chambers, count: 3, offset: 0.022, angle: 0,
                   pressure: {min: 0, max: 550000, area: 0.0005}}
       stiffness: {bending: 1.2, axial: 2000.0, rest_length: 0.28}
-      mass: 0.8
+      mass: 0.4
     - length: {min: 0.24, max: 0.36}
       diameter: 0.050
       actuation: {kind: chambers, count: 3, offset: 0.016, angle: 0,
                   pressure: {min: 0, max: 550000, area: 0.0003}}
       stiffness: {bending: 0.5, axial: 1500.0, rest_length: 0.26}
-      mass: 0.4
+      mass: 0.2
 start:
-  - {length: 0.30, curvature: 0, direction: 0}
-  - {length: 0.28, curvature: 0, direction: 0}
-  - {length: 0.26, curvature: 0, direction: 0}
+  - {length: 0.38, curvature: 0, direction: 0}
+  - {length: 0.34, curvature: 0, direction: 0}
+  - {length: 0.29, curvature: 0, direction: 0}
 gravity: [0, 0, -9.81]
-payload: {mass: 0.2}
+payload: {mass: 0.1}
 obstacles:
   - {name: ground, kind: box, size: [3.0, 3.0, 0.1], position: [0.8, 0, -0.05]}
   - {name: vehicle, kind: box, size: [0.5, 0.4, 0.4], position: [-0.3, 0, 0.25]}

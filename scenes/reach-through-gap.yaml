@@ -34,7 +34,7 @@ robot:
       stiffness: {bending: 0.03, axial: 300.0, rest_length: 0.20}
 start:                           # one entry per section, proximal first
   - {length: 0.20, curvature: 0.0, direction: 0}       # s [m], kappa [1/m], phi [deg]
-  - {length: 0.20, curvature: 0.0, direction: 0}
+  - {length: 0.19, curvature: 0.0, direction: 0}       # below rest: its cables hold it up
 gravity: [0, 0, -9.81]           # optional; omit for a weightless (horizontal-plane) model
 payload: {mass: 0.05}            # optional, at the tip
 obstacles:

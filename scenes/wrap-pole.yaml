@@ -10,7 +10,8 @@
 # between 1.5 and 3.5 mm from the pole's surface, and leaves 4.7 mm between the end of
 # section 3 and section 1, so the arm does not touch itself. The arm is slim (22, 22 and
 # 18 mm) so that it fits around the pole.
-# The start is straight (0.20 + 0.15 + 0.15 m), clear of the pole by more than 4 cm.
+# The start is straight (3 x 0.19 m, just below the 0.20 m rest length so that the
+# cables are taut under gravity), clear of the pole by more than 4 cm.
 version: 1
 name: wrap-pole
 robot:
@@ -28,9 +29,9 @@ robot:
       actuation: {kind: cables, count: 3, offset: 0.006, angle: 0, tension: {min: 0, max: 30}, guides: 9}
       stiffness: {bending: 0.01, axial: 200.0, rest_length: 0.20}
 start:
-  - {length: 0.20}
-  - {length: 0.15}
-  - {length: 0.15}
+  - {length: 0.19}
+  - {length: 0.19}
+  - {length: 0.19}
 obstacles:
   - {name: pole,    kind: cylinder, radius: 0.05, length: 0.40, position: [0.104, 0, 0.186], rpy: [90, 0, 0]}
   - {name: stand-a, kind: box, size: [0.04, 0.04, 0.186], position: [0.104, -0.22, 0.093]}

@@ -69,12 +69,12 @@ def pose(rpy_deg: Sequence[float], position: Sequence[float]) -> np.ndarray:
 
 
 def ref_arc(s: float, kappa: float, phi: float) -> np.ndarray:
-    """``Rz(phi) [Ry(kappa s), p_plane] Rz(-phi)``; for kappa = 0 a pure translation s e_z.
+    """``Rz(phi) [Ry(kappa s), p_plane] Rz(-phi)``; straight: a pure translation s e_z.
 
     ``p_plane = ((1 - cos t)/kappa, 0, sin t/kappa)`` is written as ``2 sin^2(t/2)/kappa``
     (the same number, without cancellation) so near-straight arcs stay accurate.
     """
-    if kappa == 0.0:
+    if kappa < 1e-100:  # straight (also subnormal curvatures, whose bend underflows)
         return trans(0.0, 0.0, s)
     t = kappa * s
     plane = homog(rot_y(t), (2.0 * math.sin(t / 2.0) ** 2 / kappa, 0.0, math.sin(t) / kappa))

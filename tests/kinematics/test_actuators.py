@@ -155,7 +155,7 @@ def test_lengths_to_arc_straight_is_exact(count, segments):
     assert np.all(lengths == lengths[0])  # straight guide holes give identical cables
     got_s, kappa, phi = actuators.lengths_to_arc(lengths, R_OFF, segments=segments, angle=0.4)
     assert kappa == 0.0 and phi == 0.0
-    assert got_s == pytest.approx(s, rel=1e-15)
+    assert got_s == pytest.approx(s, rel=1e-15, abs=0)
 
 
 @settings(max_examples=80, deadline=None)
@@ -168,8 +168,8 @@ def test_property_corrected_eq1_typed_from_doc_agrees(base, deltas, segments):
         return  # (nearly) straight: the typed formula is 0/0 there
     expected = corrected_eq1(l1, l2, l3, R_OFF, segments)
     got = actuators.lengths_to_arc([l1, l2, l3], R_OFF, segments=segments)
-    assert float(got[0]) == pytest.approx(expected[0], rel=1e-12)
-    assert float(got[1]) == pytest.approx(expected[1], rel=1e-12)
+    assert float(got[0]) == pytest.approx(expected[0], rel=1e-12, abs=0)
+    assert float(got[1]) == pytest.approx(expected[1], rel=1e-12, abs=0)
     assert abs(wrap_angle(float(got[2]) - expected[2])) < 1e-12
 
 
@@ -180,7 +180,7 @@ def test_property_four_cable_formula_typed_from_doc_agrees(base, d):
     lengths = [base + d[0], base + d[1], base - d[0], base - d[1]]
     expected = corrected_four(*lengths, R_OFF)
     got = actuators.lengths_to_arc(lengths, R_OFF)
-    assert float(got[0]) == pytest.approx(expected[0], rel=1e-14)
+    assert float(got[0]) == pytest.approx(expected[0], rel=1e-14, abs=0)
     assert float(got[1]) == pytest.approx(expected[1], rel=1e-12, abs=1e-12)
     if expected[1] > 1e-6:
         assert abs(wrap_angle(float(got[2]) - expected[2])) < 1e-12
@@ -189,8 +189,9 @@ def test_property_four_cable_formula_typed_from_doc_agrees(base, d):
 def test_four_inconsistent_lengths_use_their_mean():
     lengths = [0.2, 0.21, 0.23, 0.205]
     s, kappa, phi = actuators.lengths_to_arc(lengths, R_OFF)
-    assert s == pytest.approx(sum(lengths) / 4, rel=1e-15)
-    assert kappa == pytest.approx(2 * math.hypot(0.03, -0.005) / (R_OFF * sum(lengths)), rel=1e-14)
+    assert s == pytest.approx(sum(lengths) / 4, rel=1e-15, abs=0)
+    expected = 2 * math.hypot(0.03, -0.005) / (R_OFF * sum(lengths))
+    assert kappa == pytest.approx(expected, rel=1e-14, abs=0)
     assert phi == pytest.approx(math.atan2(-0.005, 0.03), abs=1e-14)
 
 
@@ -204,8 +205,8 @@ def test_seed_uncorrected_eq1_fails_where_the_correction_holds(phi_deg):
     s_seed, k_seed, phi_seed = seed_eq1(*lengths, n, R_OFF)
     s_fix, k_fix, phi_fix = corrected_eq1(*lengths, R_OFF, n)
     # Corrected: exact recovery.
-    assert s_fix == pytest.approx(s, rel=1e-11)
-    assert k_fix == pytest.approx(kappa, rel=1e-11)
+    assert s_fix == pytest.approx(s, rel=1e-11, abs=0)
+    assert k_fix == pytest.approx(kappa, rel=1e-11, abs=0)
     assert abs(wrap_angle(phi_fix - phi)) < 1e-11
     # Seed: the curvature is off by the extra square root (g**(1/4) instead of g**(1/2)).
     assert abs(k_seed - kappa) > 0.5 * kappa
@@ -246,8 +247,21 @@ def test_lengths_one_ulp_apart_are_almost_straight(count, segments):
     lengths = np.full(count, s)
     lengths[0] = np.nextafter(s, 0.0)
     got_s, kappa, _ = actuators.lengths_to_arc(lengths, R_OFF, segments=segments)
-    assert got_s == pytest.approx(s, rel=1e-15)
+    assert got_s == pytest.approx(s, rel=1e-15, abs=0)
     assert kappa * s < 1e-12
+
+
+@pytest.mark.parametrize("segments", [1, 2, 5])
+@pytest.mark.parametrize("y", [5e-4, 9.9e-4, 1e-3, 1.01e-3, 0.05, 0.3])
+def test_chord_arc_length_across_the_asin_series_switch(y, segments):
+    """``y = sqrt(g) / (3 n r) = sin(kappa s / 2n)``: the arc length ``s = S/3 asin(y)/y``
+    must be exact to rounding on both sides of the series switch of asin(y)/y at 1e-3."""
+    s = 0.2
+    kappa = 2 * segments * math.asin(y) / s
+    lengths = geometric_lengths(s, kappa, 0.9, segments=segments)
+    got_s, got_k, _ = actuators.lengths_to_arc(lengths, R_OFF, segments=segments)
+    assert got_s == pytest.approx(s, rel=2e-15, abs=0)
+    assert got_k == pytest.approx(kappa, rel=1e-11, abs=0)
 
 
 @pytest.mark.parametrize("angle", [0.0, math.pi / 3, -math.pi / 2])
@@ -256,7 +270,7 @@ def test_lengths_to_arc_phi_in_half_open_interval(count, angle):
     """The docstring promises ``phi`` in (-pi, pi]: bending toward -x must give +pi."""
     lengths = geometric_lengths(0.2, 0.5, math.pi, count=count, segments=4, angle=angle)
     _, kappa, phi = actuators.lengths_to_arc(lengths, R_OFF, segments=4, angle=angle)
-    assert kappa == pytest.approx(0.5, rel=1e-11)
+    assert kappa == pytest.approx(0.5, rel=1e-11, abs=0)
     assert abs(wrap_angle(float(phi) - math.pi)) < 1e-11
     assert -math.pi < phi <= math.pi
 

@@ -53,10 +53,10 @@ def test_dh_transform_is_the_documented_joint_composition(s, kappa, phi):
 def test_seed_dh_parameters(s, kappa, phi):
     t1, t2, d3, t4, t5 = dh.seed_dh_parameters(s, kappa, phi)
     assert (t1, t5) == (phi, -phi)
-    assert t2 == pytest.approx(-kappa * s / 2, rel=1e-15)
-    assert t4 == pytest.approx(-kappa * s / 2, rel=1e-15)
+    assert t2 == pytest.approx(-kappa * s / 2, rel=1e-15, abs=0)
+    assert t4 == pytest.approx(-kappa * s / 2, rel=1e-15, abs=0)
     # The chord of the arc, typed from the seed's geometry.
-    assert d3 == pytest.approx(2 * math.sin(kappa * s / 2) / kappa, rel=1e-14)
+    assert d3 == pytest.approx(2 * math.sin(kappa * s / 2) / kappa, rel=1e-14, abs=0)
 
 
 def test_straight_dh_is_exact():

@@ -35,29 +35,31 @@ def feasible(s, kappa, s_min, s_max, d, margin=0.0):
 
 
 def test_figure_10_maximum_curvature_is_one_third_at_s_20():
-    assert limits.curvature_limit(20.0, S_L, S_M, D) == pytest.approx(1 / 3, rel=1e-14)
+    assert limits.curvature_limit(20.0, S_L, S_M, D) == pytest.approx(1 / 3, rel=1e-14, abs=0)
     s = np.linspace(10.0, 30.0, 2001)
     k = limits.curvature_limit(s, S_L, S_M, D)
     assert s[np.argmax(k)] == pytest.approx(20.0, abs=1e-12)
-    assert k.max() == pytest.approx(1 / 3, rel=1e-14)
+    assert k.max() == pytest.approx(1 / 3, rel=1e-14, abs=0)
 
 
 def test_figure_10_length_limits():
     lo, hi = limits.length_limits(1 / 3, S_L, S_M, D)
-    assert lo == pytest.approx(20.0, rel=1e-14) and hi == pytest.approx(20.0, rel=1e-14)
+    assert lo == pytest.approx(20.0, rel=1e-14, abs=0)
+    assert hi == pytest.approx(20.0, rel=1e-14, abs=0)
     lo, hi = limits.length_limits(0.0, S_L, S_M, D)
     assert (lo, hi) == (10.0, 30.0)
     lo, hi = limits.length_limits(0.34, S_L, S_M, D)  # "kappa > 0.333 physically impossible"
     assert lo > hi
     lo, hi = limits.length_limits(0.2, S_L, S_M, D)
-    assert lo == pytest.approx(10 / 0.7, rel=1e-14) and hi == pytest.approx(30 / 1.3, rel=1e-14)
+    assert lo == pytest.approx(10 / 0.7, rel=1e-14, abs=0)
+    assert hi == pytest.approx(30 / 1.3, rel=1e-14, abs=0)
 
 
 @pytest.mark.parametrize("kappa", [0.05, 0.1, 0.2, 0.3, 1 / 3])
 def test_length_limits_put_a_fibre_exactly_on_its_limit(kappa):
     lo, hi = limits.length_limits(kappa, S_L, S_M, D)
-    assert fibres(float(hi), kappa, D)[0] == pytest.approx(S_M, rel=1e-14)
-    assert fibres(float(lo), kappa, D)[1] == pytest.approx(S_L, rel=1e-14)
+    assert fibres(float(hi), kappa, D)[0] == pytest.approx(S_M, rel=1e-14, abs=0)
+    assert fibres(float(lo), kappa, D)[1] == pytest.approx(S_L, rel=1e-14, abs=0)
     if hi > lo * (1 + 1e-8):  # at kappa = 1/3 the interval is the single point s = 20
         for s in (lo * (1 + 1e-9), hi * (1 - 1e-9)):
             assert feasible(s, kappa, S_L, S_M, D)
@@ -77,9 +79,9 @@ def test_curvature_limit_puts_a_fibre_exactly_on_its_limit(s):
     outer, inner = fibres(s, k, D)
     # The binding fibre is the inner one below s = 20 and the outer one above (eq. 4).
     if s < 20:
-        assert inner == pytest.approx(S_L, rel=1e-13) and outer < S_M
+        assert inner == pytest.approx(S_L, rel=1e-13, abs=0) and outer < S_M
     elif s > 20:
-        assert outer == pytest.approx(S_M, rel=1e-13) and inner > S_L
+        assert outer == pytest.approx(S_M, rel=1e-13, abs=0) and inner > S_L
     assert feasible(s, k * (1 - 1e-9), S_L, S_M, D)
     assert not feasible(s, k * (1 + 1e-9), S_L, S_M, D)
 

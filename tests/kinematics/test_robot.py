@@ -87,7 +87,7 @@ def test_example_robot_block_loads(source):
     assert (st.bending, st.axial, st.rest_length) == (0.08, 400.0, 0.2)
     assert s0.chamber.pressure == (0.0, 150000.0) and s0.chamber.area == 0.0006
     a1 = s1.actuation
-    assert a1.angle == pytest.approx(math.pi / 3, rel=1e-15) and a1.segments is None
+    assert a1.angle == pytest.approx(math.pi / 3, rel=1e-15, abs=0) and a1.segments is None
     assert a1.tension == (0.0, 40.0) and a1.length is None
     assert s1.chamber is None and s1.mass == 0.0 and s1.diameter == 0.03
     np.testing.assert_allclose(a1.angles, np.radians([150, 270, 390]), atol=1e-15)
@@ -119,9 +119,9 @@ def test_length_scale_scales_lengths_not_stiffness():
     np.testing.assert_allclose(b.T_world_base, a.T_world_base, atol=1e-15)
     for sa, sb in zip(a.sections, b.sections, strict=True):
         np.testing.assert_allclose(sb.length, sa.length, rtol=1e-15)
-        assert sb.diameter == pytest.approx(sa.diameter, rel=1e-15)
-        assert sb.actuation.offset == pytest.approx(sa.actuation.offset, rel=1e-15)
-        assert sb.stiffness.rest_length == pytest.approx(sa.stiffness.rest_length, rel=1e-15)
+        assert sb.diameter == pytest.approx(sa.diameter, rel=1e-15, abs=0)
+        assert sb.actuation.offset == pytest.approx(sa.actuation.offset, rel=1e-15, abs=0)
+        assert sb.stiffness.rest_length == pytest.approx(sa.stiffness.rest_length, rel=1e-15, abs=0)
         # Not lengths: unchanged.
         assert sb.stiffness.bending == sa.stiffness.bending
         assert sb.stiffness.axial == sa.stiffness.axial
@@ -209,6 +209,7 @@ BAD_INPUTS = [
     (_set((*S0, "diameter"), "0.04"), "robot.sections[0].diameter", "must be a number"),
     (_set((*S0, "length", "min"), True), "robot.sections[0].length.min", "must be a number"),
     (_set((*S0, "diameter"), float("nan")), "robot.sections[0].diameter", "must be finite"),
+    (_set((*S0, "diameter"), None), "robot.sections[0].diameter", ""),
     (_set((*S0, "actuation", "guides"), 7.5), "robot.sections[0].actuation.guides",
      "must be an integer"),
     (_set((*S0, "actuation", "guides"), -1), "robot.sections[0].actuation.guides", ">= 0"),
@@ -484,8 +485,8 @@ def test_limit_violations_just_inside_and_outside_eq2_and_eq3(phi_deg):
     # its inner fibre (eq. 3).
     k_outer = _outer_limit_kappa(0.25, 0.3, 0.04)
     k_inner = _inner_limit_kappa(0.12, 0.1, 0.03)
-    assert fibres(0.25, k_outer, 0.04)[0] == pytest.approx(0.3, rel=1e-14)
-    assert fibres(0.12, k_inner, 0.03)[1] == pytest.approx(0.1, rel=1e-14)
+    assert fibres(0.25, k_outer, 0.04)[0] == pytest.approx(0.3, rel=1e-14, abs=0)
+    assert fibres(0.12, k_inner, 0.03)[1] == pytest.approx(0.1, rel=1e-14, abs=0)
     assert fibres(0.25, k_outer, 0.04)[1] > 0.1 and fibres(0.12, k_inner, 0.03)[0] < 0.3
 
     def q_of(f1, f2):
@@ -526,7 +527,7 @@ def test_limit_violations_of_actuator_lengths():
     # Tighten section 2's upper limit just below its longest cable.
     block["sections"][1]["actuation"]["length"]["max"] = distal.max() - margin
     out = Robot.from_dict(block).limit_violations(q)
-    assert out == [pytest.approx(out[0])] and out[0].startswith(
+    assert len(out) == 1 and out[0].startswith(
         f"section 2 cable {int(np.argmax(distal)) + 1}: length")
     # And section 1's lower limit just above its shortest cable.
     block["sections"][1]["actuation"]["length"]["max"] = distal.max() + margin

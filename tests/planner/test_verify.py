@@ -1,0 +1,160 @@
+"""The path judge: every kind of violation, with the waypoint that has it."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from kinematics import Robot, arc_transform_xy
+from planner import load_scene, scene_from_dict
+from planner.collision import CollisionWorld
+from planner.verify import ViolationKind, verify, wrap_measures
+
+SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
+           "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
+                         "tension": {"min": 0, "max": 40}}}
+A = np.array([[0.2, 5.0, 0.0]])  # bends toward +x
+B = np.array([[0.2, 0.0, 5.0]])  # bends toward +y
+
+
+def tip(q: np.ndarray) -> np.ndarray:
+    """Tip position of one section from the base at the origin, by the arc's geometry:
+    a circle of radius 1/kappa in the plane of (kx, ky)."""
+    s, kx, ky = q[0]
+    kappa = math.hypot(kx, ky)
+    theta = kappa * s
+    r = (1 - math.cos(theta)) / kappa
+    return np.array([r * kx / kappa, r * ky / kappa, math.sin(theta) / kappa])
+
+
+def scene(obstacles, start=A, goal_q=B, section=SECTION, clearance=0.001, **extra):
+    s, kx, ky = start[0]
+    data = {
+        "version": 1,
+        "robot": {"sections": [section]},
+        "start": [{"length": float(s), "curvature": float(math.hypot(kx, ky)),
+                   "direction": float(math.degrees(math.atan2(ky, kx)))}],
+        "obstacles": obstacles,
+        "goal": {"kind": "reach", "position": tip(goal_q).tolist(), "tolerance": 1e-3},
+        "planner": {"clearance": clearance},
+    }
+    data.update(extra)
+    return scene_from_dict(data)
+
+
+def corner_box(offset: float = 0.002) -> dict:
+    """A box whose corner sits just past the tip at the middle of the A -> B motion."""
+    mid_tip = tip(0.5 * (A + B))
+    corner = mid_tip - offset
+    size = 0.1
+    return {"name": "corner", "kind": "box", "size": [size] * 3,
+            "position": (corner + size / 2).tolist()}
+
+
+def test_a_path_that_clips_a_corner_between_clear_waypoints_is_rejected():
+    sc = scene([corner_box()])
+    world = CollisionWorld.from_shapes(sc.obstacles)
+    # Both waypoints are clear of the box (their arms lie in the planes y = 0 and x = 0,
+    # the box starts beyond x, y = 0.044 m) ...
+    assert not world.in_collision(sc.robot, A) and not world.in_collision(sc.robot, B)
+    # ... but halfway the tip is inside it (the box corner is 2 mm short of the tip).
+    mid_tip = tip(0.5 * (A + B))
+    assert np.all(mid_tip > np.array(corner_box()["position"]) - 0.05)
+    result = verify(sc, np.stack([A, B]))
+    assert not result.accepted
+    kinds = {v.kind for v in result.violations}
+    assert ViolationKind.COLLISION in kinds
+    hits = [v for v in result.violations if v.kind is ViolationKind.COLLISION]
+    assert all(v.waypoint == 0 and 0.0 < v.t < 1.0 for v in hits)
+    assert any(abs(v.t - 0.5) < 0.2 for v in hits)
+    assert "corner" in hits[0].detail and "between waypoints 0 and 1" in str(hits[0])
+    # The goal (B's tip) is reached: the box (hit, and too close around the hit) is the
+    # only complaint.
+    assert kinds == {ViolationKind.COLLISION, ViolationKind.CLEARANCE}
+
+
+def test_the_same_motion_past_a_distant_box_is_accepted():
+    far = corner_box()
+    far["position"] = [0.5, 0.5, 0.5]
+    sc = scene([far])
+    result = verify(sc, np.stack([A, 0.5 * (A + B), B]))
+    assert result.accepted, result.message
+    assert result.tip_error == pytest.approx(0.0, abs=1e-12)
+    # The nearest approach is the box corner (0.45, 0.45, 0.45) to the tip region:
+    # no sample can be closer than the true distance (the capsules contain the arm).
+    corner = np.array([0.45, 0.45, 0.45])
+    ts = np.linspace(0, 1, 101)
+    true = min(np.linalg.norm(p - corner) for t in ts
+               for p in _backbone(sc.robot, A + t * (B - A))) - SECTION["diameter"] / 2
+    assert result.min_clearance <= true + 1e-9
+    assert result.proven_clearance >= 0.9 * 0.001
+
+
+def _backbone(robot: Robot, q: np.ndarray) -> np.ndarray:
+    return np.array([arc_transform_xy(f * q[0, 0], q[0, 1], q[0, 2])[:3, 3]
+                     for f in np.linspace(0, 1, 50)])
+
+
+def test_clearance_below_the_required_between_waypoints_is_reported():
+    # The box corner 8 mm (per axis) beyond the middle tip: 8 sqrt(3) - 10 = 3.9 mm from
+    # the arm's surface there, so every sample clears it, some by less than 10 mm.
+    sc = scene([corner_box(offset=-0.008)], clearance=0.01)
+    result = verify(sc, np.stack([A, B]))
+    assert not result.accepted
+    assert {v.kind for v in result.violations} == {ViolationKind.CLEARANCE}
+    assert 0.0 < result.min_clearance < 0.01
+
+
+def test_limits_are_reported_at_the_waypoint_that_breaks_them():
+    # Curvature 80 /m on a 0.2 m, 20 mm section: the outer fibre is 0.2 (1 + 0.8) > 0.35.
+    bent = np.array([[0.2, 80.0, 0.0]])
+    sc = scene([], goal_q=bent)
+    result = verify(sc, np.stack([A, A, bent]))
+    limits = [v for v in result.violations if v.kind is ViolationKind.LIMITS]
+    assert limits and any(v.waypoint == 2 and v.t == 0.0 for v in limits)
+    at_two = " ".join(v.detail for v in limits if v.waypoint == 2 and v.t == 0.0)
+    assert "outer fibre 0.36 m" in at_two and "inner fibre 0.04 m" in at_two
+    assert not any(v.waypoint == 1 and v.t == 0.0 for v in limits)
+
+
+def test_statics_violations_name_the_cable():
+    section = copy.deepcopy(SECTION)
+    section["stiffness"] = {"bending": 0.05, "axial": 300.0, "rest_length": 0.2}
+    # Curvature 5 /m needs a moment EI kappa = 0.25 N m from cables 8 mm out: about 31 N
+    # more on the +x side than elsewhere, beyond a 10 N bound.
+    section["actuation"]["tension"] = {"min": 0, "max": 10}
+    straight = np.array([[0.19, 0.0, 0.0]])
+    sc = scene([], start=straight, goal_q=A, section=section)
+    result = verify(sc, np.stack([straight, A]))
+    statics = [v for v in result.violations if v.kind is ViolationKind.STATICS]
+    assert statics and statics[-1].waypoint == 1 and statics[-1].t == 0.0
+    assert "section 1 cable" in statics[-1].detail
+    assert "above max 10 N" in statics[-1].detail or "push" in statics[-1].detail
+
+
+def test_start_shape_and_goal_violations():
+    sc = scene([])
+    wrong_start = verify(sc, np.stack([B, B]))
+    assert ViolationKind.START in {v.kind for v in wrong_start.violations}
+    bad = verify(sc, np.zeros((2, 2, 3)))
+    assert [v.kind for v in bad.violations] == [ViolationKind.SHAPE]
+    nan = verify(sc, np.full((2, 1, 3), np.nan))
+    assert [v.kind for v in nan.violations] == [ViolationKind.SHAPE]
+    short = verify(sc, np.stack([A, 0.5 * (A + B)]))
+    goal = [v for v in short.violations if v.kind is ViolationKind.GOAL]
+    assert goal and goal[0].waypoint == 1
+    assert short.tip_error == pytest.approx(np.linalg.norm(tip(0.5 * (A + B)) - tip(B)),
+                                            rel=1e-9)
+
+
+def test_wrap_measures_of_the_example_wrap():
+    """The wrap-pole scene's own recipe: sections 2-3 on a circle of radius 1/16 m about
+    the pole axis wind their total bend angle, 2 x 0.166 x 16 rad."""
+    sc = load_scene("scenes/wrap-pole.yaml")
+    q = sc.robot.config_from_polar([[0.22, 2.0, 0.0], [0.166, 16.0, 0.0], [0.166, 16.0, 0.0]])
+    angle, gap = wrap_measures(sc, q)
+    assert abs(angle) == pytest.approx(2 * 0.166 * 16, abs=math.radians(1.0))
+    assert 0.0 < gap <= 0.004
