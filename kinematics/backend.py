@@ -61,6 +61,8 @@ def matrix(rows: Sequence[Sequence[Any]]) -> Any:
     flat = [e for row in rows for e in row]
     if is_symbolic(*flat):
         return ca.vertcat(*[ca.horzcat(*row) for row in rows])
+    if all(np.ndim(e) == 0 for e in flat):  # one matrix: skip the broadcasting machinery
+        return np.array(rows, dtype=float)
     arrays = np.broadcast_arrays(*[np.asarray(e, dtype=float) for e in flat])
     shape = arrays[0].shape
     out = np.stack(arrays, axis=-1)
@@ -71,6 +73,8 @@ def vector(entries: Sequence[Any]) -> Any:
     """Assemble a vector: ``(..., N)`` for NumPy, an ``N x 1`` CasADi column for symbols."""
     if is_symbolic(*entries):
         return ca.vertcat(*entries)
+    if all(np.ndim(e) == 0 for e in entries):
+        return np.array(entries, dtype=float)
     arrays = np.broadcast_arrays(*[np.asarray(e, dtype=float) for e in entries])
     return np.stack(arrays, axis=-1)
 

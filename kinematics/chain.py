@@ -77,7 +77,8 @@ def backbone(
     ``sample_fractions(points_per_section)``.
 
     Returns:
-        ``(points, tangents)``: NumPy arrays of shape ``(..., n_sections, m, 3)`` [m], or for
+        ``(points, tangents)``: NumPy arrays of shape ``(..., n_sections, m, 3)`` [m] (views
+        of coordinate-major storage: ``np.ascontiguousarray`` them if you need to), or for
         CasADi ``q`` two ``(n_sections * m) x 3`` matrices, rows section-major.
     """
     sigma = sample_fractions(points_per_section)
@@ -117,7 +118,7 @@ def _backbone_numpy(
     C1 = 1.0 - (u * u + v * v) / (steps * steps) * b1
     F1 = b1 / (steps * steps)
     G1 = a1 / steps
-    # Recur with the sample axis first (contiguous slices), then move it into place.
+    # Recur with the sample axis first: each step works on contiguous slices.
     C, F, G = np.empty((m, *s.shape)), np.empty((m, *s.shape)), np.empty((m, *s.shape))
     C[0], F[0], G[0] = 1.0, 0.0, 0.0
     C[1], F[1], G[1] = C1, F1, G1
@@ -127,13 +128,18 @@ def _backbone_numpy(
         F[j + 1] = two_f1 + two_c1 * F[j] - F[j - 1]
         G[j + 1] = two_c1 * G[j] - G[j - 1]
     base = np.stack(frames[:-1], axis=-3)  # (..., n, 4, 4): frame at each section's base
-    sF, sG = s * F, s * G  # (m, ..., n)
-    batch = s.shape
-    points = np.empty((*batch, m, 3))
-    tangents = np.empty((*batch, m, 3))
-    for i in range(3):  # one coordinate at a time, sample axis first: contiguous arithmetic
+    # Coordinate-major storage (3, m, ..., n): every operation is contiguous and in place;
+    # the results are returned as (..., n, m, 3) views of it (no interleaving copy).
+    points = np.empty((3, *F.shape))
+    tangents = np.empty((3, *F.shape))
+    tmp = np.empty(F.shape)
+    for i in range(3):
         bend = u * base[..., i, 0] + v * base[..., i, 1]
-        z_axis = base[..., i, 2]
-        points[..., i] = np.moveaxis(base[..., i, 3] + sF * bend + sG * z_axis, 0, -1)
-        tangents[..., i] = np.moveaxis(G * bend + C * z_axis, 0, -1)
-    return points, tangents
+        z_axis = np.ascontiguousarray(base[..., i, 2])
+        np.multiply(F, s * bend, out=points[i])
+        points[i] += np.multiply(G, s * z_axis, out=tmp)
+        points[i] += np.ascontiguousarray(base[..., i, 3])
+        np.multiply(G, bend, out=tangents[i])
+        tangents[i] += np.multiply(C, z_axis, out=tmp)
+    order = (*range(2, points.ndim), 1, 0)
+    return points.transpose(order), tangents.transpose(order)

@@ -42,7 +42,9 @@ class Actuation:
     ``angle`` [rad]; ``segments`` straight cable segments (guides + 1) or None (continuous).
 
     Cables carry ``tension`` bounds [N]; chambers ``pressure`` bounds [Pa] and ``area``
-    [m^2]. ``length`` [m] optionally bounds each actuator's length.
+    [m^2]. ``length`` [m] optionally bounds each actuator's length. ``speed`` [m/s]
+    optionally bounds how fast each actuator's length may change (used to time a path,
+    :func:`planner.output.time_parameterise`); None means the consumer's default.
     """
 
     kind: ActuationKind
@@ -54,6 +56,7 @@ class Actuation:
     pressure: tuple[float, float] | None = None
     area: float | None = None
     length: tuple[float, float] | None = None
+    speed: float | None = None
 
     @property
     def angles(self) -> np.ndarray:
@@ -308,7 +311,8 @@ class Robot:
 
 
 _SECTION_KEYS = ("length", "diameter", "actuation", "stiffness", "pressure", "mass")
-_ACTUATION_KEYS = ("kind", "count", "offset", "angle", "guides", "tension", "pressure", "length")
+_ACTUATION_KEYS = ("kind", "count", "offset", "angle", "guides", "tension", "pressure", "length",
+                   "speed")
 _PRESSURE_KEYS = ("min", "max", "area")
 
 
@@ -361,6 +365,7 @@ def _read_actuation(a: Reader, length_scale: float, diameter: float) -> Actuatio
     angle = float(np.deg2rad(a.number("angle", 0.0)))
     guides = a.integer("guides", None, minimum=0)
     length = read_interval(a, "length", scale=length_scale, positive=True, required=False)
+    speed = a.number("speed", None, positive=True, scale=length_scale)  # length unit per s
     tension = pressure = area = None
     if kind is ActuationKind.CABLES:
         tension = read_interval(a, "tension", nonnegative=True, strict=False)
@@ -370,4 +375,4 @@ def _read_actuation(a: Reader, length_scale: float, diameter: float) -> Actuatio
     a.done()
     return Actuation(kind=kind, count=count, offset=offset, angle=angle,
                      segments=None if guides is None else guides + 1, tension=tension,
-                     pressure=pressure, area=area, length=length)
+                     pressure=pressure, area=area, length=length, speed=speed)
