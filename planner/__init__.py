@@ -1,15 +1,25 @@
 """tentacle-planner: optimisation-based whole-arm motion planning for continuum robots.
 
-The public API: scenes (:func:`load_scene`, :func:`scene_from_dict`) and the collision
-world the plans are judged by. Example::
+The public API: scenes (:func:`load_scene`, :func:`scene_from_dict`), the planner
+(:func:`plan` -> :class:`PlanResult`), the independent judge (:func:`verify`) and the
+collision world the plans are judged by. Example::
 
     >>> import planner
-    >>> scene = planner.load_scene("scenes/air-octor.yaml")      # doctest: +SKIP
-    >>> scene.robot.n_sections                                     # doctest: +SKIP
-    2
+    >>> scene = planner.load_scene("scenes/octarm.yaml")          # doctest: +SKIP
+    >>> result = planner.plan(scene, seed=0)                       # doctest: +SKIP
+    >>> result.success, result.status.name                         # doctest: +SKIP
+    (True, 'SOLVED')
+    >>> planner.verify(scene, result.path).accepted                # doctest: +SKIP
+    True
+
+Units are SI (metres, radians, newtons, pascals); a path is an array of shape
+``(K, n_sections, 3)`` of configurations ``(s, kx, ky)``.
 """
 
 from planner.collision import Clearance, CollisionCheck, CollisionWorld
+from planner.nlp import PlannerWorkspace
+from planner.plan import plan
+from planner.result import PlanResult, PlanStatus
 from planner.scene import (
     PlannerOptions,
     ReachGoal,
@@ -19,6 +29,7 @@ from planner.scene import (
     load_scene,
     scene_from_dict,
 )
+from planner.verify import Verification, VerifyOptions, Violation, ViolationKind, verify
 
 __version__ = "0.1.0"
 
@@ -26,12 +37,21 @@ __all__ = [
     "Clearance",
     "CollisionCheck",
     "CollisionWorld",
+    "PlanResult",
+    "PlanStatus",
     "PlannerOptions",
+    "PlannerWorkspace",
     "ReachGoal",
     "Scene",
     "SceneError",
+    "Verification",
+    "VerifyOptions",
+    "Violation",
+    "ViolationKind",
     "WrapGoal",
     "__version__",
     "load_scene",
+    "plan",
     "scene_from_dict",
+    "verify",
 ]

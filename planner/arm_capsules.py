@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kinematics.arc import arc_transform_xy
+from kinematics.arc import bend_coefficients
 from kinematics.robot import Robot
 
 logger = logging.getLogger(__name__)
@@ -82,6 +82,16 @@ def chords_for_tolerance(s: float, kappa: float, tolerance: float,
         logger.warning("section needs more than %d chords for tolerance %.3g m; sagitta is "
                        "%.3g m", max_chords, tolerance, float(sagitta(kappa, s / n)))
     return n
+
+
+def _arc_points(s: np.ndarray, kx: float, ky: float) -> np.ndarray:
+    """``(len(s), 3)`` positions of an arc's points at arc lengths ``s`` [m] in its base
+    frame: the translation column of :func:`kinematics.arc.arc_transform_xy`, computed with
+    the same operations (so the same values) without assembling the transforms."""
+    u = s * kx
+    v = s * ky
+    a, b = bend_coefficients(u * u + v * v)
+    return np.stack([s * b * u, s * b * v, s * a], axis=-1)
 
 
 def _frame_along(u: np.ndarray) -> np.ndarray:
@@ -219,9 +229,8 @@ def arm_capsules(robot: Robot, q: np.ndarray, tolerance: float = DEFAULT_TOLERAN
         kappa = math.hypot(kx, ky)
         n = chords_for_tolerance(s, kappa, tolerance, max_chords)
         sig = float(sagitta(kappa, s / n))
-        T_local = arc_transform_xy(np.linspace(0.0, 1.0, n + 1) * s, kx, ky)  # (n+1, 4, 4)
         T = frames[k]
-        pts = T_local[:, :3, 3] @ T[:3, :3].T + T[:3, 3]
+        pts = _arc_points(np.linspace(0.0, 1.0, n + 1) * s, kx, ky) @ T[:3, :3].T + T[:3, 3]
         starts.append(pts[:-1])
         ends.append(pts[1:])
         radii.append(np.full(n, sec.diameter / 2.0 + sig))

@@ -6,12 +6,16 @@ Subcommands:
     ``tentacle schema``          print the JSON Schema of the scene format.
     ``tentacle kin SCENE``       one configuration of the scene's robot as JSON: arcs, tip
                                  pose, actuator lengths, holding efforts.
+    ``tentacle plan SCENE``      plan a path; a summary on stderr (or ``--json``: one JSON
+                                 document on stdout), ``-o FILE`` writes the timed
+                                 trajectory (.json, .csv, .npz; see planner.output).
 
 Exit codes:
     0    success (every scene valid, plan found, ...)
     1    no plan found
     2    usage error (bad command line; argparse's own code)
-    3    invalid input (a scene file that is missing, unreadable or invalid)
+    3    invalid input (a scene file that is missing, unreadable or invalid; an output
+         file with an unknown extension or in a folder that does not exist)
     4    internal error (a bug: please report it; ``--debug`` shows the traceback)
     130  interrupted (Ctrl-C)
 
@@ -23,18 +27,27 @@ kin) to :data:`_SUBCOMMANDS`.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import json
 import logging
+import math
+import os
 import sys
+import time
 import traceback
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from importlib import metadata
-from typing import TextIO
+from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 import yaml
 
 from planner.scene import Scene, SceneError, load_scene
+
+if TYPE_CHECKING:
+    from planner.result import PlanResult
 
 EXIT_OK = 0
 EXIT_NO_PLAN = 1
@@ -158,9 +171,170 @@ def _cmd_kin(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return EXIT_OK
 
 
+# ---- plan ----
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
+    return value
+
+
+def _add_plan(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "plan", help="plan a path for a scene",
+        description="Plan a collision-free path from the scene's start to its goal. Prints a "
+        "summary (status, time, path length, minimum clearance, minimum tension, winning "
+        "seed) to stderr, or with --json the whole result as one JSON document on stdout. "
+        "Nothing else is ever written to stdout: the solvers' own output goes to stderr. "
+        "Exit 0 when a verified path was found, 1 when none was, 3 for invalid input.")
+    p.add_argument("scene", metavar="SCENE", help="scene YAML file")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the timed trajectory; the format follows the extension: "
+                   ".json, .csv or .npz (written also when no plan was found)")
+    p.add_argument("--seed", type=_nonnegative_int, metavar="N",
+                   help="random seed of the initial guesses (default: the scene's "
+                   "planner.seed)")
+    p.add_argument("--time-limit", type=_positive_seconds, metavar="S",
+                   help="wall-clock limit of the whole plan [s] (default: the scene's "
+                   "planner.time_limit)")
+    p.add_argument("--json", action="store_true",
+                   help="print the result as one JSON document on stdout")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no summary: errors only (the exit code tells the outcome)")
+    p.set_defaults(func=_cmd_plan)
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr() -> Iterator[None]:
+    """Send everything written to stdout -- by Python or by C libraries such as IPOPT and
+    OMPL -- to stderr until exit, so stdout carries only what the command prints.
+
+    File descriptor 1 is pointed at descriptor 2 (``os.dup2``) and ``sys.stdout`` at
+    ``sys.stderr``; on exit both are flushed (C stdio too) and restored.
+    """
+    _flush_all()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no stdout at all: nothing to protect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        _flush_all()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _flush_all() -> None:
+    """Flush Python's standard streams and every C stdio buffer."""
+    for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
+        with contextlib.suppress(Exception):
+            if stream is not None:
+                stream.flush()
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+
+
+def _tip_path_length(result: PlanResult) -> float:
+    import numpy as np
+
+    tips = np.asarray(result.tip_positions, dtype=float).reshape(-1, 3)
+    return float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum()) if len(tips) else 0.0
+
+
+def plan_summary(scene: Scene, result: PlanResult, seconds: float,
+                 duration: float | None = None) -> list[str]:
+    """The human summary of ``tentacle plan``: one line per item."""
+
+    def num(value: float | None, unit: str) -> str:
+        return "n/a" if value is None or not math.isfinite(value) else f"{value:.4g} {unit}"
+
+    k = len(result.path)
+    status, message = result.status.name.lower(), result.message or result.status.message
+    if not message.startswith(status):
+        message = f"{status}: {message}"
+    lines = [f"{scene.name}: {message}",
+             f"  time            {seconds:.2f} s"]
+    if k:
+        lines.append(f"  path            {k} waypoints, tip travels "
+                     f"{num(_tip_path_length(result), 'm')}"
+                     + ("" if duration is None else f", {duration:.3g} s at actuator speed"))
+    lines += [f"  min clearance   {num(result.min_clearance, 'm')}",
+              f"  min tension     {num(result.min_tension, 'N')}",
+              f"  seed            {result.seed or 'n/a'}"]
+    if result.tip_error is not None:
+        lines.append(f"  tip error       {num(result.tip_error, 'm')}")
+    if result.wrap_angle is not None:
+        lines.append(f"  wrap angle      {math.degrees(result.wrap_angle):.4g} deg")
+    return lines
+
+
+def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from planner import output
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        print(exc, file=err)
+        return EXIT_INVALID_INPUT
+    if args.output is not None:  # fail before a long plan, not after it
+        try:
+            output.output_format(args.output)
+        except output.OutputFormatError as exc:
+            print(f"tentacle plan: -o {exc}", file=err)
+            return EXIT_INVALID_INPUT
+        folder = Path(args.output).parent
+        if not folder.is_dir():
+            print(f"tentacle plan: -o {args.output}: folder {folder} does not exist", file=err)
+            return EXIT_INVALID_INPUT
+
+    from planner.plan import plan
+
+    began = time.perf_counter()
+    with _stdout_to_stderr():
+        result = plan(scene, seed=args.seed, time_limit=args.time_limit)
+    seconds = result.timings.get("total", time.perf_counter() - began)
+
+    if args.output is not None:
+        try:
+            output.write_result(args.output, result, scene)
+        except OSError as exc:
+            print(f"tentacle plan: -o {args.output}: cannot write: {exc.strerror or exc}",
+                  file=err)
+            return EXIT_INVALID_INPUT
+    doc = output.result_document(result, scene)
+    if args.json:
+        if args.output is not None:
+            doc["output"] = str(args.output)
+        print(json.dumps(doc, allow_nan=False), file=out)
+        out.flush()
+    elif not args.quiet:
+        for line in plan_summary(scene, result, seconds, doc["duration"]):
+            print(line, file=err)
+        if args.output is not None:
+            print(f"  wrote           {args.output}", file=err)
+    return EXIT_OK if result.success else EXIT_NO_PLAN
+
+
 # ---- the command ----
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _add_check, _add_schema, _add_kin)
+    _add_check, _add_schema, _add_kin, _add_plan)
 
 
 def _version() -> str:

@@ -57,13 +57,25 @@ from planner.sdf import (
     golden_min,
     inside_mesh,
     segment_distance,
+    signed_distance,
     to_local,
 )
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["Clearance", "CollisionCheck", "CollisionWorld", "Overlap", "OverlapKind",
-           "fcl_geometry", "fcl_transform"]
+__all__ = [
+    "AXIS_SAMPLE_SPACING",
+    "ArmObjects",
+    "Clearance",
+    "CollisionCheck",
+    "CollisionWorld",
+    "LazyClearance",
+    "Overlap",
+    "OverlapKind",
+    "fcl_geometry",
+    "fcl_transform",
+    "refine_window",
+]
 
 
 # ---- results ----
@@ -222,6 +234,38 @@ class _Arm:
         self.manager.registerObjects(self.objects)
         self.manager.setup()
 
+    def update(self, caps: ArmCapsules) -> None:
+        """Move and resize the capsules in place to ``caps`` (same number of capsules):
+        geometry, local and world AABBs, then the broad-phase tree are refitted."""
+        for g, o, r, lz, R, c in zip(self.geoms, self.objects, caps.radii, caps.lengths,
+                                     caps.rotations, caps.centers, strict=True):
+            g.radius = float(r)
+            g.lz = float(lz)
+            g.computeLocalAABB()
+            o.setTransform(fcl.Transform(R, c))  # recomputes the world AABB
+        self.manager.update()
+
+
+class ArmObjects:
+    """Reusable FCL objects of the arm's capsule chain, for many queries in a row.
+
+    :meth:`load` updates the capsules' sizes and poses in place (and refits the broad
+    phase) when the chain has as many capsules as before, and rebuilds them otherwise. Every
+    query answers exactly as with freshly built objects: the pairs FCL reports and their
+    distances do not depend on the tree's history (a pair within the pruning bound is
+    never pruned). Holds FCL state: one per process, not thread-safe.
+    """
+
+    def __init__(self) -> None:
+        self._arm: _Arm | None = None
+
+    def load(self, caps: ArmCapsules) -> _Arm:
+        if self._arm is None or len(self._arm.geoms) != caps.n_capsules:
+            self._arm = _Arm(caps)
+        else:
+            self._arm.update(caps)
+        return self._arm
+
 
 def _axis_distance(caps: ArmCapsules, i: int, p: np.ndarray) -> float:
     """Distance [m] from point ``p`` to capsule ``i``'s axis segment."""
@@ -230,6 +274,101 @@ def _axis_distance(caps: ArmCapsules, i: int, p: np.ndarray) -> float:
     dd = float(d @ d)
     t = 0.0 if dd == 0.0 else min(1.0, max(0.0, float((p - a) @ d) / dd))
     return float(np.linalg.norm(p - (a + t * d)))
+
+
+#: FCL is exact for these obstacle types (capsule pairs): never re-evaluated.
+_EXACT_IN_FCL = (Sphere, Capsule)
+
+
+def refine_window(d: float) -> float:
+    """``max(1e-3, 1 % |d|)`` [m]: the pairs within this of FCL's best distance ``d`` are
+    re-evaluated exactly; it also bounds how far the refined answer is from ``d``."""
+    return max(1e-3, 0.01 * abs(d))
+
+
+#: Axis sample spacing [m] of the lower bound of a box or cylinder pair
+#: (:meth:`CollisionWorld.lazy_clearance`); the bound is within half of it of the exact
+#: distance, usually far closer.
+AXIS_SAMPLE_SPACING = 2e-4
+#: Most samples along one capsule axis for that bound.
+_MAX_AXIS_SAMPLES = 4097
+
+
+class LazyClearance:
+    """A clearance whose exact refinement is deferred (:meth:`CollisionWorld.lazy_clearance`).
+
+    ``lower`` [m] is a lower bound on the refined distance; :meth:`exact` computes (once)
+    and returns the refined :class:`Clearance`, the same as ``capsule_clearance``.
+    """
+
+    __slots__ = ("_compute", "_exact", "lower")
+
+    def __init__(self, lower: float, compute) -> None:
+        self.lower = float(lower)
+        self._compute, self._exact = compute, None
+
+    @classmethod
+    def final(cls, clearance: Clearance) -> LazyClearance:
+        lazy = cls(clearance.distance, None)
+        lazy._exact = clearance
+        return lazy
+
+    @property
+    def resolved(self) -> bool:
+        return self._exact is not None
+
+    def exact(self) -> Clearance:
+        if self._exact is None:
+            self._exact = self._compute()
+            self._compute = None
+            self.lower = self._exact.distance
+        return self._exact
+
+
+def _sampled_lower_bound(shape: Shape, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> float:
+    """Lower bound [m] on ``min_k (min_t f_k(t) - r_k)``, ``f_k(t) = sd(a_k + t (b_k - a_k))``
+    for a box or cylinder ``shape`` (``sd``: :func:`planner.sdf.signed_distance`).
+
+    ``f_k`` is sampled at spacing ``h <= AXIS_SAMPLE_SPACING``. Between two samples it lies
+    above four lines: the Lipschitz cones of both samples (``sd`` is 1-Lipschitz, so
+    ``|f_k'| <= |b_k - a_k|``) and, ``sd`` of a convex solid being convex, the extensions of
+    the neighbouring secants. The smallest value of their upper envelope on the interval
+    (at an end or where two lines cross) bounds ``f_k`` there from below, so the result is
+    rigorous, and at most ``h / 2`` below the exact value (the cones alone give that).
+    """
+    length = np.linalg.norm(b - a, axis=1)
+    m = int(min(_MAX_AXIS_SAMPLES,
+                max(3, math.ceil(float(length.max()) / AXIS_SAMPLE_SPACING) + 1)))
+    t = np.linspace(0.0, 1.0, m)
+    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+    f = signed_distance(shape, pts.reshape(-1, 3)).reshape(a.shape[0], m)
+    h = t[1]  # in t: every interval [t_k, t_k + h], local coordinate u in [0, h]
+    # f_k is convex: its minimum lies within one spacing of its smallest sample. Bound the
+    # intervals around that sample (one more on each side, against rounding in the argmin).
+    k = np.clip(f.argmin(axis=1)[:, None] + np.arange(-2, 2)[None], 0, m - 2)  # (K, 4)
+
+    rows = np.arange(f.shape[0])[:, None]
+
+    def at(j: np.ndarray) -> np.ndarray:
+        return f[rows, np.clip(j, 0, m - 1)]
+
+    f0, f1 = at(k), at(k + 1)
+    lip = np.broadcast_to(length[:, None], k.shape)
+    # Lines as (value at u = 0, slope): the cones of both samples, the secant of the
+    # interval before extended forward and of the interval after extended backward (a
+    # cone where there is no such interval).
+    s_left = np.where(k >= 1, (f0 - at(k - 1)) / h, -lip)
+    s_right = np.where(k + 2 <= m - 1, (at(k + 2) - f1) / h, lip)
+    c = np.stack([f0, f1 - lip * h, f0, f1 - s_right * h])  # (4, K, 4)
+    g = np.stack([-lip, lip, s_left, s_right])
+    i, j = np.triu_indices(4, 1)
+    ds = g[i] - g[j]
+    cross = np.divide(c[j] - c[i], ds, out=np.zeros(ds.shape), where=ds != 0.0)
+    u = np.concatenate([np.zeros((1, *k.shape)), np.full((1, *k.shape), h),
+                        np.clip(cross, 0.0, h)])  # (8, K, 4): ends and crossings
+    envelope = (c[None] + g[None] * u[:, None]).max(axis=1)  # (8, K, 4)
+    low = envelope.min(axis=(0, 2)) - r
+    return float(low.min()) - 1e-12 * (1.0 + float(np.abs(f).max()))  # rounding guard
 
 
 # ---- the world ----
@@ -307,7 +446,8 @@ class CollisionWorld:
                                     for i, j, kind in overlaps), caps.max_inflation)
 
     def capsule_clearance(self, caps: ArmCapsules, *, refine: bool = True,
-                          mesh_depth_spacing: float | None = None) -> Clearance:
+                          mesh_depth_spacing: float | None = None,
+                          arm: ArmObjects | None = None) -> Clearance:
         """Smallest signed distance between the capsules and the world.
 
         Args:
@@ -315,22 +455,83 @@ class CollisionWorld:
             refine: re-evaluate near-minimal separated pairs exactly (see module notes).
             mesh_depth_spacing: axis sample spacing [m] for mesh penetration depth;
                 default ``caps.tolerance``.
+            arm: reusable FCL objects for the chain (same answer, no rebuild per call).
+        """
+        if not refine:
+            if not self.shapes or caps.n_capsules == 0:
+                return self._empty(caps)
+            fcl_arm = _Arm(caps) if arm is None else arm.load(caps)
+            check = self._collisions(caps, fcl_arm)
+            if check:
+                return self._deepest(caps, fcl_arm, check, mesh_depth_spacing)
+            return self._as_clearance(caps, self._separation(caps, fcl_arm, False))
+        return self.lazy_clearance(caps, mesh_depth_spacing=mesh_depth_spacing,
+                                   arm=arm).exact()
+
+    def lazy_clearance(self, caps: ArmCapsules, *, mesh_depth_spacing: float | None = None,
+                       arm: ArmObjects | None = None) -> LazyClearance:
+        """:meth:`capsule_clearance` (refined) with the exact re-evaluation deferred.
+
+        Runs FCL's broad and narrow phase now; overlaps (penetration depth) and worlds
+        whose near pairs are all exact in FCL are final at once. Otherwise the refined
+        answer is computed on the first :meth:`LazyClearance.exact` (it equals
+        ``capsule_clearance(caps)``) and ``lower`` bounds it from below: FCL's distances of
+        sphere and capsule pairs (exact), for each near box or cylinder pair the smallest
+        the sampled bound of :func:`_sampled_lower_bound` (rigorous: the signed distance is
+        convex and 1-Lipschitz), and for near mesh pairs
+        FCL's distance minus :func:`refine_window` (FCL's capsule-mesh error, ~1e-5 m, is far
+        inside it). So ``lower`` is within ``AXIS_SAMPLE_SPACING / 2`` of the exact value
+        when no mesh is near.
         """
         if not self.shapes or caps.n_capsules == 0:
-            nan = np.full(3, np.nan)
-            return _clearance(math.inf, None, None, None, nan, nan, caps.max_inflation)
-        arm = _Arm(caps)
-        check = self._collisions(caps, arm)
+            return LazyClearance.final(self._empty(caps))
+        fcl_arm = _Arm(caps) if arm is None else arm.load(caps)
+        check = self._collisions(caps, fcl_arm)
         if check:
-            spacing = caps.tolerance if mesh_depth_spacing is None else mesh_depth_spacing
-            best = min((self._penetration(caps, arm, o.capsule, self._by_name[o.obstacle],
-                                          spacing) for o in check.overlaps),
-                       key=lambda r: r[0])
-        else:
-            best = self._separation(caps, arm, refine)
+            return LazyClearance.final(self._deepest(caps, fcl_arm, check, mesh_depth_spacing))
+        records = self._distance_records(fcl_arm, True)
+        near = self._near_pairs(records)
+        if not near:  # the refinement would keep FCL's (exact) best
+            return LazyClearance.final(self._as_clearance(caps, self._refine(caps, records)))
+        return LazyClearance(self._lower_bound(caps, records, near),
+                             lambda: self._as_clearance(caps, self._refine(caps, records)))
+
+    def _lower_bound(self, caps: ArmCapsules, records: list[_Pair],
+                     near: list[tuple[int, int]]) -> float:
+        """Lower bound on what :meth:`_refine` returns: FCL's exact pairs as they are,
+        sampled bounds for boxes and cylinders, FCL's mesh distances minus the window."""
+        lows = [r[0] for r in records if isinstance(self.shapes[r[2]], _EXACT_IN_FCL)]
+        best = min(r[0] for r in records)
+        fcl_d = {(i, j): d for d, i, j, _, _ in records}
+        by_shape: dict[int, list[int]] = {}
+        for i, j in near:
+            by_shape.setdefault(j, []).append(i)
+        for j, idx in by_shape.items():
+            shape = self.shapes[j]
+            if isinstance(shape, Box | Cylinder):
+                ix = np.array(idx)
+                lows.append(_sampled_lower_bound(shape, caps.starts[ix], caps.ends[ix],
+                                                 caps.radii[ix]))
+            else:  # meshes: FCL's error (~1e-5 m) is far inside the window
+                lows.append(min(fcl_d[i, j] for i in idx) - refine_window(best))
+        return min(lows)
+
+    def _empty(self, caps: ArmCapsules) -> Clearance:
+        nan = np.full(3, np.nan)
+        return _clearance(math.inf, None, None, None, nan, nan, caps.max_inflation)
+
+    def _as_clearance(self, caps: ArmCapsules, best: _Pair) -> Clearance:
         d, i, j, p_arm, p_obs = best
         return _clearance(d, self.shapes[j].name, int(caps.sections[i]), i, p_arm, p_obs,
                           caps.max_inflation)
+
+    def _deepest(self, caps: ArmCapsules, arm: _Arm, check: CollisionCheck,
+                 mesh_depth_spacing: float | None) -> Clearance:
+        spacing = caps.tolerance if mesh_depth_spacing is None else mesh_depth_spacing
+        best = min((self._penetration(caps, arm, o.capsule, self._by_name[o.obstacle],
+                                      spacing) for o in check.overlaps),
+                   key=lambda r: r[0])
+        return self._as_clearance(caps, best)
 
     # ---- internals ----
     def _pair_of(self, g1: object, g2: object, arm: _Arm) -> tuple[int, int]:
@@ -427,13 +628,22 @@ class CollisionWorld:
     def _separation(self, caps: ArmCapsules, arm: _Arm, refine: bool
                     ) -> _Pair:
         """Nearest separated pair: FCL broad phase + distances, optionally refined."""
+        records = self._distance_records(arm, refine)
+        if not refine:
+            d, i, j, p, q = min(records, key=lambda r: r[0])
+            return (d, i, j, *self._assign(caps, i, p, q))
+        return self._refine(caps, records)
+
+    def _distance_records(self, arm: _Arm, refine: bool) -> list[_Pair]:
+        """Every (capsule, obstacle) pair FCL's broad phase does not prune, with FCL's
+        distance and witnesses; with ``refine`` pruning keeps the near-pair window."""
         request = fcl.DistanceRequest(enable_nearest_points=True)
         records: list[_Pair] = []
         best = [math.inf]
         errors: list[BaseException] = []
 
         def margin(d: float) -> float:
-            return d + max(1e-3, 0.01 * abs(d)) if refine else d
+            return d + refine_window(d) if refine else d
 
         def callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject,
                      _data: object) -> tuple[bool, float]:
@@ -451,14 +661,19 @@ class CollisionWorld:
         self._manager.distance(arm.manager, None, callback)
         if errors:
             raise errors[0]
-        if not refine:
-            d, i, j, p, q = min(records, key=lambda r: r[0])
-            return (d, i, j, *self._assign(caps, i, p, q))
-        # FCL is exact for sphere and capsule obstacles: refine only the others.
-        exact_in_fcl = (Sphere, Capsule)
-        near = sorted({(i, j) for d, i, j, _, _ in records if d <= margin(best[0])
-                       and not isinstance(self.shapes[j], exact_in_fcl)})
-        fcl_best = min((r for r in records if isinstance(self.shapes[r[2]], exact_in_fcl)),
+        return records
+
+    def _near_pairs(self, records: list[_Pair]) -> list[tuple[int, int]]:
+        """Pairs to re-evaluate exactly: within the window of the best, not exact in FCL."""
+        best = min(r[0] for r in records)
+        limit = best + refine_window(best)
+        return sorted({(i, j) for d, i, j, _, _ in records if d <= limit
+                       and not isinstance(self.shapes[j], _EXACT_IN_FCL)})
+
+    def _refine(self, caps: ArmCapsules, records: list[_Pair]) -> _Pair:
+        """The nearest pair after re-evaluating the near ones exactly."""
+        near = self._near_pairs(records)
+        fcl_best = min((r for r in records if isinstance(self.shapes[r[2]], _EXACT_IN_FCL)),
                        key=lambda r: r[0], default=None)
         by_shape: dict[int, list[int]] = {}
         for i, j in near:

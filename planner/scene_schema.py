@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from planner import scene as sc
+from planner.output import DEFAULT_SPEED
 from planner.scene_mesh import MAX_MESH_BYTES, MAX_MESH_FACES
 
 _NUMBER = {"type": "number"}
@@ -74,6 +75,11 @@ def _actuation() -> dict[str, Any]:
             "pressure": _pressure("chambers only: each chamber's pressure bounds"),
             "length": _interval(_POSITIVE, "optional per-actuator length limits, lengths; "
                                 "the loader requires max > min"),
+            "speed": _d(_POSITIVE, "optional: the fastest any actuator of this section (and "
+                        "its central chamber) may change length, a length per second (scaled "
+                        "by units.length: cm/s in a cm scene); times the trajectory outputs "
+                        "of tentacle plan so that a controller can replay them; default "
+                        f"{DEFAULT_SPEED} m/s whatever the units"),
         },
         ("kind", "count", "offset"),
         "how the section is driven",

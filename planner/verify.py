@@ -16,6 +16,27 @@ motion (zero penetration of a wrapped object by its wrapping sections).
 
 Limits (material eqs. 2-4, actuator lengths) and statics (efforts in range, cables only
 pull) are checked at every sample of that same resolution: waypoints and sub-samples.
+
+Evaluation (same verdict, violations, samples and clearances as evaluating everything
+exactly at every sample, only cheaper):
+
+- One set of FCL arm objects is reused (resized and moved in place, see
+  :class:`planner.collision.ArmObjects`).
+- The exact re-evaluation of FCL's near box/cylinder/mesh pairs is deferred
+  (:meth:`planner.collision.CollisionWorld.lazy_clearance`): each sample first carries a
+  rigorous lower bound on its refined distance. Every decision (a violation at the sample,
+  an interval proven or bisected) is taken on the bound when the bound already settles it
+  -- then the exact value settles it the same way -- and on the exact value otherwise;
+  ``min_clearance`` and ``proven_clearance`` refine only the samples whose bound does not
+  rule them out of the minimum.
+- Limits are screened vectorised over all samples (with a guard band); the per-sample
+  check runs where the screen cannot rule a violation out.
+- Statics: when the statics matrix ``A`` is square and well conditioned the efforts are
+  unique, ``x = A^-1 b(q)`` (``b`` evaluated for all samples at once), and a sample is held
+  iff ``x`` is in range: decided in closed form outside a guard band around the bounds
+  (covering the LP's tolerances), by :meth:`kinematics.Statics.min_efforts` inside it and
+  whenever ``A`` is not square. Infeasible samples report the violations of that ``x``,
+  which is the LP's closest solution.
 """
 
 from __future__ import annotations
@@ -29,8 +50,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinematics import Statics
+from kinematics.statics import StaticsStatus
 from planner.arm_capsules import ArmCapsules, arm_capsules
-from planner.collision import CollisionWorld
+from planner.collision import ArmObjects, CollisionWorld, LazyClearance
 from planner.motion import displacement_bound
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
@@ -119,7 +141,7 @@ class Verification:
 
 @dataclass
 class _Judge:
-    """Per-call workspace: FCL worlds and the statics solver built from the scene."""
+    """Per-call workspace: FCL worlds, reusable arm objects and the statics solver."""
 
     scene: Scene
     options: VerifyOptions
@@ -137,6 +159,9 @@ class _Judge:
                         if wrap_name else None)
         self.wrap_sections = (tuple(k - 1 for k in goal.sections)
                               if isinstance(goal, WrapGoal) else ())
+        self.others = tuple(k for k in range(self.scene.robot.n_sections)
+                            if k not in self.wrap_sections)
+        self._arms = (ArmObjects(), ArmObjects(), ArmObjects())
         robot = self.scene.robot
         self.statics = (Statics(robot, self.scene.gravity, self.scene.payload_mass)
                         if all(sec.stiffness is not None for sec in robot.sections) else None)
@@ -145,24 +170,72 @@ class _Judge:
     def required(self) -> float:
         return self.scene.planner.clearance * (1.0 - self.options.clearance_slack)
 
+    def parts(self, caps: ArmCapsules) -> list[_Part]:
+        """The clearance queries of one sample, in the order :func:`_exact_margins` combines
+        them: the main world, then (wrap goals) the wrapped object against the other
+        sections and against the wrapping sections (which may touch, not penetrate)."""
+        req = self.required
+        out = [_Part(self.main.lazy_clearance(caps, arm=self._arms[0]), True, req)]
+        if self.wrapped is not None:
+            if self.others:
+                out.append(_Part(self.wrapped.lazy_clearance(caps.select(self.others),
+                                                             arm=self._arms[1]), True, req))
+            out.append(_Part(self.wrapped.lazy_clearance(caps.select(self.wrap_sections),
+                                                         arm=self._arms[2]), False, 0.0))
+        return out
+
     def margins(self, caps: ArmCapsules) -> tuple[float, float, str]:
         """``(distance, margin, nearest)``: smallest obstacle distance [m] and the smallest
         distance minus what is required of it (>= 0 is fine), for one sample."""
-        worst = self.main.capsule_clearance(caps)
-        distance, margin, nearest = worst.distance, worst.distance - self.required, \
-            worst.obstacle or ""
-        if self.wrapped is not None:
-            others = [k for k in range(self.scene.robot.n_sections)
-                      if k not in self.wrap_sections]
-            if others:
-                c = self.wrapped.capsule_clearance(caps.select(others))
-                distance = min(distance, c.distance)
-                if c.distance - self.required < margin:
-                    margin, nearest = c.distance - self.required, c.obstacle or ""
-            c = self.wrapped.capsule_clearance(caps.select(self.wrap_sections))
-            if c.distance < margin:  # wrapping sections may touch, not penetrate
-                margin, nearest = c.distance, c.obstacle or ""
-        return distance, margin, nearest
+        return _exact_margins(self.parts(caps))
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One clearance query of a sample: whether it counts toward the reported distance and
+    what is subtracted from it for the margin."""
+
+    clearance: LazyClearance
+    counts: bool
+    offset: float
+
+
+def _exact_margins(parts: list[_Part]) -> tuple[float, float, str]:
+    """``(distance, margin, nearest)`` from the refined clearances (first part first, a
+    later part wins only when strictly smaller)."""
+    distance, margin, nearest = math.inf, math.inf, ""
+    for n, part in enumerate(parts):
+        c = part.clearance.exact()
+        if part.counts:
+            distance = min(distance, c.distance)
+        m = c.distance - part.offset
+        if n == 0 or m < margin:
+            margin, nearest = m, c.obstacle or ""
+    return distance, margin, nearest
+
+
+class _Sample:
+    """One checked configuration: collision margins with lazily refined distances.
+
+    ``d_lo`` / ``m_lo`` bound the exact distance and margin from below (from each part's
+    :attr:`LazyClearance.lower`); :meth:`exact` refines them and makes them exact.
+    """
+
+    __slots__ = ("_exact", "d_lo", "i", "m_lo", "parts", "q", "seq", "t")
+
+    def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part]) -> None:
+        self.seq, self.i, self.t, self.q, self.parts = seq, i, t, q, parts
+        self._exact: tuple[float, float, str] | None = None
+        self.d_lo = min((p.clearance.lower for p in parts if p.counts), default=math.inf)
+        self.m_lo = min(p.clearance.lower - p.offset for p in parts)
+        if all(p.clearance.resolved for p in parts):
+            self.exact()
+
+    def exact(self) -> tuple[float, float, str]:
+        if self._exact is None:
+            self._exact = _exact_margins(self.parts)
+            self.d_lo, self.m_lo = self._exact[0], self._exact[1]  # the bounds become exact
+        return self._exact
 
 
 def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
@@ -180,35 +253,62 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
         v = Violation(ViolationKind.SHAPE, f"expected a finite array (K, {n}, 3), got shape "
                       f"{path.shape}")
         return Verification(False, (v,))
-    violations: list[Violation] = []
+    # Violations keyed by (event, order within the event): the order the straightforward
+    # sample-by-sample check would have appended them in (limits, statics, collision).
+    keyed: list[tuple[tuple[int, int], Violation]] = []
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-9):
-        violations.append(Violation(ViolationKind.START, "the first waypoint differs from "
-                                    "the scene's start", 0))
+        keyed.append(((-1, 0), Violation(ViolationKind.START, "the first waypoint differs "
+                                         "from the scene's start", 0)))
     judge = _Judge(scene, options)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
-    stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
+    events = itertools.count()
+    samples: list[_Sample] = []
+    leaves: list[tuple[_Sample, _Sample, float]] = []
+    failed: list[float] = []
 
-    def sample(i: int, t: float) -> tuple[float, float, str]:
+    def sample(i: int, t: float) -> _Sample:
         q = path[i] if t == 0.0 else path[i] + t * (path[i + 1] - path[i])
-        stats["samples"] += 1
-        for problem in robot.limit_violations(q, tol=options.limit_tolerance):
-            violations.append(Violation(ViolationKind.LIMITS, problem, i, t))
-        if judge.statics is not None:
-            res = judge.statics.min_efforts(q)
-            if not res.feasible:
-                violations.append(Violation(ViolationKind.STATICS, "; ".join(res.violations),
-                                            i, t))
-        distance, margin, nearest = judge.margins(arm_capsules(robot, q,
-                                                               options.capsule_tolerance))
-        stats["min_distance"] = min(stats["min_distance"], distance)
-        if distance < 0.0:
-            violations.append(Violation(ViolationKind.COLLISION,
-                                        f"overlaps {nearest} by {-distance:.4g} m", i, t))
-        elif margin < 0.0:
-            violations.append(Violation(ViolationKind.CLEARANCE,
-                                        f"{distance:.4g} m from {nearest}, below the required "
-                                        f"{judge.required:.4g} m", i, t))
-        return distance, margin, nearest
+        s = _Sample(next(events), i, t, q,
+                    judge.parts(arm_capsules(robot, q, options.capsule_tolerance)))
+        samples.append(s)
+        if s.d_lo < 0.0 or s.m_lo < 0.0:  # a violation is possible: decide exactly
+            distance, margin, nearest = s.exact()
+            if distance < 0.0:
+                keyed.append(((s.seq, 2), Violation(
+                    ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t)))
+            elif margin < 0.0:
+                keyed.append(((s.seq, 2), Violation(
+                    ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "
+                    f"required {judge.required:.4g} m", i, t)))
+        return s
+
+    def prove(i: int, a: float, b: float, at_a: _Sample, at_b: _Sample, bound: float,
+              depth: int) -> None:
+        """Prove the margin along ``[a, b]`` of segment ``i``, bisecting as needed.
+
+        Decided first on the lower bounds of the margins (proven then for the exact ones
+        too), else on the exact margins: the same decisions as with exact values only."""
+        if (at_a.m_lo + at_b.m_lo - bound * (b - a)) / 2.0 >= 0.0:
+            leaves.append((at_a, at_b, bound * (b - a)))
+            return
+        m_a, m_b = at_a.exact()[1], at_b.exact()[1]
+        lower = (m_a + m_b - bound * (b - a)) / 2.0
+        if lower >= 0.0:
+            leaves.append((at_a, at_b, bound * (b - a)))
+            return
+        if m_a < 0.0 or m_b < 0.0:
+            return  # already reported at the sample
+        if depth == 0:
+            failed.append(lower)
+            keyed.append(((next(events), 0), Violation(
+                ViolationKind.CLEARANCE, f"cannot prove the clearance near "
+                f"{at_a.exact()[2] or at_b.exact()[2]}: lower bound {lower:.4g} m short",
+                i, (a + b) / 2)))
+            return
+        mid = (a + b) / 2.0
+        at_mid = sample(i, mid)
+        prove(i, a, mid, at_a, at_mid, bound, depth - 1)
+        prove(i, mid, b, at_mid, at_b, bound, depth - 1)
 
     K = path.shape[0]
     first = sample(0, 0.0)
@@ -219,32 +319,121 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
         prev = first
         for a, b in itertools.pairwise(ts):
             end = sample(i + 1, 0.0) if b == 1.0 else sample(i, float(b))
-            _prove(sample, i, float(a), float(b), prev, end, bound, options.max_bisections,
-                   violations, stats)
+            prove(i, float(a), float(b), prev, end, bound, options.max_bisections)
             prev = end
         first = prev
-    return _finish(scene, path, violations, stats)
+    keyed += _limits_and_statics(judge, samples, options.limit_tolerance)
+    keyed.sort(key=lambda kv: kv[0])
+    stats = {"samples": len(samples), "min_distance": _min_distance(samples),
+             "proven": min([_min_proven(leaves), *failed])}
+    return _finish(scene, path, [v for _, v in keyed], stats)
 
 
-def _prove(sample, i: int, a: float, b: float, at_a: tuple, at_b: tuple, bound: float,
-           depth: int, violations: list[Violation], stats: dict) -> None:
-    """Prove the margin along ``[a, b]`` of segment ``i``, bisecting as needed."""
-    lower = (at_a[1] + at_b[1] - bound * (b - a)) / 2.0
-    if lower >= 0.0:
-        stats["proven"] = min(stats["proven"], lower)
-        return
-    if at_a[1] < 0.0 or at_b[1] < 0.0:
-        return  # already reported at the sample
-    if depth == 0:
-        stats["proven"] = min(stats["proven"], lower)
-        violations.append(Violation(ViolationKind.CLEARANCE,
-                                    f"cannot prove the clearance near {at_a[2] or at_b[2]}: "
-                                    f"lower bound {lower:.4g} m short", i, (a + b) / 2))
-        return
-    mid = (a + b) / 2.0
-    at_mid = sample(i, mid)
-    _prove(sample, i, a, mid, at_a, at_mid, bound, depth - 1, violations, stats)
-    _prove(sample, i, mid, b, at_mid, at_b, bound, depth - 1, violations, stats)
+def _min_distance(samples: list[_Sample]) -> float:
+    """Smallest exact distance over the samples, refining only those that can hold it."""
+    best = math.inf
+    for lo, _, s in sorted((s.d_lo, n, s) for n, s in enumerate(samples)):
+        if lo > best:
+            break
+        best = min(best, s.exact()[0])
+    return best
+
+
+def _min_proven(leaves: list[tuple[_Sample, _Sample, float]]) -> float:
+    """Smallest exact lower bound over the proven intervals (refining only those that can
+    hold it): ``(m_a + m_b - Delta) / 2`` as the bisection computes it."""
+    best = math.inf
+    keyed = sorted(((a.m_lo + b.m_lo - delta) / 2.0, n) for n, (a, b, delta) in enumerate(leaves))
+    for lo, n in keyed:
+        if lo > best:
+            break
+        a, b, delta = leaves[n]
+        best = min(best, (a.exact()[1] + b.exact()[1] - delta) / 2.0)
+    return best
+
+
+def _limits_and_statics(judge: _Judge, samples: list[_Sample], tol: float
+                        ) -> list[tuple[tuple[int, int], Violation]]:
+    """Limit and statics violations of every sample, vectorised over the samples; a sample
+    gets the straightforward per-sample check wherever the vectorised one cannot decide."""
+    if not samples:
+        return []
+    robot = judge.scene.robot
+    qs = np.stack([s.q for s in samples])
+    out: list[tuple[tuple[int, int], Violation]] = []
+    for n in np.flatnonzero(_maybe_outside_limits(robot, qs, tol)):
+        s = samples[n]
+        out += [((s.seq, 0), Violation(ViolationKind.LIMITS, problem, s.i, s.t))
+                for problem in robot.limit_violations(s.q, tol=tol)]
+    if judge.statics is not None:
+        for n, detail in _statics_failures(judge.statics, qs):
+            s = samples[n]
+            out.append(((s.seq, 1), Violation(ViolationKind.STATICS, detail, s.i, s.t)))
+    return out
+
+
+#: Relative guard band of the vectorised checks: values this close to a bound are left to
+#: the per-sample check (covers rounding differences between batched and single evaluation).
+_GUARD = 1e-9
+
+
+def _maybe_outside_limits(robot, qs: np.ndarray, tol: float) -> np.ndarray:
+    """``(N,)`` bool: True where :meth:`Robot.limit_violations` may report something (the
+    same material and actuator-length formulas, batched, with a guard band)."""
+    flag = np.zeros(qs.shape[0], bool)
+    for k, sec in enumerate(robot.sections):
+        s = qs[:, k, 0]
+        kappa = np.sqrt(qs[:, k, 1] ** 2 + qs[:, k, 2] ** 2)
+        s_min, s_max = sec.length
+        guard = _GUARD * (1.0 + np.abs(s))
+        flag |= s * (1 + kappa * sec.diameter / 2) > s_max + tol - guard
+        flag |= s * (1 - kappa * sec.diameter / 2) < s_min - tol + guard
+    lengths = np.asarray(robot.actuator_lengths(qs)).reshape(qs.shape[0], -1)
+    lo, hi = robot.actuator_length_bounds()
+    guard = _GUARD * (1.0 + np.abs(lengths))
+    flag |= np.any((lengths < lo - tol + guard) | (lengths > hi + tol - guard), axis=1)
+    flag |= ~np.all(np.isfinite(lengths), axis=1)
+    return flag
+
+
+def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]:
+    """``[(sample index, detail)]`` of every configuration no efforts in range hold.
+
+    When the statics matrix ``A`` is square and well conditioned the efforts are unique,
+    ``x = A^-1 b(q)``, and the check is closed form: inside the bounds by more than the LP's
+    tolerances -> held, outside by more -> not held (the LP's closest solution is that same
+    ``x``, whose violations are reported); in the guard band between, and whenever ``A`` is
+    not square, :meth:`Statics.min_efforts` (the LP) decides.
+    """
+    N = qs.shape[0]
+    A = statics.A
+    square = A.shape[0] == A.shape[1] and np.linalg.cond(A) < 1e10
+    if not square:
+        return [(n, "; ".join(res.violations)) for n in range(N)
+                if not (res := statics.min_efforts(qs[n])).feasible]
+    b = np.asarray(statics.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
+    x = np.linalg.solve(A, b).T  # (N, nx)
+    lay = statics.layout
+    lo, hi, sc = lay.lower, lay.upper, statics._scale
+    inv_norm = np.abs(np.linalg.inv(A)).sum(axis=1).max()
+    # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
+    # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus the
+    # violation slack of the report.
+    band = (100.0 * (1e-7 * sc + inv_norm * 1e-7 * (1.0 + np.abs(b).max(axis=0))[:, None])
+            + 10.0 * statics.tol * sc)
+    inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
+    outside = np.any((x < lo - band) | (x > hi + band), axis=1)
+    out = []
+    for n in range(N):
+        if inside[n]:
+            continue
+        if outside[n]:
+            res = statics._result(StaticsStatus.INFEASIBLE, x[n])
+        else:
+            res = statics.min_efforts(qs[n])
+        if not res.feasible:
+            out.append((n, "; ".join(res.violations)))
+    return out
 
 
 def _finish(scene: Scene, path: np.ndarray, violations: list[Violation],

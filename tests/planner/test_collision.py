@@ -25,7 +25,14 @@ from planner.arm_capsules import (
     chords_for_tolerance,
     sagitta,
 )
-from planner.collision import CollisionWorld, OverlapKind, fcl_geometry, fcl_transform
+from planner.collision import (
+    AXIS_SAMPLE_SPACING,
+    ArmObjects,
+    CollisionWorld,
+    OverlapKind,
+    fcl_geometry,
+        fcl_transform,
+)
 from planner.geometry import Box, Capsule, Cylinder, Mesh, Sphere, pose_tuple
 from planner.sdf import closest_surface_points, segment_distance, signed_distance
 
@@ -668,3 +675,90 @@ def test_open_mesh_is_reported(caplog):
     with caplog.at_level("WARNING", logger="planner.collision"):
         CollisionWorld.from_shapes([Mesh.from_arrays("lid-off", m.vertices, m.faces[:-2])])
     assert "lid-off" in caplog.text and "not closed" in caplog.text
+
+
+# ---- reused arm objects and deferred refinement (the verifier's fast path) ----
+
+def _posed(position, rpy=(0.0, 0.0, 0.0)):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+    T[:3, 3] = position
+    return pose_tuple(T)
+
+
+def _mixed_world() -> CollisionWorld:
+    return CollisionWorld.from_shapes([
+        Box("box", (0.06, 0.3, 0.04), _posed((0.12, 0.0, 0.15))),
+        Cylinder("cyl", 0.02, 0.3, _posed((-0.1, 0.05, 0.2), (90.0, 0.0, 0.0))),
+        Sphere("ball", 0.03, _posed((0.0, -0.12, 0.25))),
+        Capsule("rod", 0.01, 0.2, _posed((0.0, 0.1, 0.32), (0.0, 90.0, 0.0))),
+    ])
+
+
+def _random_configs(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    qs = []
+    for _ in range(n):
+        q = np.column_stack([rng.uniform(0.1, 0.2, 2), rng.uniform(-12.0, 12.0, (2, 2))])
+        qs.append(q)
+    return qs
+
+
+def test_reused_arm_objects_give_the_same_distances_as_fresh_ones():
+    robot = robot_of([0.02, 0.016])
+    world = _mixed_world()
+    arm = ArmObjects()
+    rng = np.random.default_rng(7)
+    for q in _random_configs(rng, 60):
+        caps = arm_capsules(robot, q, 2e-4)
+        fresh = world.capsule_clearance(caps)
+        reused = world.capsule_clearance(caps, arm=arm)
+        assert reused.distance == fresh.distance
+        assert (reused.obstacle, reused.capsule) == (fresh.obstacle, fresh.capsule)
+        np.testing.assert_array_equal(reused.point_arm, fresh.point_arm)
+        raw_fresh = world.capsule_clearance(caps, refine=False)
+        raw_reused = world.capsule_clearance(caps, refine=False, arm=arm)
+        assert raw_reused.distance == raw_fresh.distance
+        assert world.capsule_collisions(caps) == world._collisions(caps, arm.load(caps))
+
+
+def test_lazy_clearance_is_the_refined_clearance_within_its_slack():
+    robot = robot_of([0.02, 0.016])
+    world = _mixed_world()
+    arm = ArmObjects()
+    rng = np.random.default_rng(11)
+    deferred = 0
+    gaps = []
+    for q in _random_configs(rng, 60):
+        caps = arm_capsules(robot, q, 2e-4)
+        lazy = world.lazy_clearance(caps, arm=arm)
+        lower = lazy.lower
+        deferred += not lazy.resolved
+        exact = world.capsule_clearance(caps)
+        assert lazy.exact().distance == exact.distance
+        assert lazy.exact().obstacle == exact.obstacle
+        assert lower <= exact.distance
+        assert exact.distance - lower <= AXIS_SAMPLE_SPACING / 2  # no meshes here
+        gaps.append(exact.distance - lower)
+    assert deferred > 0
+    assert np.median(gaps) < 1e-5  # the secant bounds make it tight
+
+
+@pytest.mark.parametrize("shape", [
+    Box("box", (0.06, 0.1, 0.04), _posed((0.0, 0.0, 0.0), (10.0, 20.0, 30.0))),
+    Cylinder("cyl", 0.03, 0.12, _posed((0.0, 0.0, 0.0), (40.0, 0.0, 10.0))),
+])
+def test_sampled_lower_bound_is_below_the_exact_segment_distance_and_tight(shape):
+    from planner.collision import _sampled_lower_bound
+
+    rng = np.random.default_rng(2)
+    gaps = []
+    for _ in range(300):
+        a = rng.uniform(-0.12, 0.12, (3, 3))
+        b = a + rng.normal(0.0, 0.03, (3, 3))
+        r = rng.uniform(0.005, 0.02, 3)
+        exact = float((segment_distance(shape, a, b)[0] - r).min())
+        low = _sampled_lower_bound(shape, a, b, r)
+        assert low <= exact
+        assert exact - low <= AXIS_SAMPLE_SPACING / 2
+        gaps.append(exact - low)
+    assert np.median(gaps) < 1e-6

@@ -158,3 +158,74 @@ def test_wrap_measures_of_the_example_wrap():
     angle, gap = wrap_measures(sc, q)
     assert abs(angle) == pytest.approx(2 * 0.166 * 16, abs=math.radians(1.0))
     assert 0.0 < gap <= 0.004
+
+
+# ---- the fast paths agree with the straightforward per-sample checks ----
+
+def _random_configs_of(robot: Robot, rng: np.random.Generator, n: int) -> np.ndarray:
+    k = robot.n_sections
+    return np.stack([np.column_stack([rng.uniform(0.12, 0.3, k), rng.uniform(-6.0, 6.0, (k, 2))])
+                     for _ in range(n)])
+
+
+def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
+    from kinematics import Statics
+    from planner.verify import _statics_failures
+
+    sc = load_scene("scenes/cluttered-reach.yaml")
+    statics = Statics(sc.robot, sc.gravity, sc.payload_mass)
+    assert statics.A.shape[0] == statics.A.shape[1]  # the closed form applies
+    rng = np.random.default_rng(3)
+    lay = statics.layout
+    held_shapes = [statics.shape_from_efforts(rng.uniform(lay.lower, lay.upper))
+                   for _ in range(40)]  # held by efforts in range (some near a bound)
+    qs = np.concatenate([_random_configs_of(sc.robot, rng, 100), np.stack(held_shapes)])
+    qs[-10:] = np.stack(held_shapes[:10]) * (1.0 + rng.normal(0.0, 0.05, (10, 1, 1)))
+    fast = dict(_statics_failures(statics, qs))
+    held = 0
+    for n, q in enumerate(qs):
+        res = statics.min_efforts(q)
+        held += res.feasible
+        assert (n not in fast) == res.feasible
+        if not res.feasible:
+            assert fast[n] == "; ".join(res.violations)
+    assert 0 < held < len(qs)  # both outcomes exercised
+
+
+def test_vectorised_limit_screen_never_misses_a_violation():
+    from planner.verify import _maybe_outside_limits
+
+    sc = load_scene("scenes/cluttered-reach.yaml")
+    robot = sc.robot
+    qs = _random_configs_of(robot, np.random.default_rng(5), 300)
+    qs[:, :, 0] *= np.random.default_rng(6).uniform(0.5, 1.3, qs.shape[:2])
+    flags = _maybe_outside_limits(robot, qs, 1e-7)
+    bad = np.array([bool(robot.limit_violations(q, tol=1e-7)) for q in qs])
+    assert np.all(flags[bad]) and bad.any() and (~bad).any()
+    assert not np.any(flags & ~bad)  # the guard band is tight here
+
+
+def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
+    """With every sample refined at once (no deferred refinement) the verdict, the samples
+    and the reported clearances are the same."""
+    import planner.verify as pv
+
+    sc = load_scene("scenes/cluttered-reach.yaml")
+    q0 = np.array(sc.start)
+    q1 = q0.copy()
+    q1[:, 1] = [2.0, -3.0, 4.0]
+    q1[:, 2] = [1.0, 2.0, -2.0]
+    path = np.linspace(q0, q1, 4)
+    fast = verify(sc, path)
+    original = pv._Sample.__init__
+
+    def eager(self, *args):
+        original(self, *args)
+        self.exact()
+
+    monkeypatch.setattr(pv._Sample, "__init__", eager)
+    slow = verify(sc, path)
+    assert fast.violations == slow.violations and fast.accepted == slow.accepted
+    assert fast.samples == slow.samples
+    assert fast.min_clearance == slow.min_clearance
+    assert fast.proven_clearance == slow.proven_clearance

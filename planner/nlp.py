@@ -1,0 +1,648 @@
+"""The optimisation problems of the planner: goal-only IK and the trajectory NLP (CasADi).
+
+Both are built from one per-configuration block (:func:`_config_rows`): material limits
+(``robot.material_constraints``), per-actuator length limits, statics ``A x = b(q)`` with the
+efforts ``x`` as bounded variables, and clearance ``d_o(p_j) - r_k >= clearance +
+h_k / 4`` for every backbone sample ``p_j`` of section ``k`` (spacing at most ``h_k``) and
+obstacle ``o`` -- a point of the backbone lies within ``h_k / 2`` of a sample, so the tube
+keeps nearly the clearance between samples too (see :func:`sample_margins`). Distances are
+the smooth lower bounds of :mod:`planner.distance_expr` (primitives) or the mesh fields
+of :mod:`planner.mesh_field`.
+
+Scaling: every section's configuration is optimised as ``z = ((s - s_min) / (s_max -
+s_min), kx d / 2, ky d / 2)`` (all O(1) inside the material limits), efforts as fractions
+of their ranges; statics rows are divided by the norm of their (scaled) row of ``A``.
+
+Obstacle and goal data are parameters ``p`` where the formulas allow, so one built solver
+(:class:`BuiltProblem`, cached by :class:`PlannerWorkspace` per :class:`ProblemKey`) serves
+every scene with the same robot, obstacle kinds, waypoint count and goal structure. Mesh
+fields and a wrap goal's axis are baked in (they are part of the key).
+
+Trajectory cost (weights in :class:`CostWeights`): ``w_path sum |dz_i|^2`` (configuration
+path length, squared normalised steps), ``w_smooth sum |z_{i+1} - 2 z_i + z_{i-1}|^2``,
+``w_tip sum |dtip_i|^2 / L^2`` (tip path, ``L`` the longest arm) and ``w_cable sum |dl_i|^2
+/ L^2`` (actuator travel). Constraints hold at every waypoint and at the midpoint of each
+segment; a step bound ``|dz_i|^2 <= step^2`` (a parameter) keeps the waypoints close enough
+for the midpoint checks to be representative; :func:`planner.verify.verify` judges the
+motion in between.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from kinematics import Robot, Statics
+from planner.distance_expr import (
+    DEFAULT_EPS,
+    N_SHAPE_PARAMS,
+    kind_of,
+    primitive_distance,
+    shape_params,
+)
+from planner.geometry import Mesh, Shape
+from planner.scene import ReachGoal, Scene, WrapGoal
+from planner.wrap import winding_angle
+
+logger = logging.getLogger(__name__)
+
+#: Parameters of a reach goal: position (3), tolerance (1), direction (3), cos of the
+#: direction tolerance (1).
+N_REACH_PARAMS = 8
+#: Parameters of a wrap goal: angle (1), gap (1), winding sign (1).
+N_WRAP_PARAMS = 3
+#: Fraction of the goal tolerances the optimiser aims inside (verify gets the rest).
+GOAL_SAFETY = 0.6
+#: Wrapping sections keep at least this much [m] off the wrapped object's surface.
+WRAP_TOUCH = 1.0e-3
+#: Fraction of every effort range kept free at the constrained samples.
+EFFORT_MARGIN = 0.02
+#: Extra winding [rad] asked of the optimiser beyond the goal's angle.
+WRAP_EXTRA = math.radians(3.0)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the trajectory cost (see the module docstring); dimensionless."""
+
+    path: float = 1.0
+    smooth: float = 0.5
+    tip: float = 1.0
+    cable: float = 1.0
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT settings shared by every solve (IPOPT's own option names and units)."""
+
+    tol: float = 1e-5
+    constr_viol_tol: float = 1e-7
+    max_iter: int = 300
+    mu_strategy: str = "adaptive"
+
+    def ipopt(self) -> dict[str, Any]:
+        return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": self.tol, "ipopt.constr_viol_tol": self.constr_viol_tol,
+                "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
+                "ipopt.mu_strategy": self.mu_strategy,
+                "error_on_fail": False, "verbose_init": False}
+
+
+@dataclass(frozen=True)
+class ProblemKey:
+    """What a built solver depends on (its structure and everything baked into it)."""
+
+    robot: Robot
+    kinds: tuple[str, ...]
+    meshes: tuple[str, ...]
+    waypoints: int
+    goal: tuple
+    gravity: tuple[float, ...] | None
+    payload_mass: float
+    points: int
+
+
+@dataclass
+class SolveOutcome:
+    """One IPOPT solve: ``z`` the raw solution, ``path``/``q`` in configuration units."""
+
+    success: bool
+    status: str
+    iterations: int
+    seconds: float
+    cost: float
+    q: np.ndarray
+    efforts: np.ndarray
+
+
+# ---- scene structure -> parameters ----
+def ordered_obstacles(scene: Scene) -> list[Shape]:
+    """Obstacles in the NLP's order: primitives grouped by kind, then meshes."""
+    order = {"box": 0, "sphere": 1, "cylinder": 2, "capsule": 3, "mesh": 4}
+    return sorted(scene.obstacles, key=lambda s: order[kind_of(s)])
+
+
+def points_per_section(robot: Robot, goal: Any) -> int:
+    """Backbone samples per section used by the constraints (both ends included)."""
+    return 12 if isinstance(goal, WrapGoal) else 9
+
+
+def sample_margins(robot: Robot, m: int) -> np.ndarray:
+    """``(n_sections,)`` [m]: a quarter of the largest sample spacing of every section (a
+    rigorous bound would be half of it, needed only beside sharp edges; verify judges)."""
+    return np.array([sec.length[1] / (m - 1) / 4.0 for sec in robot.sections])
+
+
+def goal_signature(scene: Scene) -> tuple:
+    goal = scene.goal
+    if isinstance(goal, ReachGoal):
+        return ("reach", goal.direction is not None)
+    obstacles = ordered_obstacles(scene)
+    index = [o.name for o in obstacles].index(goal.object)
+    return ("wrap", tuple(goal.sections), index, tuple(goal.axis_point),
+            tuple(goal.axis_direction))
+
+
+def problem_key(scene: Scene, waypoints: int) -> ProblemKey:
+    obstacles = ordered_obstacles(scene)
+    return ProblemKey(
+        robot=scene.robot, kinds=tuple(kind_of(o) for o in obstacles),
+        meshes=tuple(o.digest + repr(o.pose) for o in obstacles if isinstance(o, Mesh)),
+        waypoints=waypoints, goal=goal_signature(scene),
+        gravity=None if scene.gravity is None else tuple(float(v) for v in scene.gravity),
+        payload_mass=float(scene.payload_mass),
+        points=points_per_section(scene.robot, scene.goal))
+
+
+def obstacle_params(scene: Scene) -> np.ndarray:
+    """``(N_primitives * 15,)``: :func:`planner.distance_expr.shape_params` of each."""
+    rows = [shape_params(o) for o in ordered_obstacles(scene) if not isinstance(o, Mesh)]
+    return np.concatenate(rows) if rows else np.zeros(0)
+
+
+def goal_params(scene: Scene, wrap_sign: float = 1.0) -> np.ndarray:
+    goal = scene.goal
+    if isinstance(goal, ReachGoal):
+        direction = goal.direction if goal.direction is not None else np.array([0, 0, 1.0])
+        cos_tol = math.cos(GOAL_SAFETY * goal.direction_tolerance)
+        return np.concatenate([goal.position, [goal.tolerance * GOAL_SAFETY], direction,
+                               [cos_tol]])
+    return np.array([goal.angle + WRAP_EXTRA, goal.gap, wrap_sign])
+
+
+# ---- scaling ----
+@dataclass(frozen=True)
+class Scaling:
+    """``q = offset + scale * z`` per entry, ``(n_sections, 3)`` each."""
+
+    offset: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def of(cls, robot: Robot) -> Scaling:
+        off = np.zeros((robot.n_sections, 3))
+        sc = np.zeros((robot.n_sections, 3))
+        for k, sec in enumerate(robot.sections):
+            off[k, 0] = sec.length[0]
+            sc[k, 0] = sec.length[1] - sec.length[0]
+            sc[k, 1:] = 2.0 / sec.diameter
+        return cls(off, sc)
+
+    def to_z(self, q: np.ndarray) -> np.ndarray:
+        return (np.asarray(q, float) - self.offset) / self.scale
+
+    def to_q(self, z: Any) -> Any:
+        if isinstance(z, ca.SX | ca.MX):
+            return ca.DM(self.offset) + z * ca.DM(self.scale)
+        return self.offset + self.scale * np.asarray(z, float)
+
+
+def z_bounds(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """``(n_sections, 3)`` box bounds of ``z`` (material limits give |kappa| d/2 < 1)."""
+    lo = np.tile([0.0, -1.0, -1.0], (robot.n_sections, 1))
+    hi = np.tile([1.0, 1.0, 1.0], (robot.n_sections, 1))
+    return lo, hi
+
+
+# ---- the symbolic building blocks ----
+@dataclass
+class _Rows:
+    """Constraint rows ``lb <= g <= ub`` collected while building."""
+
+    g: list[Any] = field(default_factory=list)
+    lb: list[Any] = field(default_factory=list)
+    ub: list[Any] = field(default_factory=list)
+
+    def add(self, expr: Any, lb: Any, ub: Any) -> None:
+        n = expr.numel()
+        self.g.append(ca.vec(expr))
+        self.lb.append(self._column(lb, n))
+        self.ub.append(self._column(ub, n))
+
+    @staticmethod
+    def _column(v: Any, n: int) -> Any:
+        if isinstance(v, ca.SX | ca.MX):
+            return ca.repmat(v, n, 1) if v.numel() == 1 else ca.vec(v)
+        return ca.DM(np.broadcast_to(np.asarray(v, float).ravel(), (n,)))
+
+
+class _Context:
+    """Everything the per-configuration rows need, built once per key."""
+
+    def __init__(self, scene: Scene, key: ProblemKey) -> None:
+        robot = scene.robot
+        self.robot = robot
+        self.key = key
+        self.obstacles = ordered_obstacles(scene)
+        self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
+        self.has_mesh = self.n_prim < len(self.obstacles)
+        self.sym = ca.MX if self.has_mesh else ca.SX
+        self.scaling = Scaling.of(robot)
+        self.m = key.points
+        self.margins = sample_margins(robot, self.m)
+        self.radii = np.array([sec.diameter / 2.0 for sec in robot.sections])
+        self.statics = (Statics(robot, scene.gravity, scene.payload_mass)
+                        if all(sec.stiffness is not None for sec in robot.sections) else None)
+        if self.statics is not None:
+            lay = self.statics.layout
+            self.e_lo, self.e_hi = lay.lower, lay.upper
+            self.e_w = np.where(np.isfinite(self.e_hi - self.e_lo), self.e_hi - self.e_lo, 1.0)
+            As = self.statics.A * self.e_w
+            self.row_scale = 1.0 / np.maximum(np.linalg.norm(As, axis=1), 1e-12)
+            self.nx = self.statics.A.shape[1]
+        else:
+            self.nx = 0
+        lo, hi = robot.actuator_length_bounds()
+        self.len_rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        self.len_lo, self.len_hi = lo[self.len_rows], hi[self.len_rows]
+        self.mesh_fns: list[ca.Function] = []
+        if self.has_mesh:
+            from planner.mesh_field import mesh_distance_function  # lazy: optional stage
+
+            self.mesh_fns = [mesh_distance_function(o) for o in self.obstacles
+                             if isinstance(o, Mesh)]
+        goal = scene.goal
+        self.wrap = isinstance(goal, WrapGoal)
+        if self.wrap:
+            self.wrap_sections = tuple(k - 1 for k in goal.sections)
+            self.wrap_index = key.goal[2]
+            self.axis_point = np.asarray(goal.axis_point, float)
+            self.axis_direction = np.asarray(goal.axis_direction, float)
+        self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
+        self.total_length = float(sum(sec.length[1] for sec in robot.sections))
+
+    def distances(self, pts: Any, obstacle_p: Any) -> list[Any]:
+        """Per obstacle (NLP order), a column of smooth distances [m] of the rows of
+        ``pts`` (M x 3)."""
+        out = []
+        M = pts.size1()
+        mesh_i = 0
+        for j, o in enumerate(self.obstacles):
+            if isinstance(o, Mesh):
+                fn = self.mesh_fns[mesh_i]
+                mesh_i += 1
+                out.append(ca.vertcat(*[fn(pts[r, :].T) for r in range(M)]))
+                continue
+            prm = obstacle_p[j * N_SHAPE_PARAMS:(j + 1) * N_SHAPE_PARAMS]
+            kind = kind_of(o)
+            out.append(ca.vertcat(*[primitive_distance(kind, pts[r, :].T, prm[:12],
+                                                       prm[12:], DEFAULT_EPS)
+                                    for r in range(M)]))
+        return out
+
+
+def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
+                 obstacle_p: Any, *, final: bool, goal_p: Any) -> tuple[Any, Any]:
+    """Add the constraints of one configuration; return ``(q, backbone points)``."""
+    robot = ctx.robot
+    q = ctx.scaling.to_q(z)
+    # ---- material limits ----
+    rows.add(ca.vertcat(*robot.material_constraints(q)), -ca.inf, 0.0)
+    # ---- actuator length limits ----
+    if ctx.len_rows.size:
+        lengths = robot.actuator_lengths(q)
+        sel = ca.vertcat(*[lengths[int(i)] for i in ctx.len_rows])
+        rows.add(sel / ctx.total_length, ctx.len_lo / ctx.total_length,
+                 ctx.len_hi / ctx.total_length)
+    # ---- statics: A x = b(q), x = lo + w e ----
+    if ctx.statics is not None:
+        x = ca.DM(ctx.e_lo) + ca.DM(ctx.e_w) * e
+        rows.add(ca.DM(ctx.row_scale) * ctx.statics.residual(q, x), 0.0, 0.0)
+    # ---- clearance ----
+    pts, _ = robot.backbone(q, ctx.m)
+    dists = ctx.distances(pts, obstacle_p)
+    sec_of = np.repeat(np.arange(robot.n_sections), ctx.m)
+    need = ctx.radii[sec_of] + ctx.margins[sec_of]
+    need[0] = -1.0  # the base point never moves: its row would be constant
+    for j, d in enumerate(dists):
+        if ctx.wrap and j == ctx.wrap_index:
+            wrapping = np.isin(sec_of, ctx.wrap_sections)
+            other = np.flatnonzero(~wrapping)
+            mine = np.flatnonzero(wrapping)
+            if other.size:
+                rows.add(d[other.tolist()] - ca.DM(need[other]), clearance, ca.inf)
+            # wrapping sections touch, never penetrate; at the goal inside the band
+            r_w = ca.DM(ctx.radii[sec_of[mine]])
+            if final:
+                rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, goal_p[1] - WRAP_TOUCH)
+            else:
+                rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
+        else:
+            rows.add(d - ca.DM(need), clearance, ca.inf)
+    return q, pts
+
+
+def _goal_rows(ctx: _Context, rows: _Rows, q: Any, pts: Any, goal_p: Any) -> Any:
+    """Goal constraints at the final configuration; returns the tip error expression."""
+    robot = ctx.robot
+    if not ctx.wrap:
+        T = robot.tip_transform(q)
+        err = T[:3, 3] - goal_p[:3]
+        rows.add(ca.sumsqr(err) - goal_p[3] ** 2, -ca.inf, 0.0)
+        if ctx.reach_direction:
+            rows.add(ca.dot(T[:3, 2], goal_p[4:7]) - goal_p[7], 0.0, ca.inf)
+        return ca.sumsqr(err)
+    chosen = [k * ctx.m + j for k in ctx.wrap_sections for j in range(ctx.m)]
+    ordered = pts[chosen, :]
+    w = winding_angle(ordered, ctx.axis_point, ctx.axis_direction)
+    rows.add(goal_p[2] * w - goal_p[0], 0.0, ca.inf)
+    return w
+
+
+# ---- built problems ----
+@dataclass
+class BuiltProblem:
+    """A built ``nlpsol`` and how to pack its variables and parameters."""
+
+    key: ProblemKey
+    kind: str  # "ik" | "trajectory"
+    solver: ca.Function
+    n_configs: int
+    nx: int
+    lbx: np.ndarray
+    ubx: np.ndarray
+    scaling: Scaling
+    build_seconds: float
+    n_constraints: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any]:
+    sym = ctx.sym
+    start_z = sym.sym("start_z", n, 3)
+    clearance = sym.sym("clearance")
+    obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
+    goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
+    extra = sym.sym("extra", 2)  # trajectory: step bound, unused
+    return start_z, clearance, obstacle_p, goal_p, extra
+
+
+def _effort_bounds(ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
+    if ctx.statics is None:
+        return np.zeros(0), np.zeros(0)
+    # A little inside the ranges: statics holds at the samples, verify checks between them.
+    lo = np.where(np.isfinite(ctx.e_lo), EFFORT_MARGIN, -np.inf)
+    hi = np.where(np.isfinite(ctx.e_hi), 1.0 - EFFORT_MARGIN, np.inf)
+    return lo, hi
+
+
+def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProblem:
+    """Goal-only IK: one configuration and its efforts under every constraint.
+
+    Reach: least squares ``|tip - goal|^2 / tol^2 + (max(0, cos_tol - t.d) / (1 - cos_tol))^2``
+    (tolerances shrunk by ``GOAL_SAFETY``) plus a
+    small pull ``1e-4 |z - z_start|^2`` (prefer goals near the start: the straight line
+    then often suffices). Wrap: the goal rows as constraints, cost ``|z - z_start|^2``."""
+    t0 = time.perf_counter()
+    ctx = _Context(scene, key)
+    n = ctx.robot.n_sections
+    start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
+    z = ctx.sym.sym("z", n, 3)
+    e = ctx.sym.sym("e", ctx.nx)
+    rows = _Rows()
+    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p)
+    if ctx.wrap:
+        _goal_rows(ctx, rows, q, pts, goal_p)
+        cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
+    else:
+        # Least squares on the goal (a local minimum instead of a local infeasibility
+        # when a start is poor); the solution is accepted only within tolerance.
+        T = ctx.robot.tip_transform(q)
+        cost = ca.sumsqr(T[:3, 3] - goal_p[:3]) / goal_p[3] ** 2
+        if ctx.reach_direction:
+            cost += (ca.fmax(0.0, goal_p[7] - ca.dot(T[:3, 2], goal_p[4:7]))
+                     / (1.0 - goal_p[7])) ** 2
+        cost += 1e-4 * ca.sumsqr(z - start_z) + 1e-5 * ca.sumsqr(e)
+    x = ca.vertcat(ca.vec(z.T), e)
+    p = ca.vertcat(ca.vec(start_z.T), clearance, obstacle_p, goal_p, extra)
+    g = ca.vertcat(*rows.g)
+    solver, stop = _nlpsol("ik", x, p, cost, g, options)
+    zlo, zhi = z_bounds(ctx.robot)
+    elo, ehi = _effort_bounds(ctx)
+    built = BuiltProblem(key, "ik", solver, 1, ctx.nx,
+                         np.concatenate([zlo.ravel(), elo]), np.concatenate([zhi.ravel(), ehi]),
+                         ctx.scaling, time.perf_counter() - t0, g.numel())
+    built.extra["stop"] = stop
+    built.extra["ctx"] = ctx
+    built.extra["ub_fn"] = ca.Function("ik_ubg", [p], [ca.vertcat(*rows.ub)])
+    built.extra["lb_fn"] = ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)])
+    return built
+
+
+def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Function]:
+    """The rows of one configuration as Functions built once (SX inside unless a mesh
+    field needs MX): ``(z, e, clearance, obstacles, goal) -> (g, tip, lengths)`` and
+    ``(clearance, obstacles, goal) -> (lb, ub)``.
+
+    The trajectory NLP calls it at every waypoint and midpoint, so its expression graph is
+    built once instead of ``2K - 1`` times (the NLP's build time drops accordingly)."""
+    robot = ctx.robot
+    n = robot.n_sections
+    sym = ctx.sym
+    z = sym.sym("z", n, 3)
+    e = sym.sym("e", ctx.nx)
+    clearance = sym.sym("clearance")
+    obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
+    goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
+    rows = _Rows()
+    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=final, goal_p=goal_p)
+    if final:
+        _goal_rows(ctx, rows, q, pts, goal_p)
+    tip = robot.tip_transform(q)[:3, 3]
+    lengths = robot.actuator_lengths(q)
+    name = "config_final" if final else "config"
+    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p],
+                          [ca.vertcat(*rows.g), tip, lengths],
+                          ["z", "e", "clearance", "obstacles", "goal"],
+                          ["g", "tip", "lengths"])
+    # The bounds depend on the parameters only.
+    bounds_fn = ca.Function(f"{name}_bounds", [clearance, obstacle_p, goal_p],
+                            [ca.vertcat(*rows.lb), ca.vertcat(*rows.ub)],
+                            ["clearance", "obstacles", "goal"], ["lb", "ub"])
+    return rows_fn, bounds_fn
+
+
+def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
+                     weights: CostWeights = CostWeights()) -> BuiltProblem:
+    """The trajectory NLP over ``key.waypoints`` waypoints (the first fixed to the start):
+    variables ``z_1 .. z_{K-1}`` and efforts at every waypoint and segment midpoint.
+
+    An MX graph of calls to the per-configuration Functions of :func:`_config_function`."""
+    t0 = time.perf_counter()
+    ctx = _Context(scene, key)
+    robot = ctx.robot
+    n, K = robot.n_sections, key.waypoints
+    inner, last = _config_function(ctx, final=False), _config_function(ctx, final=True)
+    sym = ca.MX
+    # MX inputs must be plain symbols: flat row-major vectors, reshaped to (n, 3).
+    flat = [sym.sym("start_z", 3 * n)] + [sym.sym(f"z{i}", 3 * n) for i in range(1, K)]
+    Z = [ca.reshape(f, 3, n).T for f in flat]
+    clearance = sym.sym("clearance")
+    obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
+    goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
+    extra = sym.sym("extra", 2)  # step bound, unused
+    step = extra[0]
+    E_way = [sym.sym(f"e{i}", ctx.nx) for i in range(1, K)]
+    E_mid = [sym.sym(f"em{i}", ctx.nx) for i in range(K - 1)]
+    rows = _Rows()
+    # ---- per-configuration constraints: waypoints 1..K-1 and every midpoint ----
+    (inner, inner_bounds), (last, last_bounds) = inner, last
+    lb_in, ub_in = inner_bounds(clearance, obstacle_p, goal_p)
+    lb_last, ub_last = last_bounds(clearance, obstacle_p, goal_p)
+    # One mapped call for the start, waypoints 1..K-2 and every midpoint (their derivatives
+    # are then built once, for the map); the final waypoint has the goal rows as well.
+    configs = [*Z[:K - 1], *[0.5 * (Z[i] + Z[i + 1]) for i in range(K - 1)]]
+    efforts = [ca.DM.zeros(ctx.nx), *E_way[:K - 2], *E_mid]
+    count = len(configs)
+    g_all, tip_all, len_all = inner.map(count)(
+        ca.horzcat(*configs), ca.horzcat(*efforts), clearance, obstacle_p, goal_p)
+    g_last, tip_last, len_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p)
+    for c in range(1, count):  # column 0 is the fixed start: no rows
+        rows.add(g_all[:, c], lb_in, ub_in)
+    rows.add(g_last, lb_last, ub_last)
+    tips = [tip_all[:, c] for c in range(K - 1)] + [tip_last]
+    lengths = [len_all[:, c] for c in range(K - 1)] + [len_last]
+    # ---- step bound ----
+    for i in range(K - 1):
+        rows.add(ca.sumsqr(Z[i + 1] - Z[i]) - step ** 2, -ca.inf, 0.0)
+    # ---- cost ----
+    L = ctx.total_length
+    cost = 0.0
+    for i in range(K - 1):
+        cost += weights.path * ca.sumsqr(Z[i + 1] - Z[i])
+        cost += weights.tip * ca.sumsqr(tips[i + 1] - tips[i]) / L ** 2
+        cost += weights.cable * ca.sumsqr(lengths[i + 1] - lengths[i]) / L ** 2
+    for i in range(1, K - 1):
+        cost += weights.smooth * ca.sumsqr(Z[i + 1] - 2 * Z[i] + Z[i - 1])
+    cost = cost * (K - 1)  # O(1) whatever K: steps shrink as 1/(K-1)
+    for e in E_way + E_mid:
+        cost += 1e-4 * ca.sumsqr(e) / (2 * K)
+    x = ca.vertcat(*flat[1:], *E_way, *E_mid)
+    p = ca.vertcat(flat[0], clearance, obstacle_p, goal_p, extra)
+    g = ca.vertcat(*rows.g)
+    solver, stop = _nlpsol(f"trajectory_{K}", x, p, cost, g, options)
+    zlo, zhi = z_bounds(robot)
+    elo, ehi = _effort_bounds(ctx)
+    lbx = np.concatenate([np.tile(zlo.ravel(), K - 1), np.tile(elo, 2 * (K - 1))])
+    ubx = np.concatenate([np.tile(zhi.ravel(), K - 1), np.tile(ehi, 2 * (K - 1))])
+    built = BuiltProblem(key, "trajectory", solver, K - 1, ctx.nx, lbx, ubx,
+                         ctx.scaling, time.perf_counter() - t0, g.numel())
+    built.extra["stop"] = stop
+    built.extra["ctx"] = ctx
+    built.extra["ub_fn"] = ca.Function("traj_ubg", [p], [ca.vertcat(*rows.ub)])
+    built.extra["lb_fn"] = ca.Function("traj_lbg", [p], [ca.vertcat(*rows.lb)])
+    logger.info("built trajectory NLP: %d variables, %d constraints, %.2f s", x.numel(),
+                g.numel(), built.build_seconds)
+    return built
+
+
+class PlannerWorkspace:
+    """Per-process cache of built solvers (never stored in a Scene), keyed by
+    ``(kind, ProblemKey)``. Not thread-safe; make one per process."""
+
+    def __init__(self, options: SolverOptions | None = None,
+                 weights: CostWeights | None = None) -> None:
+        self.options = options or SolverOptions()
+        self.weights = weights or CostWeights()
+        self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
+        self._statics: dict[tuple, Statics] = {}
+
+    def ik(self, scene: Scene) -> BuiltProblem:
+        key = problem_key(scene, 1)
+        if ("ik", key) not in self._built:
+            self._built[("ik", key)] = build_ik(scene, key, self.options)
+        return self._built[("ik", key)]
+
+    def trajectory(self, scene: Scene, waypoints: int) -> BuiltProblem:
+        key = problem_key(scene, waypoints)
+        if ("trajectory", key) not in self._built:
+            self._built[("trajectory", key)] = build_trajectory(scene, key, self.options,
+                                                                self.weights)
+        return self._built[("trajectory", key)]
+
+    def statics(self, scene: Scene) -> Statics | None:
+        robot = scene.robot
+        if not all(sec.stiffness is not None for sec in robot.sections):
+            return None
+        key = (robot, None if scene.gravity is None else tuple(scene.gravity),
+               scene.payload_mass)
+        if key not in self._statics:
+            self._statics[key] = Statics(robot, scene.gravity, scene.payload_mass)
+        return self._statics[key]
+
+    def __len__(self) -> int:
+        return len(self._built)
+
+
+# ---- solving ----
+def parameters(scene: Scene, built: BuiltProblem, *, wrap_sign: float = 1.0,
+               step: float = 1.0) -> np.ndarray:
+    """The parameter vector of ``built`` for ``scene``."""
+    start_z = built.scaling.to_z(scene.start)
+    return np.concatenate([start_z.ravel(), [scene.planner.clearance],
+                           obstacle_params(scene), goal_params(scene, wrap_sign), [step, 0.0]])
+
+
+def initial_efforts(statics: Statics | None, ctx: _Context, q: np.ndarray) -> np.ndarray:
+    """Scaled efforts ``(nx,)`` holding ``q`` (least-force LP; clipped into range)."""
+    if statics is None:
+        return np.zeros(0)
+    x = statics.min_efforts(q).efforts
+    e = (x - ctx.e_lo) / ctx.e_w
+    return np.clip(np.where(np.isfinite(e), e, 0.5), 0.0, 1.0)
+
+
+def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float
+          ) -> tuple[np.ndarray, dict[str, Any], float]:
+    """Run IPOPT silently until it converges or ``time.perf_counter()`` passes
+    ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``."""
+    lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
+    ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    built.extra["stop"].deadline = deadline
+    sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
+    built.extra["stop"].deadline = math.inf
+    return np.asarray(sol["x"]).ravel(), built.solver.stats(), float(sol["f"])
+
+
+class _Deadline(ca.Callback):
+    """IPOPT iteration callback that stops the solve once ``deadline`` has passed (the
+    wall-clock limit without rebuilding the solver for every budget)."""
+
+    def __init__(self, name: str, nx: int, ng: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p, "f": 1}
+        self.deadline = math.inf
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        n = self.sizes.get(ca.nlpsol_out(i), 0)
+        return ca.Sparsity.dense(n) if n else ca.Sparsity(0, 0)
+
+    def eval(self, arg: Any) -> list[Any]:
+        return [1 if time.perf_counter() > self.deadline else 0]
+
+
+def _nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions
+            ) -> tuple[ca.Function, _Deadline]:
+    stop = _Deadline(f"{name}_deadline", x.numel(), g.numel(), p.numel())
+    opts = options.ipopt()
+    opts["iteration_callback"] = stop
+    return ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts), stop

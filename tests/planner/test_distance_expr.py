@@ -1,0 +1,89 @@
+"""CasADi smooth distances vs the exact NumPy SDF, and their gradients vs differences."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.distance_expr import (
+    DEFAULT_EPS,
+    SMOOTH_SPREAD,
+    distance_function,
+    kind_of,
+    shape_distance_function,
+    shape_params,
+)
+from planner.geometry import Box, Capsule, Cylinder, Sphere, pose_tuple
+from planner.sdf import signed_distance
+
+
+def _pose(rng: np.random.Generator) -> tuple[float, ...]:
+    a = rng.normal(size=3)
+    ang = np.linalg.norm(a)
+    k = a / ang
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    T = np.eye(4)
+    T[:3, :3] = np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * K @ K
+    T[:3, 3] = rng.uniform(-0.2, 0.2, 3)
+    return pose_tuple(T)
+
+
+SHAPES = [
+    lambda pose: Box("b", (0.10, 0.06, 0.20), pose),
+    lambda pose: Sphere("s", 0.05, pose),
+    lambda pose: Cylinder("c", 0.04, 0.30, pose),
+    lambda pose: Capsule("k", 0.03, 0.25, pose),
+]
+
+
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_lower_bound_within_spread_of_exact(make) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        shape = make(_pose(rng))
+        f = shape_distance_function(shape)
+        T = np.array(shape.pose).reshape(4, 4)
+        pts = T[:3, 3] + np.concatenate([rng.uniform(-0.3, 0.3, (300, 3)),
+                                         rng.uniform(-0.05, 0.05, (300, 3))])
+        exact = signed_distance(shape, pts)
+        smooth = np.asarray(f.map(len(pts))(pts.T)).ravel()
+        gap = exact - smooth
+        assert gap.min() >= -1e-12, "never larger than the exact distance"
+        assert gap.max() <= SMOOTH_SPREAD * DEFAULT_EPS
+        # inside points exist and are negative too
+        assert (exact < 0).any() and (smooth[exact < -0.01] < 0).all()
+
+
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_gradient_matches_finite_differences(make) -> None:
+    rng = np.random.default_rng(5)
+    shape = make(_pose(rng))
+    kind = kind_of(shape)
+    f = distance_function(kind)
+    prm = shape_params(shape)
+    p = ca.SX.sym("p", 3)
+    g = ca.Function("g", [p], [ca.gradient(f(p, prm[:12], prm[12:]), p)])
+    T = np.array(shape.pose).reshape(4, 4)
+    h = 1e-6
+    for x in T[:3, 3] + rng.uniform(-0.25, 0.25, (30, 3)):
+        grad = np.asarray(g(x)).ravel()
+        fd = np.array([(float(f(x + h * e, prm[:12], prm[12:]))
+                        - float(f(x - h * e, prm[:12], prm[12:]))) / (2 * h)
+                       for e in np.eye(3)])
+        assert np.all(np.isfinite(grad))
+        np.testing.assert_allclose(grad, fd, atol=1e-5)
+        # far from the smoothing scale the gradient is a unit vector (a distance field)
+        if abs(signed_distance(shape, x[None])[0]) > 0.02:
+            assert abs(np.linalg.norm(grad) - 1.0) < 0.05 or kind in ("box", "cylinder")
+
+
+def test_smooth_at_centre_and_axis() -> None:
+    """The exact forms are not differentiable at the centre / on the axis: these are."""
+    for make in SHAPES:
+        shape = make(pose_tuple(np.eye(4)))
+        f = distance_function(kind_of(shape))
+        prm = shape_params(shape)
+        p = ca.SX.sym("p", 3)
+        H = ca.Function("H", [p], [ca.hessian(f(p, prm[:12], prm[12:]), p)[0]])
+        assert np.all(np.isfinite(np.asarray(H(np.zeros(3)))))

@@ -1,0 +1,126 @@
+"""End-to-end plans: success is re-judged by verify; failures are reported as such."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from planner.nlp import PlannerWorkspace
+from planner.plan import plan, straight_line
+from planner.result import PlanStatus
+from planner.scene import load_scene, scene_from_dict
+from planner.verify import verify
+
+SCENES = "scenes"
+
+
+def _one_section(goal: list[float], start_length: float = 0.19,
+                 obstacles: list | None = None) -> dict:
+    return {
+        "version": 1, "name": "small",
+        "robot": {"sections": [{"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
+                                "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
+                                              "tension": {"min": 0, "max": 50}},
+                                "stiffness": {"bending": 0.05, "axial": 300.0,
+                                              "rest_length": 0.2}}]},
+        "start": [{"length": start_length}],
+        "obstacles": obstacles or [],
+        "goal": {"kind": "reach", "position": goal},
+    }
+
+
+def test_octarm_plan_is_verified() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    result = plan(scene)
+    assert result.success, result.message
+    assert verify(scene, result.path).accepted
+    assert result.path.shape == (scene.planner.waypoints, 3, 3)
+    assert np.array_equal(result.path[0], scene.start)
+    assert result.tip_error is not None and result.tip_error <= scene.goal.tolerance
+    assert result.tip_positions.shape == (scene.planner.waypoints, 3)
+    assert np.all(np.isfinite(result.efforts))
+    assert result.seed is not None
+    assert result.to_dict()["success"] is True
+
+
+def test_unreachable_goal_is_reported_without_a_trajectory_solve() -> None:
+    scene = scene_from_dict(_one_section([5.0, 0.0, 0.5]))
+    ws = PlannerWorkspace()
+    result = plan(scene, workspace=ws, use_ompl=False)
+    assert result.status is PlanStatus.UNREACHABLE_GOAL
+    assert result.timings["trajectory_solves"] == 0 and result.iterations is None
+    assert len(ws) == 0  # not even the IK solver was built
+    assert result.path.shape == (0, 1, 3)
+
+
+def test_invalid_start_inside_an_obstacle() -> None:
+    data = _one_section([0.05, 0.0, 0.25],
+                        obstacles=[{"name": "ball", "kind": "sphere", "radius": 0.03,
+                                    "position": [0.0, 0.0, 0.1]}])
+    result = plan(scene_from_dict(data), use_ompl=False)
+    assert result.status is PlanStatus.INVALID_START
+    assert "ball" in result.message
+    assert not result.success
+
+
+def test_invalid_start_not_held_by_statics() -> None:
+    """Longer than its rest length: only pushing cables could hold it."""
+    data = _one_section([0.05, 0.0, 0.25], start_length=0.29)
+    result = plan(scene_from_dict(data), use_ompl=False)
+    assert result.status is PlanStatus.INVALID_START
+    assert "push" in result.message
+
+
+def test_plans_are_deterministic() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    ws = PlannerWorkspace()
+    a = plan(scene, seed=3, workspace=ws)
+    b = plan(scene, seed=3, workspace=ws)
+    assert a.success and b.success
+    assert np.array_equal(a.path, b.path) and a.seed == b.seed
+
+
+def test_straight_line_resampling() -> None:
+    qa = np.array([[0.2, 0.0, 0.0]])
+    qb = np.array([[0.3, 4.0, -2.0]])
+    path = straight_line(qa, qb, 5)
+    assert path.shape == (5, 1, 3)
+    np.testing.assert_allclose(path[2], 0.5 * (qa + qb))
+    np.testing.assert_allclose(np.diff(path, axis=0), np.broadcast_to((qb - qa) / 4, (4, 1, 3)))
+    assert copy.deepcopy(path[0]).tolist() == qa.tolist()
+
+
+def _detour_scene():
+    """Two stiff-backboned cable sections; the tip's straight sweep from the straight start
+    to a goal bent toward +x passes through a ball placed at the sweep's halfway tip."""
+    from kinematics import Robot
+
+    section = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
+               "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
+                             "tension": {"min": 0, "max": 50}},
+               "stiffness": {"bending": 0.05, "axial": 3000.0, "rest_length": 0.2}}
+    robot = Robot.from_dict({"sections": [section, section]})
+    q0 = np.array([[0.195, 0.0, 0.0], [0.195, 0.0, 0.0]])
+    qg = np.array([[0.18, 4.0, 0.0], [0.18, 4.0, 0.0]])
+    ball = robot.tip_transform(0.5 * (q0 + qg))[:3, 3]
+    goal = robot.tip_transform(qg)[:3, 3]
+    return scene_from_dict({
+        "version": 1, "name": "detour", "robot": {"sections": [section, section]},
+        "start": [{"length": 0.195}, {"length": 0.195}],
+        "obstacles": [{"name": "ball", "kind": "sphere", "radius": 0.02,
+                       "position": ball.tolist()}],
+        "goal": {"kind": "reach", "position": goal.tolist()},
+        "planner": {"waypoints": 12}}), q0, qg
+
+
+def test_nlp_detours_where_the_straight_line_collides() -> None:
+    scene, q0, qg = _detour_scene()
+    # The straight line to the goal configuration is rejected by the judge ...
+    assert not verify(scene, straight_line(q0, qg, 12)).accepted
+    # ... the plan goes through the trajectory NLP and verify accepts its path.
+    result = plan(scene, use_ompl=False)
+    assert result.success, result.message
+    assert result.seed == "nlp:straight" and result.timings["trajectory_solves"] >= 1
+    assert verify(scene, result.path).accepted
+    assert result.min_clearance >= 0.9 * scene.planner.clearance
