@@ -14,7 +14,7 @@ import numpy as np
 
 from planner.ik import solve_ik
 from planner.nlp import PlannerWorkspace
-from planner.plan import plan
+from planner.pipeline import plan
 from planner.scene import load_scene
 
 SCENES = ("reach-through-gap", "cluttered-reach", "air-octor", "octarm", "wrap-pole")

@@ -18,7 +18,7 @@ Units are SI (metres, radians, newtons, pascals); a path is an array of shape
 
 from planner.collision import Clearance, CollisionCheck, CollisionWorld
 from planner.nlp import PlannerWorkspace
-from planner.plan import plan
+from planner.pipeline import plan
 from planner.result import PlanResult, PlanStatus
 from planner.scene import (
     PlannerOptions,
@@ -29,7 +29,7 @@ from planner.scene import (
     load_scene,
     scene_from_dict,
 )
-from planner.verify import Verification, VerifyOptions, Violation, ViolationKind, verify
+from planner.verification import Verification, VerifyOptions, Violation, ViolationKind, verify
 
 __version__ = "0.1.0"
 

@@ -304,7 +304,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             print(f"tentacle plan: -o {args.output}: folder {folder} does not exist", file=err)
             return EXIT_INVALID_INPUT
 
-    from planner.plan import plan
+    from planner.pipeline import plan
 
     began = time.perf_counter()
     with _stdout_to_stderr():

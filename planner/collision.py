@@ -78,6 +78,21 @@ __all__ = [
 ]
 
 
+def _outward_normal(shape: Shape, p: np.ndarray, axis: np.ndarray, h: float = 1e-7
+                    ) -> np.ndarray:
+    """Unit gradient of the signed distance of ``shape`` at world point ``p`` (3,) by
+    central differences. Where it vanishes (a sphere's centre, a medial point) any
+    direction normal to the capsule ``axis`` (3,) separates as well as any other: use one."""
+    steps = h * np.eye(3)
+    grad = (signed_distance(shape, p + steps) - signed_distance(shape, p - steps)) / (2 * h)
+    norm = float(np.linalg.norm(grad))
+    if norm > 0.5:
+        return grad / norm
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    ortho = np.cross(axis, helper)
+    return ortho / np.linalg.norm(ortho)
+
+
 # ---- results ----
 
 class OverlapKind(enum.StrEnum):
@@ -582,11 +597,17 @@ class CollisionWorld:
         shape = self.shapes[j]
         if isinstance(shape, Mesh):
             return self._mesh_penetration(caps, i, j, spacing)
-        request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
-        result = fcl.DistanceResult()
-        d = fcl.distance(arm.objects[i], self._objects[j], request, result)
-        p_arm, p_obs = self._assign(caps, i, *result.nearest_points)
-        return min(float(d), 0.0), i, j, p_arm, p_obs
+        # NumPy, not FCL's signed distance: its EPA never returns for a capsule whose axis
+        # passes through a sphere's centre (measured with python-fcl 0.7). For a convex
+        # primitive, the capsule's depth is ``r - min_t sd(a + t (b - a))`` (the signed
+        # distance along the axis is convex), pushed out along the obstacle's normal.
+        a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
+        d, t = segment_distance(shape, a[None], b[None])
+        p = a + t[0] * (b - a)
+        normal = _outward_normal(shape, p, b - a)
+        depth_point = p - r * normal
+        surface = p - float(d[0]) * normal
+        return min(float(d[0]) - r, 0.0), i, j, depth_point, surface
 
     def _mesh_penetration(self, caps: ArmCapsules, i: int, j: int, spacing: float
                           ) -> _Pair:

@@ -34,7 +34,7 @@ import numpy as np
 from planner.geometry import Box, Capsule, Cylinder, Shape, Sphere, pose_matrix
 
 #: Default smoothing length [m].
-DEFAULT_EPS = 5e-4
+DEFAULT_EPS = 2e-4
 #: ``exact - smooth <= SMOOTH_SPREAD * eps`` for every kind (box: 1.5 sqrt(3) + 1 + log 3
 #: + 1/2 < 5.5; the others are smaller).
 SMOOTH_SPREAD = 5.5

@@ -18,7 +18,7 @@ Every start is solved in two stages: first with the clearance rows disabled (the
 clearance parameter set to :data:`FREE_CLEARANCE`, so ``d - need >= clearance`` always
 holds) to get to the goal, then the full problem from that solution; when the free
 stage fails, the full problem is tried from the start itself. Each candidate is checked
-independently with :func:`planner.verify.verify` as a one-waypoint path (only its
+independently with :func:`planner.verification.verify` as a one-waypoint path (only its
 start-mismatch violation ignored), so a returned goal is one the judge accepts; the
 search stops at ``max_solutions`` accepted goals.
 
@@ -41,7 +41,7 @@ from kinematics.robot import Section
 from planner.nlp import PlannerWorkspace, initial_efforts, parameters, solve
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
-from planner.verify import ViolationKind, verify
+from planner.verification import ViolationKind, verify
 from planner.wrap import winding_angle
 
 logger = logging.getLogger(__name__)
@@ -395,14 +395,17 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         accepted = False
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
             # the scene's start: the full problem directly (goals near the start)
-            z2, _, ok2, cost = run(z0, None, p_full)
-            accepted = ok2 and consider(z2, cost, start.label)
+            z2, _, _, cost = run(z0, None, p_full)
+            accepted = consider(z2, cost, start.label)
         if not accepted and time.perf_counter() <= deadline:
-            # stage 1: no obstacles; stage 2: everything, from stage 1's solution
-            z1, e1, ok1, _ = run(z0, None, p_free)
-            if ok1 and time.perf_counter() <= deadline:
-                z2, _, ok2, cost = run(z1, e1, p_full)
-                accepted = ok2 and consider(z2, cost, start.label)
+            # stage 1: no obstacles; stage 2: everything, from stage 1's solution. The
+            # judge, not IPOPT's status, decides: the NLP's margins (smooth distances,
+            # effort margins) are stricter than verify, so a solve that IPOPT calls
+            # infeasible can still end at an accepted goal.
+            z1, e1, _, _ = run(z0, None, p_free)
+            if time.perf_counter() <= deadline:
+                z2, _, _, cost = run(z1, e1, p_full)
+                accepted = consider(z2, cost, start.label)
         if accepted and len(found) >= max_solutions:
             break
     found.sort(key=lambda c: c[0])

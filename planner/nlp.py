@@ -23,7 +23,7 @@ path length, squared normalised steps), ``w_smooth sum |z_{i+1} - 2 z_i + z_{i-1
 ``w_tip sum |dtip_i|^2 / L^2`` (tip path, ``L`` the longest arm) and ``w_cable sum |dl_i|^2
 / L^2`` (actuator travel). Constraints hold at every waypoint and at the midpoint of each
 segment; a step bound ``|dz_i|^2 <= step^2`` (a parameter) keeps the waypoints close enough
-for the midpoint checks to be representative; :func:`planner.verify.verify` judges the
+for the midpoint checks to be representative; :func:`planner.verification.verify` judges the
 motion in between.
 """
 
@@ -42,6 +42,7 @@ from kinematics import Robot, Statics
 from planner.distance_expr import (
     DEFAULT_EPS,
     N_SHAPE_PARAMS,
+    SMOOTH_SPREAD,
     kind_of,
     primitive_distance,
     shape_params,
@@ -60,7 +61,7 @@ N_WRAP_PARAMS = 3
 #: Fraction of the goal tolerances the optimiser aims inside (verify gets the rest).
 GOAL_SAFETY = 0.6
 #: Wrapping sections keep at least this much [m] off the wrapped object's surface.
-WRAP_TOUCH = 1.0e-3
+WRAP_TOUCH = 5.0e-4
 #: Fraction of every effort range kept free at the constrained samples.
 EFFORT_MARGIN = 0.02
 #: Extra winding [rad] asked of the optimiser beyond the goal's angle.
@@ -326,11 +327,17 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
             other = np.flatnonzero(~wrapping)
             mine = np.flatnonzero(wrapping)
             if other.size:
-                rows.add(d[other.tolist()] - ca.DM(need[other]), clearance, ca.inf)
-            # wrapping sections touch, never penetrate; at the goal inside the band
+                # No sample margin here: the section before the first wrapping one ends
+                # inside the band, so its last samples must be allowed near the object
+                # (verify proves the clearance between samples).
+                rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]]), clearance,
+                         ca.inf)
+            # wrapping sections touch, never penetrate; at the goal inside the band, whose
+            # upper edge is lowered by the smooth distance's largest underestimate
             r_w = ca.DM(ctx.radii[sec_of[mine]])
             if final:
-                rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, goal_p[1] - WRAP_TOUCH)
+                rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
+                         goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
             else:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
         else:
@@ -373,14 +380,17 @@ class BuiltProblem:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any]:
+def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any]:
+    """``(start_z_flat, start_z, clearance, obstacles, goal, extra)``; the configuration
+    is a plain flat symbol (row-major, as NLP inputs must be for MX) and its (n, 3) view."""
     sym = ctx.sym
-    start_z = sym.sym("start_z", n, 3)
+    start_flat = sym.sym("start_z", 3 * n)
+    start_z = ca.reshape(start_flat, 3, n).T
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
     extra = sym.sym("extra", 2)  # trajectory: step bound, unused
-    return start_z, clearance, obstacle_p, goal_p, extra
+    return start_flat, start_z, clearance, obstacle_p, goal_p, extra
 
 
 def _effort_bounds(ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
@@ -402,8 +412,9 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
     t0 = time.perf_counter()
     ctx = _Context(scene, key)
     n = ctx.robot.n_sections
-    start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
-    z = ctx.sym.sym("z", n, 3)
+    start_flat, start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
+    z_flat = ctx.sym.sym("z", 3 * n)
+    z = ca.reshape(z_flat, 3, n).T
     e = ctx.sym.sym("e", ctx.nx)
     rows = _Rows()
     q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p)
@@ -419,8 +430,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
             cost += (ca.fmax(0.0, goal_p[7] - ca.dot(T[:3, 2], goal_p[4:7]))
                      / (1.0 - goal_p[7])) ** 2
         cost += 1e-4 * ca.sumsqr(z - start_z) + 1e-5 * ca.sumsqr(e)
-    x = ca.vertcat(ca.vec(z.T), e)
-    p = ca.vertcat(ca.vec(start_z.T), clearance, obstacle_p, goal_p, extra)
+    x = ca.vertcat(z_flat, e)
+    p = ca.vertcat(start_flat, clearance, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
     solver, stop = _nlpsol("ik", x, p, cost, g, options)
     zlo, zhi = z_bounds(ctx.robot)

@@ -7,8 +7,18 @@
 # The ring stands upright at x = 0.2 m, tilted 24 deg back, on the arc that a single
 # bend would follow from the base to the goal; the tip must come out through it and
 # arrive at (0.32, 0, 0.30) pointing along +x (within 15 deg).
-# The arm has two sections of four cables each (the distal pattern turned 45 deg). Its
-# straight start (0.18 + 0.18 m) is inside the limits and 11 cm or more from every mesh.
+# The arm has two sections of four cables each (the distal pattern turned 45 deg).
+# Stiffness: cables only pull, so a section (no chamber) is never longer than its rest
+# length; the goal is 0.44 m from the base, beyond the 0.40 m that two 0.20 m rest
+# lengths allowed, so the rest lengths are 0.26 m. The backbones are stiff axially (4000
+# and 3000 N/m): bending needs a compression k (s0 - s) of at least the bending moment
+# over the cable offset, and a shortening of 1-1.5 cm gives it; EI (0.03, 0.015 N m^2) is
+# that of slim 35 / 30 mm arms. A goal configuration that verify accepts: 0.2466 m at
+# 3.166 /m and 0.2502 m at 3.696 /m, both bent towards +x, through the ring, tip 7.7 deg
+# off +x, 18 mm from every mesh, cables <= 15 N (the straight line to it from the start
+# cuts through the ring's rim: a plan has to thread it; statics and limits hold along it).
+# Its straight start (0.25 + 0.25 m, 1 cm below rest) is inside the limits and 11 cm or
+# more from every mesh.
 version: 1
 name: mesh-obstacles
 robot:
@@ -16,14 +26,14 @@ robot:
     - length: {min: 0.10, max: 0.30}
       diameter: 0.035
       actuation: {kind: cables, count: 4, offset: 0.013, tension: {min: 0, max: 60}}
-      stiffness: {bending: 0.06, axial: 400.0, rest_length: 0.20}
+      stiffness: {bending: 0.03, axial: 4000.0, rest_length: 0.26}
     - length: {min: 0.10, max: 0.30}
       diameter: 0.030
       actuation: {kind: cables, count: 4, offset: 0.011, angle: 45, tension: {min: 0, max: 40}}
-      stiffness: {bending: 0.03, axial: 300.0, rest_length: 0.20}
+      stiffness: {bending: 0.015, axial: 3000.0, rest_length: 0.26}
 start:
-  - {length: 0.18, curvature: 0, direction: 0}
-  - {length: 0.18, curvature: 0, direction: 0}
+  - {length: 0.25, curvature: 0, direction: 0}
+  - {length: 0.25, curvature: 0, direction: 0}
 obstacles:
   - {name: ring, kind: mesh, file: meshes/ring.ply, position: [0.20, 0.0, 0.27], rpy: [0, 66, 0]}
   - {name: rock, kind: mesh, file: meshes/rock.stl, scale: 0.01, position: [0.30, -0.15, 0.04], rpy: [0, 0, 30]}

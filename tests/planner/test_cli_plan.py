@@ -51,7 +51,7 @@ def fake_result(scene: Scene, status: PlanStatus = PlanStatus.SOLVED,
 
 
 class FakePlanner:
-    """Stands in for ``planner.plan.plan``: records its calls, makes noise on stdout at the
+    """Stands in for ``planner.pipeline.plan``: records its calls, makes noise on stdout at the
     file-descriptor level and through Python, returns :func:`fake_result`."""
 
     def __init__(self, status: PlanStatus = PlanStatus.SOLVED, raises: BaseException | None = None):
@@ -75,10 +75,10 @@ def scene_file(tmp_path: Path) -> Path:
 
 
 def install(monkeypatch: pytest.MonkeyPatch, planner: Any) -> Any:
-    """Make ``from planner.plan import plan`` return ``planner``."""
-    module = types.ModuleType("planner.plan")
+    """Make ``from planner.pipeline import plan`` return ``planner``."""
+    module = types.ModuleType("planner.pipeline")
     module.plan = planner  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "planner.plan", module)
+    monkeypatch.setitem(sys.modules, "planner.pipeline", module)
     return planner
 
 
@@ -212,9 +212,9 @@ class Noisy(FakePlanner):
     def __call__(self, scene, **kw):
         libc.printf(b"C stdio noise, buffered on a pipe\\n")  # as IPOPT does
         return super().__call__(scene, **kw)
-module = types.ModuleType("planner.plan")
+module = types.ModuleType("planner.pipeline")
 module.plan = Noisy()
-sys.modules["planner.plan"] = module
+sys.modules["planner.pipeline"] = module
 from planner.cli import main
 raise SystemExit(main(["plan", {scene!r}, "--json"]))
 """

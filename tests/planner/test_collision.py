@@ -762,3 +762,23 @@ def test_sampled_lower_bound_is_below_the_exact_segment_distance_and_tight(shape
         assert exact - low <= AXIS_SAMPLE_SPACING / 2
         gaps.append(exact - low)
     assert np.median(gaps) < 1e-6
+
+
+def test_penetration_of_a_sphere_centred_on_the_arm_axis_returns():
+    """FCL's EPA never returns here (python-fcl 0.7); the NumPy depth is analytic:
+    the axis ends at the sphere's centre, so the depth is its radius plus the arm's."""
+    from kinematics import Robot as _Robot
+
+    sec = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
+           "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
+                         "tension": {"min": 0, "max": 50}}}
+    rb = _Robot.from_dict({"sections": [sec, sec]})
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.4]
+    world = CollisionWorld.from_shapes([Sphere("ball", 0.05, pose_tuple(T))])
+    c = world.min_distance(rb, np.array([[0.2, 0.0, 0.0], [0.2, 0.0, 0.0]]))
+    assert c.distance == pytest.approx(-(0.05 + 0.015), abs=1e-9)
+    # Translating the arm by point_obstacle - point_arm separates it: at the centre every
+    # direction normal to the axis does (the axis then passes 0.065 m from the centre).
+    push = c.point_obstacle - c.point_arm
+    assert np.linalg.norm(push) == pytest.approx(0.065, abs=1e-6) and abs(push[2]) < 1e-9

@@ -11,7 +11,7 @@ import pytest
 from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
 from planner.collision import CollisionWorld
-from planner.verify import ViolationKind, verify, wrap_measures
+from planner.verification import ViolationKind, verify, wrap_measures
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
@@ -170,7 +170,7 @@ def _random_configs_of(robot: Robot, rng: np.random.Generator, n: int) -> np.nda
 
 def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
     from kinematics import Statics
-    from planner.verify import _statics_failures
+    from planner.verification import _statics_failures
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     statics = Statics(sc.robot, sc.gravity, sc.payload_mass)
@@ -193,7 +193,7 @@ def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
 
 
 def test_vectorised_limit_screen_never_misses_a_violation():
-    from planner.verify import _maybe_outside_limits
+    from planner.verification import _maybe_outside_limits
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     robot = sc.robot
@@ -208,7 +208,7 @@ def test_vectorised_limit_screen_never_misses_a_violation():
 def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
     """With every sample refined at once (no deferred refinement) the verdict, the samples
     and the reported clearances are the same."""
-    import planner.verify as pv
+    import planner.verification as pv
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     q0 = np.array(sc.start)

@@ -7,10 +7,10 @@ import copy
 import numpy as np
 
 from planner.nlp import PlannerWorkspace
-from planner.plan import plan, straight_line
+from planner.pipeline import plan, straight_line
 from planner.result import PlanStatus
 from planner.scene import load_scene, scene_from_dict
-from planner.verify import verify
+from planner.verification import verify
 
 SCENES = "scenes"
 

@@ -3,7 +3,7 @@
 Flow: the start is checked (limits, collision via :class:`~planner.collision.CollisionWorld`,
 statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
 (:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when none; the straight line from the start to
-the IK goal resampled to K waypoints is the plan if :func:`~planner.verify.verify` accepts
+the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
 it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else OMPL
 guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each refined by
 the NLP (``"nlp:ompl:<planner>:<i>"``). The first verified path wins; ``success`` only if
@@ -25,7 +25,7 @@ from planner.ik import IKStatus, solve_ik
 from planner.nlp import BuiltProblem, PlannerWorkspace, initial_efforts, parameters, solve
 from planner.result import PlanResult, PlanStatus
 from planner.scene import Scene, WrapGoal
-from planner.verify import Verification, verify
+from planner.verification import Verification, verify
 
 logger = logging.getLogger(__name__)
 
@@ -183,7 +183,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     last: tuple[np.ndarray, Verification, str, int, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):
-        from planner.verify import wrap_measures
+        from planner.verification import wrap_measures
 
         wrap_sign = 1.0 if wrap_measures(scene, q_goal)[0] >= 0 else -1.0
     # ---- NLP from the straight line, then from OMPL guesses ----

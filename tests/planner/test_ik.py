@@ -1,0 +1,158 @@
+"""Goal-only IK: goals found are accepted by verify; out-of-reach goals fail fast."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.ik import IKStatus, _reach_seeds, _wrap_seeds, out_of_reach, solve_ik
+from planner.nlp import PlannerWorkspace
+from planner.scene import load_scene, scene_from_dict
+from planner.verification import ViolationKind, verify
+from planner.wrap import winding_angle
+
+SCENES = "scenes"
+
+
+def _far_goal_dict() -> dict:
+    return {
+        "version": 1, "name": "far",
+        "robot": {"sections": [{"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
+                                "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
+                                              "tension": {"min": 0, "max": 50}},
+                                "stiffness": {"bending": 0.05, "axial": 300.0,
+                                              "rest_length": 0.2}}]},
+        "start": [{"length": 0.19}],
+        "obstacles": [],
+        "goal": {"kind": "reach", "position": [3.0, 0.0, 0.5]},
+    }
+
+
+def test_ik_goal_is_verified_octarm() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
+    assert res.found and res.solves >= 1
+    q = res.solutions[0]
+    v = verify(scene, q[None])
+    assert [x.kind for x in v.violations] == [ViolationKind.START]
+    assert v.tip_error <= scene.goal.tolerance
+
+
+def test_out_of_reach_is_reported_without_a_solve() -> None:
+    scene = scene_from_dict(_far_goal_dict())
+    assert out_of_reach(scene)
+    ws = PlannerWorkspace()
+    res = solve_ik(scene, ws, np.random.default_rng(0))
+    assert res.status is IKStatus.OUT_OF_REACH
+    assert res.solves == 0 and len(ws) == 0  # nothing was even built
+
+
+def test_ik_is_deterministic() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    ws = PlannerWorkspace()
+    a = solve_ik(scene, ws, np.random.default_rng(4))
+    b = solve_ik(scene, ws, np.random.default_rng(4))
+    assert a.found and np.array_equal(a.solutions[0], b.solutions[0])
+
+
+def test_reach_seeds_lie_in_the_goal_plane_near_the_goal() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    seeds = _reach_seeds(scene)
+    assert seeds
+    tip = scene.robot.tip_transform(seeds[0].q)[:3, 3]
+    base = scene.robot.T_world_base[:3, 3]
+    assert np.linalg.norm(tip - scene.goal.position) < 0.5 * np.linalg.norm(
+        scene.goal.position - base)
+
+
+def test_wrap_seeds_wind_about_the_axis_both_ways() -> None:
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    seeds = _wrap_seeds(scene, np.random.default_rng(0))
+    angles = []
+    for s in seeds:
+        pts = np.asarray(scene.robot.backbone(s.q, 32)[0])
+        ordered = np.concatenate([pts[k - 1] for k in scene.goal.sections])
+        angles.append(float(winding_angle(ordered, scene.goal.axis_point,
+                                          scene.goal.axis_direction)))
+    assert sorted(np.sign(angles)) == [-1.0, 1.0]
+    assert min(abs(a) for a in angles) > 0.9 * scene.goal.angle
+
+
+# ---- the example scenes are feasible for the planner (statics: cables only pull) ----
+
+def _assert_ik_goal_verified(name: str) -> np.ndarray:
+    scene = load_scene(f"{SCENES}/{name}")
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
+    assert res.found, res.status
+    q = res.solutions[0]
+    v = verify(scene, q[None])  # the judge, re-run here: only the start mismatch remains
+    assert [x.kind for x in v.violations] == [ViolationKind.START]
+    return q
+
+
+def test_ik_goal_is_verified_cluttered_reach() -> None:
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    q = _assert_ik_goal_verified("cluttered-reach.yaml")
+    assert verify(scene, q[None]).tip_error <= scene.goal.tolerance
+
+
+def test_ik_goal_is_verified_air_octor() -> None:
+    scene = load_scene(f"{SCENES}/air-octor.yaml")
+    q = _assert_ik_goal_verified("air-octor.yaml")
+    v = verify(scene, q[None])
+    assert v.tip_error <= scene.goal.tolerance
+    assert v.direction_error <= scene.goal.direction_tolerance
+
+
+#: The wrap of scenes/wrap-pole.yaml's header comment, as (s [m], kappa [1/m], phi [deg]).
+WRAP_POLE_GOAL = [[0.2194, 1.944, 0.0], [0.1658, 15.94, 0.0], [0.1686, 16.20, 0.0]]
+
+
+def test_wrap_pole_goal_of_the_scene_comment_is_feasible() -> None:
+    """Statics, limits, clearance and the wrap itself hold at the documented goal, and the
+    start is held too."""
+    from kinematics import Statics
+
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    q = scene.robot.config_from_polar(WRAP_POLE_GOAL)
+    v = verify(scene, q[None])
+    assert [x.kind for x in v.violations] == [ViolationKind.START]
+    assert abs(v.wrap_angle) >= scene.goal.angle
+    statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
+    assert statics.min_efforts(q).feasible
+    assert statics.min_efforts(np.array(scene.start)).feasible
+
+
+def test_ik_goal_is_verified_wrap_pole() -> None:
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    _assert_ik_goal_verified("wrap-pole.yaml")
+    assert scene.goal.sections == (2, 3)
+
+
+#: Goal configurations given in the header comments of the mesh scenes, as (s [m],
+#: kappa [1/m], phi [deg]); their IK needs mesh distance fields, checked elsewhere.
+DOCUMENTED_GOALS = {
+    "mesh-obstacles.yaml": [[0.2466, 3.166, 0.0], [0.2502, 3.696, 0.0]],
+    "reach-through-gap.yaml": [[0.2224, 3.752, 0.0], [0.2390, 2.444, 0.0]],
+    "wrap-pole.yaml": WRAP_POLE_GOAL,
+}
+
+
+@pytest.mark.parametrize("name", sorted(DOCUMENTED_GOALS))
+def test_documented_goal_configurations_are_accepted(name: str) -> None:
+    from kinematics import Statics
+
+    scene = load_scene(f"{SCENES}/{name}")
+    q = scene.robot.config_from_polar(DOCUMENTED_GOALS[name])
+    v = verify(scene, q[None])
+    assert [x.kind for x in v.violations] == [ViolationKind.START]
+    start = np.array(scene.start)
+    statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
+    assert statics.min_efforts(start).feasible and not scene.robot.limit_violations(start)
+    assert verify(scene, start[None]).min_clearance >= scene.planner.clearance
+
+
+def test_cluttered_reach_straight_line_to_the_ik_goal_is_accepted() -> None:
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    q = _assert_ik_goal_verified("cluttered-reach.yaml")
+    assert verify(scene, np.linspace(np.array(scene.start), q, 2)).accepted

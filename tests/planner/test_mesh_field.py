@@ -1,0 +1,171 @@
+"""Smooth mesh distance fields against the exact signed distance of ``planner.sdf``.
+
+The example meshes are loaded as the scene loads them (scaled, posed); each field is built
+once per module with the defaults. Points near the surface are made by offsetting random
+surface points along the face normal, then kept by their exact distance.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from planner.geometry import Mesh, pose_matrix, pose_tuple
+from planner.mesh_field import MeshField, build_mesh_field
+from planner.scene import load_scene
+from planner.sdf import signed_distance
+
+SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mesh-obstacles.yaml"
+BAND = 0.03  # [m] test band around the surface
+REL_BOUND = 0.4  # documented error bound in the band, in grid spacings (measured 0.35)
+REL_BOUND_OUT = 0.25  # the same outside the mesh (measured 0.18)
+
+
+@pytest.fixture(scope="module")
+def meshes() -> dict[str, Mesh]:
+    scene = load_scene(SCENE)
+    return {name: scene.obstacle(name) for name in ("rock", "ring")}  # type: ignore[misc]
+
+
+@pytest.fixture(scope="module")
+def fields(meshes: dict[str, Mesh]) -> dict[str, MeshField]:
+    # The ring at the default spacing (4.4 mm); the rock (default 2.5 mm) at 4 mm to keep
+    # the module fast: the bounds are relative to the spacing.
+    return {"ring": build_mesh_field(meshes["ring"]),
+            "rock": build_mesh_field(meshes["rock"], spacing=0.004)}
+
+
+def world(mesh: Mesh, local: np.ndarray) -> np.ndarray:
+    T = pose_matrix(mesh.pose)
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
+def near_surface(mesh: Mesh, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 3)`` world points offset from random surface points by ``U(-BAND, BAND)``
+    along the face normal (kept if the exact ``|d| < BAND``)."""
+    tri = mesh.vertices[mesh.faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    f = rng.choice(len(tri), size=n, p=area / area.sum())
+    u, v = rng.random(n), rng.random(n)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    t = tri[f]
+    p = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+    nrm = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return world(mesh, p + rng.uniform(-BAND, BAND, (n, 1)) * nrm)
+
+
+def evaluate(fn: ca.Function, pts: np.ndarray) -> np.ndarray:
+    return np.asarray(fn.map(len(pts))(pts.T)).ravel()
+
+
+def gradients(fn: ca.Function, pts: np.ndarray) -> np.ndarray:
+    x = ca.MX.sym("x", 3)
+    g = ca.Function("g", [x], [ca.gradient(fn(x), x)]).map(len(pts))
+    return np.asarray(g(pts.T)).T
+
+
+@pytest.mark.parametrize("name", ["rock", "ring"])
+def test_band_error_and_sign(name: str, meshes: dict[str, Mesh],
+                             fields: dict[str, MeshField]) -> None:
+    mesh, fld = meshes[name], fields[name]
+    pts = near_surface(mesh, 1500, np.random.default_rng(1))
+    exact = signed_distance(mesh, pts)
+    keep = np.abs(exact) < BAND
+    got = evaluate(fld.function(), pts[keep])
+    assert keep.sum() > 1000
+    err = np.abs(got - exact[keep])
+    assert np.max(err) < REL_BOUND * fld.spacing
+    assert np.max(err[exact[keep] > 0]) < REL_BOUND_OUT * fld.spacing
+    deep = np.abs(exact[keep]) > REL_BOUND * fld.spacing
+    assert np.all(np.sign(got[deep]) == np.sign(exact[keep][deep]))
+    assert (exact[keep][deep] < 0).sum() > 100  # both sides were tested
+    assert fld.error_estimate < 2e-3
+    assert fld.function().name() == f"sdf_{name}"
+
+
+@pytest.mark.parametrize("name", ["rock", "ring"])
+def test_gradient(name: str, meshes: dict[str, Mesh], fields: dict[str, MeshField]) -> None:
+    mesh, fn = meshes[name], fields[name].function()
+    rng = np.random.default_rng(2)
+    pts = near_surface(mesh, 500, rng)
+    exact = signed_distance(mesh, pts)
+    # Outside and close to the surface: away from the medial axis, the SDF is smooth.
+    pts = pts[(exact > 0.006) & (exact < 0.025)]
+    grad = gradients(fn, pts)
+    eps = 1e-4
+    fd_exact = np.stack([(signed_distance(mesh, pts + eps * e)
+                          - signed_distance(mesh, pts - eps * e)) / (2 * eps)
+                         for e in np.eye(3)], axis=1)
+    regular = np.abs(np.linalg.norm(fd_exact, axis=1) - 1.0) < 1e-3  # off the medial axis
+    err = np.linalg.norm(grad - fd_exact, axis=1)[regular]  # both near unit length
+    assert regular.sum() > 50
+    assert np.median(err) < 0.08
+    assert np.quantile(err, 0.9) < 0.3
+    eps = 1e-6
+    fd_fn = np.stack([(evaluate(fn, pts + eps * e) - evaluate(fn, pts - eps * e)) / (2 * eps)
+                      for e in np.eye(3)], axis=1)
+    assert np.max(np.abs(grad - fd_fn)) < 1e-6
+
+
+def test_pose_is_applied(meshes: dict[str, Mesh]) -> None:
+    base = meshes["rock"]
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", [30, -50, 110], degrees=True).as_matrix()
+    T[:3, 3] = [0.4, -0.2, 0.7]
+    posed = Mesh.from_arrays("rock_posed", base.vertices, base.faces, pose_tuple(T))
+    fld = build_mesh_field(posed, spacing=0.006)
+    fn = fld.function()
+    pts = near_surface(posed, 600, np.random.default_rng(3))
+    exact = signed_distance(posed, pts)
+    keep = np.abs(exact) < BAND
+    assert np.max(np.abs(evaluate(fn, pts[keep]) - exact[keep])) < REL_BOUND * fld.spacing
+
+
+@pytest.mark.parametrize("name", ["rock", "ring"])
+def test_outside_grid_is_finite_lower_bound(name: str, meshes: dict[str, Mesh],
+                                            fields: dict[str, MeshField]) -> None:
+    mesh, fld = meshes[name], fields[name]
+    fn = fld.function()
+    rng = np.random.default_rng(4)
+    centre = 0.5 * (fld.origin + fld.upper)
+    dirs = rng.normal(size=(300, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    radii = rng.uniform(0.5, 1.0, (300, 1)) * np.linalg.norm(fld.upper - fld.origin)
+    local = np.vstack([centre + dirs * radii, centre + dirs * 1e3,
+                       fld.upper + np.array([1e-9, 0, 0]), fld.origin - np.array([0, 0, 1e-9])])
+    pts = world(mesh, local)
+    got = evaluate(fn, pts)
+    exact = signed_distance(mesh, pts)
+    assert np.all(np.isfinite(got))
+    assert np.all(got <= exact + REL_BOUND_OUT * fld.spacing)
+    assert np.all(got > 0.0)
+    grad = gradients(fn, pts)
+    assert np.all(np.isfinite(grad))
+
+
+def test_symbolic_sx(fields: dict[str, MeshField], meshes: dict[str, Mesh]) -> None:
+    fn = fields["ring"].function()
+    x = ca.SX.sym("x", 3)
+    d = fn(x)
+    J, H = ca.jacobian(d, x), ca.hessian(d, x)[0]
+    f = ca.Function("f", [x], [d, J, H])
+    for p in (np.array([0.2, 0.0, 0.27]), np.array([0.25, 0.05, 0.3]), np.array([5.0, 5, 5])):
+        val, jac, hes = (np.asarray(v) for v in f(p))
+        assert np.all(np.isfinite(val)) and np.all(np.isfinite(jac)) and np.all(np.isfinite(hes))
+        assert np.allclose(hes, hes.T, atol=1e-9)
+    p = np.array([0.25, 0.05, 0.3])
+    exact = float(signed_distance(meshes["ring"], p[None])[0])
+    assert float(f(p)[0]) == pytest.approx(exact, abs=REL_BOUND * fields["ring"].spacing)
+
+
+def test_invalid_arguments(meshes: dict[str, Mesh]) -> None:
+    with pytest.raises(ValueError, match="spacing"):
+        build_mesh_field(meshes["rock"], spacing=0.0)
+    with pytest.raises(ValueError, match="grid nodes"):
+        build_mesh_field(meshes["rock"], spacing=1e-4)
