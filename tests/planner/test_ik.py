@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plan_scenes import one_section
 
 from planner.ik import IKStatus, _reach_seeds, _wrap_seeds, out_of_reach, solve_ik
 from planner.nlp import PlannerWorkspace
@@ -15,17 +16,7 @@ SCENES = "scenes"
 
 
 def _far_goal_dict() -> dict:
-    return {
-        "version": 1, "name": "far",
-        "robot": {"sections": [{"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
-                                "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
-                                              "tension": {"min": 0, "max": 50}},
-                                "stiffness": {"bending": 0.05, "axial": 300.0,
-                                              "rest_length": 0.2}}]},
-        "start": [{"length": 0.19}],
-        "obstacles": [],
-        "goal": {"kind": "reach", "position": [3.0, 0.0, 0.5]},
-    }
+    return one_section([3.0, 0.0, 0.5], name="far")
 
 
 def test_ik_goal_is_verified_octarm() -> None:

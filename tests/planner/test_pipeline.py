@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+from plan_scenes import one_section
 
 from planner.nlp import PlannerWorkspace
 from planner.pipeline import plan, straight_line
@@ -15,19 +16,7 @@ from planner.verification import verify
 SCENES = "scenes"
 
 
-def _one_section(goal: list[float], start_length: float = 0.19,
-                 obstacles: list | None = None) -> dict:
-    return {
-        "version": 1, "name": "small",
-        "robot": {"sections": [{"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
-                                "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
-                                              "tension": {"min": 0, "max": 50}},
-                                "stiffness": {"bending": 0.05, "axial": 300.0,
-                                              "rest_length": 0.2}}]},
-        "start": [{"length": start_length}],
-        "obstacles": obstacles or [],
-        "goal": {"kind": "reach", "position": goal},
-    }
+_one_section = one_section
 
 
 def test_octarm_plan_is_verified() -> None:
