@@ -20,15 +20,20 @@ h = 4 mm: 1.2 mm); outside the mesh (``d > 0``) at most 0.18 h (0.07 h for ring 
 0.3 mm; the lumpy rock has concave parts, hence a medial axis outside). Documented bound:
 **0.4 h in the band, 0.25 h outside** (the tests check it). Gradients off the medial axis
 agree with those of the exact SDF to a few per cent (median). Build times at the defaults,
-on a loaded 2-core machine: ring (768 faces, 60x60x28 nodes) 7-13 s, rock (320 faces,
-74x69x62) 13-18 s, pipe (256 faces, 46x46x61) 6-11 s; the B-spline fit itself is < 0.3 s.
+on a 2-core machine: ring (768 faces, 60x60x28 nodes) 0.9 s, rock (320 faces, 74x69x62)
+1.5 s, pipe (256 faces, 46x46x61) 0.6 s (6.5, 9.8 and 4.1 s in the same run with the
+earlier per-block loop; same node values); the B-spline fit itself takes < 0.05 s.
 :attr:`MeshField.error_estimate` records a similar measurement made at build time.
 
-Sampling is exact but pruned: per block of 4^3 nodes (centre ``c``, radius ``r``) only the
-triangles with ``dist(c, f) <= dist(c, mesh) + 2 r`` can hold a node's nearest point and
-are tested (the node values equal :func:`planner.sdf.signed_distance` to ~1e-16 m),
-and the sign is propagated between neighbouring nodes that cannot be separated by the
-surface (``max |d| > h``), so the winding number is evaluated once per connected region
+Sampling is exact but pruned, coarse to fine over blocks of 16^3, 8^3, 4^3 and 2^3 cells
+and then the nodes: a block (centre ``c``, radius ``r``) keeps only the candidate triangles
+of its parent with ``dist(c, f) <= dist(c, mesh) + 2 r``, the only ones that can hold a
+node's nearest point, so each node tests a handful of triangles (about 9 on average for
+the example meshes instead of all of them; the node values equal
+:func:`planner.sdf.signed_distance` to ~1e-16 m). The point-triangle distance is computed
+in each face's own 2D frame, vectorised over all the pairs of a level (no Python loop per
+block). The sign is propagated between neighbouring nodes that cannot be separated by the
+surface (``d_a + d_b > h``), so the winding number is evaluated once per connected region
 (valid for a closed mesh, which the scene loader guarantees; an open mesh falls back to
 the winding number at every node).
 
@@ -56,7 +61,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from planner.geometry import Mesh, Pose, pose_matrix
-from planner.sdf import closest_points_on_triangles, winding_numbers
+from planner.sdf import winding_numbers
 
 logger = logging.getLogger(__name__)
 
@@ -68,10 +73,10 @@ MARGIN_CELLS = 4
 MIN_MARGIN = 0.04
 #: Most grid nodes (80^3); the default spacing grows to respect it.
 MAX_GRID_POINTS = 80**3
-#: Nodes per block edge in the pruned distance sampling.
-_BLOCK = 4
-#: Point-triangle pairs per batch in the block-centre pass (bounds memory).
-_CHUNK_PAIRS = 1 << 20
+#: Coarsest block level of the pruned distance sampling: blocks of ``2^level`` cells a side.
+_TOP_LEVEL = 4
+#: Point-triangle pairs per batch of the distance kernel (bounds memory).
+_CHUNK_PAIRS = 1 << 18
 #: Random points per kind (uniform / near the surface) in the build-time error check.
 _CHECK_POINTS = 1500
 
@@ -176,7 +181,9 @@ def build_mesh_field(mesh: Mesh, *, spacing: float | None = None,
     origin, h, shape = _grid(extent, lo_b, spacing, margin)
     axes = [origin[k] + h * np.arange(shape[k]) for k in range(3)]
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    dist = _unsigned_distance(tri, nodes, block_size=_BLOCK * h)
+    index = np.stack(np.meshgrid(*(np.arange(n) for n in shape), indexing="ij"),
+                     axis=-1).reshape(-1, 3)
+    dist = _unsigned_distance(tri, nodes, index)
     closed = _is_closed(np.asarray(mesh.faces))
     if closed:
         sign = _grid_signs(tri, dist.reshape(shape), origin, h)
@@ -187,8 +194,10 @@ def build_mesh_field(mesh: Mesh, *, spacing: float | None = None,
     values = sign * dist.reshape(shape)
     coef, knots = values, []
     for ax in range(3):
-        spl = make_interp_spline(axes[ax], coef, k=3, axis=ax)
-        coef = np.moveaxis(spl.c, 0, ax)
+        # The interpolation is linear: fit the identity once per axis (the inverse of the
+        # small collocation matrix) and apply it to all the grid lines at once.
+        spl = make_interp_spline(axes[ax], np.eye(shape[ax]), k=3)
+        coef = np.moveaxis(np.tensordot(spl.c, coef, axes=(1, ax)), 0, ax)
         knots.append(np.asarray(spl.t, float))
     upper = origin + h * (np.asarray(shape) - 1)
     margin_axes = np.minimum(lo_b - origin, upper - hi_b)
@@ -230,55 +239,151 @@ def _grid(extent: np.ndarray, lo_b: np.ndarray, spacing: float | None,
     return origin, float(h), shape  # type: ignore[return-value]
 
 
-def _unsigned_distance(tri: np.ndarray, points: np.ndarray,
-                       block_size: float) -> np.ndarray:
-    """Exact distance ``(N,)`` [m] from points ``(N, 3)`` to the triangles ``(F, 3, 3)``,
-    pruned per cubic block of side ``block_size`` with centre ``c`` and radius ``r``: only
-    triangles with ``dist(c, f) <= dist(c, mesh) + 2 r`` can hold a point's nearest one, so
-    the minimum over them equals the minimum over all."""
-    key = np.floor((points - points.min(axis=0)) / block_size).astype(np.int64)
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
-    order = np.argsort(inverse, kind="stable")
-    groups = np.split(order, np.flatnonzero(np.diff(inverse[order])) + 1)
-    lo = np.array([points[g].min(axis=0) for g in groups])
-    hi = np.array([points[g].max(axis=0) for g in groups])
-    centres = 0.5 * (lo + hi)
-    radii = np.array([np.linalg.norm(points[g] - c, axis=1).max()
-                      for g, c in zip(groups, centres, strict=True)])
-    n_f = tri.shape[0]
-    step = max(1, _CHUNK_PAIRS // n_f)
-    out = np.full(points.shape[0], np.inf)
-    pending: list[tuple[np.ndarray, np.ndarray]] = []
-    n_pending = 0
+class _Triangles:
+    """Point-triangle distances for pairs, vectorised. Each face gets an orthonormal frame
+    (origin ``a``, ``u`` along ``ab``, ``w`` along the normal) in which it is the 2D triangle
+    ``(0, 0), (bx, 0), (cx, cy)``, ``cy > 0``: the squared distance is ``z^2`` plus the
+    squared 2D distance to that triangle (zero inside, else to the nearest edge). Faces
+    that are degenerate or too thin for an accurate normal (sine of the angle at ``a``
+    below 1e-3) use ``trimesh.triangles.closest_point`` instead (as
+    :func:`planner.sdf.closest_points_on_triangles`)."""
 
-    def flush() -> None:
-        p_idx = np.concatenate([p for p, _ in pending])
-        f_idx = np.concatenate([f for _, f in pending])
-        cp = trimesh.triangles.closest_point(tri[f_idx], points[p_idx])
-        np.minimum.at(out, p_idx, np.linalg.norm(cp - points[p_idx], axis=1))
-        pending.clear()
+    def __init__(self, tri: np.ndarray) -> None:
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        ab, ac = b - a, c - a
+        n = np.cross(ab, ac)
+        ab_sq, ac_sq = np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ac, ac)
+        n_sq = np.einsum("ij,ij->i", n, n)
+        self.thin = ~(n_sq > 1e-6 * ab_sq * ac_sq)
+        ok = ~self.thin
+        bx = np.sqrt(ab_sq)
+        u = np.divide(ab, bx[:, None], out=np.zeros_like(ab), where=ok[:, None])
+        w = np.divide(n, np.sqrt(n_sq)[:, None], out=np.zeros_like(n), where=ok[:, None])
+        v = np.cross(w, u)
+        cx, cy = np.einsum("ij,ij->i", ac, u), np.einsum("ij,ij->i", ac, v)
+        e1x, e1y = cx - bx, cy
+        inv = [np.divide(1.0, s, out=np.zeros_like(s), where=ok)
+               for s in (bx * bx, e1x * e1x + e1y * e1y, cx * cx + cy * cy)]
+        # Rows (gathered per pair): origin, frame, 2D vertices, inverse squared edges.
+        self.rows = np.vstack([a.T, u.T, v.T, w.T, bx, cx, cy, *inv])
+        self.tri = tri
+        self.size = tri.shape[0]
 
-    for i in range(0, len(groups), step):
-        c = centres[i:i + step]
-        cp = trimesh.triangles.closest_point(
-            np.broadcast_to(tri, (c.shape[0], *tri.shape)).reshape(-1, 3, 3),
-            np.repeat(c, n_f, axis=0)).reshape(c.shape[0], n_f, 3)
-        dcf = np.linalg.norm(cp - c[:, None, :], axis=-1)  # (blocks, F)
-        limit = dcf.min(axis=1) + 2.0 * radii[i:i + step]
-        for j, g in enumerate(groups[i:i + step]):
-            keep = np.flatnonzero(dcf[j] <= limit[j] * (1 + 1e-9) + 1e-12)
-            if g.size * keep.size > _CHUNK_PAIRS:  # one big block: chunked by sdf
-                out[g] = closest_points_on_triangles(tri[keep], points[g])[0]
-                continue
-            pending.append((np.repeat(g, keep.size), np.tile(keep, g.size)))
-            n_pending += g.size * keep.size
-            if n_pending >= _CHUNK_PAIRS:
-                flush()
-                n_pending = 0
-    if pending:
-        flush()
-    return out
+    def distance(self, points: np.ndarray, index: np.ndarray,
+                 faces: np.ndarray) -> np.ndarray:
+        """Exact distance ``(K,)`` [m] from ``points[index[k]]`` (``points`` ``(N, 3)``)
+        to face ``faces[k]``, chunked."""
+        out = np.empty(index.shape[0])
+        rows = np.ascontiguousarray(points.T)
+        for i in range(0, index.shape[0], _CHUNK_PAIRS):
+            out[i:i + _CHUNK_PAIRS] = self._distance_sq(
+                np.take(rows, index[i:i + _CHUNK_PAIRS], axis=1), faces[i:i + _CHUNK_PAIRS])
+        k = np.flatnonzero(self.thin[faces]) if self.thin.any() else np.empty(0, int)
+        if k.size:  # the robust general routine for these few
+            p = points[index[k]]
+            out[k] = np.sum((trimesh.triangles.closest_point(self.tri[faces[k]], p) - p) ** 2,
+                            axis=1)
+        return np.sqrt(out, out=out)
+
+    def _distance_sq(self, p: np.ndarray, f: np.ndarray) -> np.ndarray:
+        (ax, ay, az, ux, uy, uz, vx, vy, vz, wx, wy, wz,
+         bx, cx, cy, inv0, inv1, inv2) = np.take(self.rows, f, axis=1)
+        dx, dy, dz = p[0] - ax, p[1] - ay, p[2] - az
+        x = dx * ux + dy * uy + dz * uz
+        y = dx * vx + dy * vy + dz * vz
+        z = dx * wx + dy * wy + dz * wz
+        # Edge a -> b along the x axis.
+        t = np.clip(x * bx * inv0, 0.0, 1.0)
+        r = x - t * bx
+        best = r * r + y * y
+        # Edge b -> c.
+        ex, ey, qx = cx - bx, cy, x - bx
+        cross1 = ex * y - ey * qx
+        t = np.clip((qx * ex + y * ey) * inv1, 0.0, 1.0)
+        rx, ry = qx - t * ex, y - t * ey
+        np.minimum(best, rx * rx + ry * ry, out=best)
+        # Edge c -> a.
+        qx, qy = x - cx, y - cy
+        cross2 = cy * qx - cx * qy
+        t = np.clip(-(qx * cx + qy * cy) * inv2, 0.0, 1.0)
+        rx, ry = qx + t * cx, qy + t * cy
+        np.minimum(best, rx * rx + ry * ry, out=best)
+        best[(y >= 0.0) & (cross1 >= 0.0) & (cross2 >= 0.0)] = 0.0
+        return best + z * z
+
+
+def _unsigned_distance(tri: np.ndarray, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Exact distance ``(N,)`` [m] from points ``(N, 3)`` to the triangles ``(F, 3, 3)``.
+
+    ``cells`` ``(N, 3)`` are non-negative integer cell coordinates of the points (grid
+    indices of nodes, or of the cells holding them). Pruned coarse to fine over blocks of
+    ``2^l`` cells a side (``l`` = :data:`_TOP_LEVEL` ... 1), then the points themselves
+    (radius 0). For a block with centre ``c`` and radius ``r`` (of its points' bounding
+    box) only the faces ``f`` with ``d(c, f) <= min_g d(c, g) + 2 r`` can hold a point's
+    nearest one (``d(p, f) >= d(c, f) - r`` and ``d(p) <= d(c) + r``), so a block keeps
+    only those. A block tests only its parent's candidates, and before computing
+    ``d(c, f)`` it drops those with ``d(c', f) - |c - c'| - r > d(c, f') + r`` (parent
+    centre ``c'``, parent's nearest face ``f'``: the left side bounds ``d(p, f)``, the
+    right one ``d(p)``, for every point ``p`` of the block). The minimum over the final
+    candidates of a point equals the minimum over all faces."""
+    faces = _Triangles(tri)
+    cells = np.asarray(cells, np.int64)
+    span = int(cells.max(initial=0)) + 2
+    block, first, centre, radius = _blocks(points, cells, _TOP_LEVEL, span)
+    pair_block = np.repeat(np.arange(centre.shape[0]), faces.size)  # coarsest: every face
+    pair_face = np.tile(np.arange(faces.size), centre.shape[0])
+    d = faces.distance(centre, pair_block, pair_face)
+    for level in [*range(_TOP_LEVEL - 1, 0, -1), 0]:
+        # Candidates of the current blocks, in CSR form, and each block's nearest face.
+        pair_start = np.r_[0, np.flatnonzero(np.diff(pair_block)) + 1]
+        d_min = np.minimum.reduceat(d, pair_start)
+        at_min = np.flatnonzero(d == d_min[pair_block])
+        best_face = pair_face[at_min[np.r_[True, np.diff(pair_block[at_min]) != 0]]]
+        keep = d <= (d_min + 2.0 * radius)[pair_block] * (1 + 1e-9) + 1e-12
+        cand_face, cand_d = pair_face[keep], d[keep]
+        cand_count = np.bincount(pair_block[keep], minlength=centre.shape[0])
+        cand_start = np.r_[0, np.cumsum(cand_count)[:-1]]
+        parent_of_point, parent_centre = block, centre
+        if level:
+            block, first, centre, radius = _blocks(points, cells, level, span)
+        else:  # the points themselves
+            block = first = np.arange(points.shape[0])
+            centre, radius = points, np.zeros(points.shape[0])
+        parent = parent_of_point[first]
+        upper = faces.distance(centre, np.arange(centre.shape[0]),
+                               best_face[parent]) + radius  # >= d(p)
+        pair_block, j = _expand(parent, cand_start, cand_count)
+        shift = np.linalg.norm(centre - parent_centre[parent], axis=1) + radius
+        lower = cand_d[j] - shift[pair_block]  # <= d(p, f)
+        pre = lower <= upper[pair_block] * (1 + 1e-9) + 1e-12
+        pair_block, pair_face = pair_block[pre], cand_face[j[pre]]
+        d = faces.distance(centre, pair_block, pair_face)
+    return np.minimum.reduceat(d, np.r_[0, np.flatnonzero(np.diff(pair_block)) + 1])
+
+
+def _blocks(points: np.ndarray, cells: np.ndarray, level: int,
+            span: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Blocks of ``2^level`` cells a side holding the points: ``(block of each point (N,),
+    one point of each block (B,), centre (B, 3), radius (B,))`` of the points' bounding
+    box per block."""
+    k = cells >> level
+    _, block = np.unique((k[:, 0] * span + k[:, 1]) * span + k[:, 2], return_inverse=True)
+    block = block.ravel()
+    order = np.argsort(block, kind="stable")
+    starts = np.r_[0, np.flatnonzero(np.diff(block[order])) + 1]
+    lo = np.minimum.reduceat(points[order], starts, axis=0)
+    hi = np.maximum.reduceat(points[order], starts, axis=0)
+    return block, order[starts], 0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo, axis=1)
+
+
+def _expand(owner: np.ndarray, start: np.ndarray,
+            count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(i, j)`` for every ``i`` and every ``j`` of the CSR range
+    ``start[owner[i]] + range(count[owner[i]])``, sorted by ``i``."""
+    n = count[owner]
+    i = np.repeat(np.arange(owner.size), n)
+    offset = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    return i, np.repeat(start[owner], n) + offset
 
 
 def _is_closed(faces: np.ndarray) -> bool:
@@ -291,8 +396,9 @@ def _is_closed(faces: np.ndarray) -> bool:
 def _grid_signs(tri: np.ndarray, dist: np.ndarray, origin: np.ndarray,
                 h: float) -> np.ndarray:
     """``(nx, ny, nz)`` of +-1 for the grid nodes ``origin + h (i, j, k)`` with unsigned
-    distances ``dist``: nodes joined along an axis when either is farther than ``h`` from
-    the surface (the segment between them cannot cross it) share the side of their region;
+    distances ``dist``: nodes joined along an axis when their distances add up to more than
+    ``h`` (the segment between them cannot cross the surface: a crossing point ``x`` gives
+    ``d_a + d_b <= |a - x| + |x - b| = h``) share the side of their region;
     one winding number per region, at its node farthest from the surface."""
     shape = dist.shape
     flat = dist.ravel()
@@ -301,7 +407,7 @@ def _grid_signs(tri: np.ndarray, dist: np.ndarray, origin: np.ndarray,
     for ax in range(3):
         a = np.take(idx, np.arange(shape[ax] - 1), axis=ax).ravel()
         b = np.take(idx, np.arange(1, shape[ax]), axis=ax).ravel()
-        link = np.maximum(flat[a], flat[b]) > h * (1 + 1e-9)
+        link = flat[a] + flat[b] > h * (1 + 1e-9)
         rows.append(a[link])
         cols.append(b[link])
     r, c = np.concatenate(rows), np.concatenate(cols)
@@ -329,7 +435,7 @@ def _error_check(fld: MeshField, tri: np.ndarray, seed: int) -> float:
                        if len(near) else np.empty((0, 3), int)])
     frac = rng.random(cells.shape)
     pts = fld.origin + h * (cells + frac)
-    dist = _unsigned_distance(tri, pts, block_size=_BLOCK * h)
+    dist = _unsigned_distance(tri, pts, cells)
     sign = np.zeros(len(pts))
     for corner in np.ndindex(2, 2, 2):
         ijk = cells + np.asarray(corner)

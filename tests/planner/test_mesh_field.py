@@ -15,9 +15,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from planner.geometry import Mesh, pose_matrix, pose_tuple
-from planner.mesh_field import MeshField, build_mesh_field
+from planner.mesh_field import MeshField, _Triangles, _unsigned_distance, build_mesh_field
 from planner.scene import load_scene
-from planner.sdf import signed_distance
+from planner.sdf import closest_points_on_triangles, signed_distance
 
 SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mesh-obstacles.yaml"
 BAND = 0.03  # [m] test band around the surface
@@ -169,3 +169,48 @@ def test_invalid_arguments(meshes: dict[str, Mesh]) -> None:
         build_mesh_field(meshes["rock"], spacing=0.0)
     with pytest.raises(ValueError, match="grid nodes"):
         build_mesh_field(meshes["rock"], spacing=1e-4)
+
+
+@pytest.mark.parametrize("name", ["rock", "ring", "pipe"])
+def test_node_values_are_exact(name: str, meshes: dict[str, Mesh],
+                               fields: dict[str, MeshField]) -> None:
+    # The pruned, vectorised sampling gives the exact signed distance at the nodes: random
+    # nodes of the whole grid and random nodes near the surface (where pruning matters).
+    if name == "pipe":
+        mesh = load_scene(SCENE).obstacle("pipe")
+        fld = build_mesh_field(mesh)  # type: ignore[arg-type]
+    else:
+        mesh, fld = meshes[name], fields[name]
+    rng = np.random.default_rng(5)
+    shape = np.asarray(fld.shape)
+    near = np.argwhere(np.abs(fld.values) < 2 * fld.spacing)
+    idx = np.vstack([rng.integers(0, shape, size=(400, 3)),
+                     near[rng.integers(0, len(near), size=400)]])
+    local = fld.origin + fld.spacing * idx
+    exact = signed_distance(mesh, world(mesh, local))  # type: ignore[arg-type]
+    got = fld.values[idx[:, 0], idx[:, 1], idx[:, 2]]
+    assert np.max(np.abs(got - exact)) < 1e-12
+    assert (exact < 0).sum() > 50 and (exact > 0).sum() > 50
+
+
+def test_pair_distance_kernel_against_reference() -> None:
+    # Random and degenerate triangles (repeated vertex, collinear, a point, a sliver).
+    rng = np.random.default_rng(6)
+    tri = rng.normal(size=(60, 3, 3))
+    tri[0, 1] = tri[0, 0]
+    tri[1, 2] = 0.3 * tri[1, 0] + 0.7 * tri[1, 1]
+    tri[2, :] = tri[2, 0]
+    tri[3, 2] = 0.5 * (tri[3, 0] + tri[3, 1]) + 1e-6 * rng.normal(size=3)
+    pts = 2.0 * rng.normal(size=(4000, 3))
+    pts[:500] = tri[rng.integers(0, 60, 500), rng.integers(0, 3, 500)]  # on vertices
+    faces = rng.integers(0, 60, size=4000)
+    faces[:60] = np.arange(60)
+    got = _Triangles(tri).distance(pts, np.arange(4000), faces)
+    ref = np.array([closest_points_on_triangles(tri[f][None], p[None])[0][0]
+                    for f, p in zip(faces, pts, strict=True)])
+    assert np.max(np.abs(got - ref)) < 1e-12
+    # The pruned minimum over all faces, for scattered points binned into cells.
+    h = 0.1
+    cells = np.floor((pts - pts.min(axis=0)) / h).astype(int)
+    got = _unsigned_distance(tri, pts, cells)
+    assert np.max(np.abs(got - closest_points_on_triangles(tri, pts)[0])) < 1e-12
