@@ -50,7 +50,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
 import platform
 from collections.abc import Sequence
 from importlib import metadata
@@ -60,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from kinematics.robot import ActuationKind, Robot
-from planner.result import PlanResult
+from planner.result import PlanResult, json_ready
 from planner.scene import Scene
 
 #: Speed [m/s] of an actuator whose section gives no ``actuation.speed``.
@@ -188,23 +187,6 @@ def _table(values: Any, k: int, width: int) -> np.ndarray:
     return a.reshape(k, width)
 
 
-def _clean(x: Any) -> Any:
-    """Plain JSON data: arrays to lists, NaN and inf to None."""
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def result_document(result: PlanResult, scene: Scene,
                     times: np.ndarray | None = None) -> dict[str, Any]:
     """The JSON-ready document of ``result`` for ``scene`` (layout in the module doc).
@@ -249,7 +231,7 @@ def result_document(result: PlanResult, scene: Scene,
         "tensions": by_unit("N"),
         "pressures": by_unit("Pa"),
     }
-    return _clean(doc)
+    return json_ready(doc)
 
 
 # ---- writers ----

@@ -16,6 +16,23 @@ import numpy as np
 from planner.verification import Verification
 
 
+def json_ready(x: Any) -> Any:
+    """Plain JSON data: arrays to lists, NumPy scalars to Python ones, NaN and inf to None."""
+    if isinstance(x, np.ndarray):
+        return json_ready(x.tolist())
+    if isinstance(x, list | tuple):
+        return [json_ready(v) for v in x]
+    if isinstance(x, dict):
+        return {k: json_ready(v) for k, v in x.items()}
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, float | np.floating):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
 class PlanStatus(enum.Enum):
     """Outcome of :func:`planner.plan`, with a human message."""
 
@@ -82,17 +99,6 @@ class PlanResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready plain data (lists, floats, strings; NaN and inf as None)."""
 
-        def clean(x: Any) -> Any:
-            if isinstance(x, np.ndarray):
-                return clean(x.tolist())
-            if isinstance(x, list | tuple):
-                return [clean(v) for v in x]
-            if isinstance(x, dict):
-                return {k: clean(v) for k, v in x.items()}
-            if isinstance(x, float | np.floating):
-                return float(x) if math.isfinite(x) else None
-            return x
-
         out = {
             "success": self.success,
             "status": self.status.name.lower(),
@@ -119,7 +125,7 @@ class PlanResult:
                 "samples": self.verification.samples,
             },
         }
-        return clean(out)
+        return json_ready(out)
 
     def to_json(self, **kwargs: Any) -> str:
         """``json.dumps(self.to_dict(), **kwargs)``."""
