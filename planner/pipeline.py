@@ -2,7 +2,8 @@
 
 Flow: the start is checked (limits, collision via :class:`~planner.collision.CollisionWorld`,
 statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
-(:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when none; the straight line from the start to
+(:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when the goal is provably out of reach,
+``SOLVER_FAILED`` when no start led to a goal configuration; the straight line from the start to
 the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
 it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else OMPL
 guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each refined by
@@ -169,8 +170,11 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         timings["build"] += workspace.ik(scene).build_seconds
     timings["ik_iterations"] = float(ik.iterations)
     if not ik.found:
-        status = (PlanStatus.TIME_LIMIT if ik.status is IKStatus.TIME_LIMIT
-                  else PlanStatus.UNREACHABLE_GOAL)
+        # Unreachable only when proven (beyond the arm's reach); a search that found no
+        # goal configuration is a solver failure, not a proof.
+        status = {IKStatus.TIME_LIMIT: PlanStatus.TIME_LIMIT,
+                  IKStatus.OUT_OF_REACH: PlanStatus.UNREACHABLE_GOAL}.get(
+                      ik.status, PlanStatus.SOLVER_FAILED)
         return done(status, message=f"{status.message}: {ik.status.value}")
     q_goal = ik.solutions[0]
     # ---- straight line ----

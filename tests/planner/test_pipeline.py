@@ -113,3 +113,16 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
     assert result.seed == "nlp:straight" and result.timings["trajectory_solves"] >= 1
     assert verify(scene, result.path).accepted
     assert result.min_clearance >= 0.9 * scene.planner.clearance
+
+
+def test_goal_within_reach_distance_but_not_found_is_a_solver_failure() -> None:
+    """5 cm above the base: closer than the arm's length, so not provably out of reach
+    by the arm-length test, but not reachable: cables only pull, so the total tension is
+    F = 300 (0.2 - s) <= 30 N, the moment M <= r F (three cables), and the bend angle
+    kappa s <= 60 s (0.2 - s) <= 0.6 rad; the tip then stays >= 0.1 sinc(0.3) > 9.8 cm from
+    the base. The search fails without a proof: a solver failure, not "unreachable"."""
+    scene = scene_from_dict(_one_section([0.0, 0.0, 0.05]))
+    result = plan(scene, use_ompl=False, time_limit=30)
+    assert result.status is PlanStatus.SOLVER_FAILED
+    assert "no start led to a goal configuration" in result.message
+    assert not result.success and result.path.shape == (0, 1, 3)
