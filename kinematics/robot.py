@@ -246,29 +246,50 @@ class Robot:
             hi += [bounds[1]] * a.count
         return np.array(lo), np.array(hi)
 
+    def limit_excess(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """How far ``q`` ``(..., n_sections, 3)`` exceeds each limit [m] (> 0: violated).
+
+        Returns ``(outer, inner, lengths)``: ``outer`` ``(..., n_sections)`` = outer fibre
+        minus ``length.max`` (eq. 2), ``inner`` = ``length.min`` minus inner fibre (eq. 3),
+        ``lengths`` ``(..., n_actuators)`` = distance of each actuator length outside its
+        bounds (0 inside). Batched over leading axes; the one formula behind
+        :meth:`limit_violations`.
+        """
+        q = np.asarray(q, dtype=float)
+        self.check_config(q)
+        s = q[..., 0]
+        kappa = np.hypot(q[..., 1], q[..., 2])
+        half_d = np.array([sec.diameter / 2 for sec in self.sections])
+        s_min = np.array([sec.length[0] for sec in self.sections])
+        s_max = np.array([sec.length[1] for sec in self.sections])
+        outer = s * (1 + kappa * half_d) - s_max
+        inner = s_min - s * (1 - kappa * half_d)
+        lengths = np.asarray(self.actuator_lengths(q))
+        lo, hi = self.actuator_length_bounds()
+        beyond = np.maximum(lo - lengths, lengths - hi)
+        return outer, inner, np.where(np.isnan(lengths), np.inf, np.maximum(beyond, 0.0))
+
     def limit_violations(self, q: Any, tol: float = 1e-9) -> list[str]:
         """Human descriptions of every material or actuator-length limit that ``q``
         ``(n_sections, 3)`` violates by more than ``tol`` [m]; empty when inside."""
         q = np.asarray(q, dtype=float)
-        self.check_config(q)
+        outer, inner, beyond = self.limit_excess(q)
         problems = []
         for k, sec in enumerate(self.sections):
-            s, kappa, _ = polar_from_xy(*q[k])
             s_min, s_max = sec.length
-            outer, inner = s * (1 + kappa * sec.diameter / 2), s * (1 - kappa * sec.diameter / 2)
-            if outer > s_max + tol:
-                problems.append(f"section {k + 1}: outer fibre {outer:.6g} m exceeds "
-                                f"length.max {s_max:.6g} m (eq. 2)")
-            if inner < s_min - tol:
-                problems.append(f"section {k + 1}: inner fibre {inner:.6g} m is below "
-                                f"length.min {s_min:.6g} m (eq. 3)")
+            if outer[k] > tol:
+                problems.append(f"section {k + 1}: outer fibre {outer[k] + s_max:.6g} m "
+                                f"exceeds length.max {s_max:.6g} m (eq. 2)")
+            if inner[k] > tol:
+                problems.append(f"section {k + 1}: inner fibre {s_min - inner[k]:.6g} m is "
+                                f"below length.min {s_min:.6g} m (eq. 3)")
         lengths = self.actuator_lengths(q)
         lo, hi = self.actuator_length_bounds()
-        for name, l, a, b in zip(self.actuator_names(), lengths, lo, hi, strict=True):
-            if l < a - tol or l > b + tol:
+        for name, l, a, b, x in zip(self.actuator_names(), lengths, lo, hi, beyond,
+                                    strict=True):
+            if x > tol:
                 problems.append(f"{name}: length {l:.6g} m outside [{a:.6g}, {b:.6g}] m")
         return problems
-
 
     # ---- statics and Jacobians (convenience: each call builds its workspace) ----
     def min_tensions(self, q: Any, gravity: Any = None, payload_mass: float = 0.0):

@@ -273,6 +273,40 @@ class Statics:
             return self._result(StaticsStatus.FEASIBLE, x)
         return self._closest(b)
 
+    def unheld(self, qs: Any) -> list[tuple[int, StaticsResult]]:
+        """``[(index, result)]`` for every configuration of ``qs`` ``(N, n_sections, 3)``
+        that no efforts in range hold; the same verdicts and messages as
+        :meth:`min_efforts`, batched.
+
+        When ``A`` is square and well conditioned the efforts are unique, ``x = A^-1 b(q)``,
+        and the check is closed form: inside the bounds by more than the LP's tolerances ->
+        held, outside by more -> not held (the LP's closest solution is that same ``x``);
+        in the guard band between, and whenever ``A`` is not square, the LP decides.
+        """
+        qs = np.asarray(qs, dtype=float)
+        N = qs.shape[0]
+        A = self.A
+        if A.shape[0] != A.shape[1] or np.linalg.cond(A) >= 1e10:
+            return [(n, res) for n in range(N) if not (res := self.min_efforts(qs[n])).feasible]
+        b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
+        x = np.linalg.solve(A, b).T  # (N, nx)
+        lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
+        inv_norm = np.abs(np.linalg.inv(A)).sum(axis=1).max()
+        # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
+        # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus
+        # the violation slack of the report.
+        band = (100.0 * (1e-7 * sc + inv_norm * 1e-7 * (1.0 + np.abs(b).max(axis=0))[:, None])
+                + 10.0 * self.tol * sc)
+        inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
+        outside = np.any((x < lo - band) | (x > hi + band), axis=1)
+        out = []
+        for n in np.flatnonzero(~inside):
+            res = (self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
+                   else self.min_efforts(qs[n]))
+            if not res.feasible:
+                out.append((int(n), res))
+        return out
+
     def _closest(self, b: np.ndarray) -> StaticsResult:
         nx = self.A.shape[1]
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale

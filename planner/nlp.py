@@ -42,6 +42,7 @@ from kinematics import Robot, Statics
 from planner.distance_expr import (
     DEFAULT_EPS,
     N_SHAPE_PARAMS,
+    PRIMITIVE_KINDS,
     SMOOTH_SPREAD,
     kind_of,
     primitive_distance,
@@ -109,23 +110,10 @@ class ProblemKey:
     points: int
 
 
-@dataclass
-class SolveOutcome:
-    """One IPOPT solve: ``z`` the raw solution, ``path``/``q`` in configuration units."""
-
-    success: bool
-    status: str
-    iterations: int
-    seconds: float
-    cost: float
-    q: np.ndarray
-    efforts: np.ndarray
-
-
 # ---- scene structure -> parameters ----
 def ordered_obstacles(scene: Scene) -> list[Shape]:
     """Obstacles in the NLP's order: primitives grouped by kind, then meshes."""
-    order = {"box": 0, "sphere": 1, "cylinder": 2, "capsule": 3, "mesh": 4}
+    order = {kind: i for i, kind in enumerate((*PRIMITIVE_KINDS, "mesh"))}
     return sorted(scene.obstacles, key=lambda s: order[kind_of(s)])
 
 

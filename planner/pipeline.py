@@ -212,7 +212,6 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         timings["guess"] += time.perf_counter() - t0
         if g is None:
             continue
-        t0 = time.perf_counter()
         n_built = len(workspace)
         built = workspace.trajectory(scene, K)
         if len(workspace) > n_built:

@@ -50,7 +50,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinematics import Statics
-from kinematics.statics import StaticsStatus
 from planner.arm_capsules import ArmCapsules, arm_capsules
 from planner.collision import ArmObjects, CollisionWorld, LazyClearance
 from planner.motion import displacement_bound
@@ -372,68 +371,18 @@ def _limits_and_statics(judge: _Judge, samples: list[_Sample], tol: float
     return out
 
 
-#: Relative guard band of the vectorised checks: values this close to a bound are left to
-#: the per-sample check (covers rounding differences between batched and single evaluation).
-_GUARD = 1e-9
-
-
 def _maybe_outside_limits(robot, qs: np.ndarray, tol: float) -> np.ndarray:
-    """``(N,)`` bool: True where :meth:`Robot.limit_violations` may report something (the
-    same material and actuator-length formulas, batched, with a guard band)."""
-    flag = np.zeros(qs.shape[0], bool)
-    for k, sec in enumerate(robot.sections):
-        s = qs[:, k, 0]
-        kappa = np.sqrt(qs[:, k, 1] ** 2 + qs[:, k, 2] ** 2)
-        s_min, s_max = sec.length
-        guard = _GUARD * (1.0 + np.abs(s))
-        flag |= s * (1 + kappa * sec.diameter / 2) > s_max + tol - guard
-        flag |= s * (1 - kappa * sec.diameter / 2) < s_min - tol + guard
-    lengths = np.asarray(robot.actuator_lengths(qs)).reshape(qs.shape[0], -1)
-    lo, hi = robot.actuator_length_bounds()
-    guard = _GUARD * (1.0 + np.abs(lengths))
-    flag |= np.any((lengths < lo - tol + guard) | (lengths > hi + tol - guard), axis=1)
-    flag |= ~np.all(np.isfinite(lengths), axis=1)
-    return flag
+    """``(N,)`` bool: where :meth:`Robot.limit_violations` reports something, from the same
+    :meth:`Robot.limit_excess` evaluated for all samples at once."""
+    outer, inner, lengths = robot.limit_excess(qs)
+    return (np.any(outer > tol, axis=1) | np.any(inner > tol, axis=1)
+            | np.any(lengths > tol, axis=1))
 
 
 def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]:
-    """``[(sample index, detail)]`` of every configuration no efforts in range hold.
-
-    When the statics matrix ``A`` is square and well conditioned the efforts are unique,
-    ``x = A^-1 b(q)``, and the check is closed form: inside the bounds by more than the LP's
-    tolerances -> held, outside by more -> not held (the LP's closest solution is that same
-    ``x``, whose violations are reported); in the guard band between, and whenever ``A`` is
-    not square, :meth:`Statics.min_efforts` (the LP) decides.
-    """
-    N = qs.shape[0]
-    A = statics.A
-    square = A.shape[0] == A.shape[1] and np.linalg.cond(A) < 1e10
-    if not square:
-        return [(n, "; ".join(res.violations)) for n in range(N)
-                if not (res := statics.min_efforts(qs[n])).feasible]
-    b = np.asarray(statics.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
-    x = np.linalg.solve(A, b).T  # (N, nx)
-    lay = statics.layout
-    lo, hi, sc = lay.lower, lay.upper, statics._scale
-    inv_norm = np.abs(np.linalg.inv(A)).sum(axis=1).max()
-    # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
-    # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus the
-    # violation slack of the report.
-    band = (100.0 * (1e-7 * sc + inv_norm * 1e-7 * (1.0 + np.abs(b).max(axis=0))[:, None])
-            + 10.0 * statics.tol * sc)
-    inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
-    outside = np.any((x < lo - band) | (x > hi + band), axis=1)
-    out = []
-    for n in range(N):
-        if inside[n]:
-            continue
-        if outside[n]:
-            res = statics._result(StaticsStatus.INFEASIBLE, x[n])
-        else:
-            res = statics.min_efforts(qs[n])
-        if not res.feasible:
-            out.append((n, "; ".join(res.violations)))
-    return out
+    """``[(sample index, detail)]`` of every configuration no efforts in range hold
+    (:meth:`Statics.unheld`, batched)."""
+    return [(n, "; ".join(res.violations)) for n, res in statics.unheld(qs)]
 
 
 def _finish(scene: Scene, path: np.ndarray, violations: list[Violation],

@@ -201,8 +201,8 @@ def test_vectorised_limit_screen_never_misses_a_violation():
     qs[:, :, 0] *= np.random.default_rng(6).uniform(0.5, 1.3, qs.shape[:2])
     flags = _maybe_outside_limits(robot, qs, 1e-7)
     bad = np.array([bool(robot.limit_violations(q, tol=1e-7)) for q in qs])
-    assert np.all(flags[bad]) and bad.any() and (~bad).any()
-    assert not np.any(flags & ~bad)  # the guard band is tight here
+    assert bad.any() and (~bad).any()
+    np.testing.assert_array_equal(flags, bad)
 
 
 def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
