@@ -48,7 +48,6 @@ NPZ: the arrays of :data:`NPZ_KEYS` (strings as NumPy unicode arrays, so
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import platform
 from collections.abc import Sequence
@@ -154,19 +153,12 @@ def package_versions(packages: Sequence[str] = VERSIONED_PACKAGES) -> dict[str, 
     return out
 
 
-def scene_file_sha256(scene: Scene) -> str:
-    """sha256 of the scene file's bytes: :attr:`Scene.sha256` (computed by the loader)."""
-    if scene.sha256:
-        return scene.sha256
-    return hashlib.sha256(Path(scene.source).read_bytes()).hexdigest()
-
-
 def _effort_units(robot: Robot, names: Sequence[str]) -> list[str]:
     from kinematics.statics import effort_layout
 
     layout = effort_layout(robot)
     known = dict(zip(layout.names, layout.units, strict=True))
-    return [known.get(n, "Pa" if "chamber" in n else "N") for n in names]
+    return [known[n] for n in names]
 
 
 def _tip_rotations(robot: Robot, path: np.ndarray) -> np.ndarray:
@@ -213,7 +205,7 @@ def result_document(result: PlanResult, scene: Scene,
     doc: dict[str, Any] = {
         "format": "tentacle-planner result",
         "format_version": FORMAT_VERSION,
-        "scene": {"name": scene.name, "file": scene.source, "sha256": scene_file_sha256(scene)},
+        "scene": {"name": scene.name, "file": scene.source, "sha256": scene.sha256},
         "versions": package_versions(),
         **summary,
         "duration": float(times[-1]) if len(times) else 0.0,
