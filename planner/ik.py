@@ -14,12 +14,14 @@ Starts, in order (all deterministic given the ``numpy.random.Generator``):
   proximal sections bent (a small 2-D search) so that the curl is centred on the axis,
   both winding senses; then jittered copies of those and random curls.
 
-Every start is solved in two stages: first with the clearance rows disabled (the
+Every start is solved in stages: first with the clearance rows disabled (the
 clearance parameter set to :data:`FREE_CLEARANCE`, so ``d - need >= clearance`` always
-holds) to get to the goal, then the full problem from that solution; when the free
-stage fails, the full problem is tried from the start itself. Each candidate is checked
-independently with :func:`planner.verification.verify` as a one-waypoint path (only its
-start-mismatch violation ignored), so a returned goal is one the judge accepts; the
+holds) to get to the goal, then the full problem from that solution, once per sample-margin
+scale of :data:`planner.nlp.MARGIN_LADDER` (each from the previous solution) until the
+judge accepts; the scene's start (reach goals) first gets the full problem directly. Each
+candidate is checked independently with :func:`planner.verification.verify` as a
+one-waypoint path (only its start-mismatch violation ignored), so a returned goal is one
+the judge accepts; the
 search stops at ``max_solutions`` accepted goals.
 
 Unreachable goals are reported before any solve when the goal lies farther from the base
@@ -38,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinematics.robot import Section
-from planner.nlp import PlannerWorkspace, initial_efforts, parameters, solve
+from planner.nlp import MARGIN_LADDER, PlannerWorkspace, initial_efforts, parameters, solve
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
 from planner.verification import ViolationKind, verify
@@ -65,11 +67,14 @@ class IKStatus(enum.Enum):
 @dataclass(frozen=True)
 class IKResult:
     """``solutions``: goal configurations ``(n_sections, 3)`` [m, 1/m], best (lowest cost)
-    first; ``iterations`` and ``seconds`` summed over all starts; ``solves`` IPOPT runs."""
+    first; ``margin_scales``: the sample-margin scale each was found with (the trajectory
+    NLP needs no more margin than that, or its goal is out of its reach);
+    ``iterations`` and ``seconds`` summed over all starts; ``solves`` IPOPT runs."""
 
     status: IKStatus
     solutions: tuple[np.ndarray, ...] = ()
     costs: tuple[float, ...] = ()
+    margin_scales: tuple[float, ...] = ()
     iterations: int = 0
     solves: int = 0
     seconds: float = 0.0
@@ -357,7 +362,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     statics = workspace.statics(scene)
     ctx = built.extra["ctx"]
     n = scene.robot.n_sections
-    found: list[tuple[float, np.ndarray]] = []
+    found: list[tuple[float, np.ndarray, float]] = []
     iterations, solves, returns = 0, 0, []
     timed_out = False
 
@@ -373,10 +378,10 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         returns.append(str(stats.get("return_status", "")))
         return x[:3 * n].reshape(n, 3), x[3 * n:], bool(stats.get("success")), cost
 
-    def consider(z: np.ndarray, cost: float, label: str) -> bool:
+    def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
         if accepts_goal(scene, q):
-            found.append((cost, q))
+            found.append((cost, q, mu))
             logger.debug("IK start %s: accepted", label)
             return True
         return False
@@ -396,16 +401,21 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
             # the scene's start: the full problem directly (goals near the start)
             z2, _, _, cost = run(z0, None, p_full)
-            accepted = consider(z2, cost, start.label)
+            accepted = consider(z2, cost, start.label, 1.0)
         if not accepted and time.perf_counter() <= deadline:
-            # stage 1: no obstacles; stage 2: everything, from stage 1's solution. The
-            # judge, not IPOPT's status, decides: the NLP's margins (smooth distances,
-            # effort margins) are stricter than verify, so a solve that IPOPT calls
-            # infeasible can still end at an accepted goal.
-            z1, e1, _, _ = run(z0, None, p_free)
-            if time.perf_counter() <= deadline:
-                z2, _, _, cost = run(z1, e1, p_full)
-                accepted = consider(z2, cost, start.label)
+            # stage 1: no obstacles; stage 2: everything, from stage 1's solution, then
+            # down the sample-margin ladder from the last solution. The judge, not IPOPT's
+            # status, decides: the NLP's margins (smooth distances, effort margins) are
+            # stricter than verify, so a solve that IPOPT calls infeasible can still end at
+            # an accepted goal.
+            z, e, _, _ = run(z0, None, p_free)
+            for mu in MARGIN_LADDER:
+                if accepted or time.perf_counter() > deadline:
+                    break
+                p_mu = p_full.copy()
+                p_mu[-1] = mu
+                z, e, _, cost = run(z, e, p_mu)
+                accepted = consider(z, cost, f"{start.label} (margin scale {mu:g})", mu)
         if accepted and len(found) >= max_solutions:
             break
     found.sort(key=lambda c: c[0])
@@ -414,5 +424,6 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         status = IKStatus.FOUND
     else:
         status = IKStatus.TIME_LIMIT if timed_out else IKStatus.ALL_STARTS_FAILED
-    return IKResult(status, tuple(q for _, q in found), tuple(c for c, _ in found),
-                    iterations, solves, seconds, tuple(returns))
+    return IKResult(status, tuple(q for _, q, _ in found), tuple(c for c, _, _ in found),
+                    tuple(mu for _, _, mu in found), iterations, solves, seconds,
+                    tuple(returns))

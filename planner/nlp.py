@@ -3,9 +3,11 @@
 Both are built from one per-configuration block (:func:`_config_rows`): material limits
 (``robot.material_constraints``), per-actuator length limits, statics ``A x = b(q)`` with the
 efforts ``x`` as bounded variables, and clearance ``d_o(p_j) - r_k >= clearance +
-h_k / 4`` for every backbone sample ``p_j`` of section ``k`` (spacing at most ``h_k``) and
+mu h_k / 4`` for every backbone sample ``p_j`` of section ``k`` (spacing at most ``h_k``) and
 obstacle ``o`` -- a point of the backbone lies within ``h_k / 2`` of a sample, so the tube
-keeps nearly the clearance between samples too (see :func:`sample_margins`). Distances are
+keeps nearly the clearance between samples too (see :func:`sample_margins`). The margin
+scale ``mu`` is a parameter (1 by default): the planner lowers it where the full margin
+leaves no room (:data:`MARGIN_LADDER`), since verify judges the motion anyway. Distances are
 the smooth lower bounds of :mod:`planner.distance_expr` (primitives) or the mesh fields
 of :mod:`planner.mesh_field`.
 
@@ -67,6 +69,11 @@ WRAP_TOUCH = 5.0e-4
 EFFORT_MARGIN = 0.02
 #: Extra winding [rad] asked of the optimiser beyond the goal's angle.
 WRAP_EXTRA = math.radians(3.0)
+#: Sample-margin scales ``mu`` tried in turn when a solve ends where verify rejects it:
+#: the full quarter spacing, then a sixteenth (a tight passage leaves no room for the full
+#: margin, while the samples alone let the tube between them dip ~1 mm too close; measured
+#: on ``scenes/reach-through-gap.yaml``: 1 -> none of 8 IK starts accepted, 0.25 -> found).
+MARGIN_LADDER: tuple[float, ...] = (1.0, 0.25)
 
 
 @dataclass(frozen=True)
@@ -87,12 +94,14 @@ class SolverOptions:
     constr_viol_tol: float = 1e-7
     max_iter: int = 300
     mu_strategy: str = "adaptive"
+    hessian_approximation: str = "exact"
 
     def ipopt(self) -> dict[str, Any]:
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": self.tol, "ipopt.constr_viol_tol": self.constr_viol_tol,
                 "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
                 "ipopt.mu_strategy": self.mu_strategy,
+                "ipopt.hessian_approximation": self.hessian_approximation,
                 "error_on_fail": False, "verbose_init": False}
 
 
@@ -231,7 +240,7 @@ class _Context:
         self.obstacles = ordered_obstacles(scene)
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
-        self.sym = ca.MX if self.has_mesh else ca.SX
+        self.sym = ca.SX  # a mesh field enters as a call node
         self.scaling = Scaling.of(robot)
         self.m = key.points
         self.margins = sample_margins(robot, self.m)
@@ -276,7 +285,7 @@ class _Context:
             if isinstance(o, Mesh):
                 fn = self.mesh_fns[mesh_i]
                 mesh_i += 1
-                out.append(ca.vertcat(*[fn(pts[r, :].T) for r in range(M)]))
+                out.append(fn.map(M)(pts.T).T)  # one call node for all M points
                 continue
             prm = obstacle_p[j * N_SHAPE_PARAMS:(j + 1) * N_SHAPE_PARAMS]
             kind = kind_of(o)
@@ -287,7 +296,8 @@ class _Context:
 
 
 def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
-                 obstacle_p: Any, *, final: bool, goal_p: Any) -> tuple[Any, Any]:
+                 obstacle_p: Any, *, final: bool, goal_p: Any, margin_scale: Any
+                 ) -> tuple[Any, Any]:
     """Add the constraints of one configuration; return ``(q, backbone points)``."""
     robot = ctx.robot
     q = ctx.scaling.to_q(z)
@@ -307,8 +317,9 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
     pts, _ = robot.backbone(q, ctx.m)
     dists = ctx.distances(pts, obstacle_p)
     sec_of = np.repeat(np.arange(robot.n_sections), ctx.m)
-    need = ctx.radii[sec_of] + ctx.margins[sec_of]
-    need[0] = -1.0  # the base point never moves: its row would be constant
+    # the base point never moves: its row would be constant
+    need = ca.vertcat(-1.0, ca.DM(ctx.radii[sec_of][1:])
+                      + ca.DM(ctx.margins[sec_of][1:]) * margin_scale)
     for j, d in enumerate(dists):
         if ctx.wrap and j == ctx.wrap_index:
             wrapping = np.isin(sec_of, ctx.wrap_sections)
@@ -329,7 +340,7 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
             else:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
         else:
-            rows.add(d - ca.DM(need), clearance, ca.inf)
+            rows.add(d - need, clearance, ca.inf)
     return q, pts
 
 
@@ -377,7 +388,7 @@ def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any]
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    extra = sym.sym("extra", 2)  # trajectory: step bound, unused
+    extra = sym.sym("extra", 2)  # step bound (trajectory only), margin scale
     return start_flat, start_z, clearance, obstacle_p, goal_p, extra
 
 
@@ -405,7 +416,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
     z = ca.reshape(z_flat, 3, n).T
     e = ctx.sym.sym("e", ctx.nx)
     rows = _Rows()
-    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p)
+    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p,
+                          margin_scale=extra[1])
     if ctx.wrap:
         _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
@@ -436,7 +448,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
 
 def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Function]:
     """The rows of one configuration as Functions built once (SX inside unless a mesh
-    field needs MX): ``(z, e, clearance, obstacles, goal) -> (g, tip, lengths)`` and
+    field needs MX): ``(z, e, clearance, obstacles, goal, margin_scale) -> (g, tip,
+    lengths)`` and
     ``(clearance, obstacles, goal) -> (lb, ub)``.
 
     The trajectory NLP calls it at every waypoint and midpoint, so its expression graph is
@@ -450,15 +463,17 @@ def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Fun
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
     rows = _Rows()
-    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=final, goal_p=goal_p)
+    margin = sym.sym("margin_scale")
+    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=final, goal_p=goal_p,
+                          margin_scale=margin)
     if final:
         _goal_rows(ctx, rows, q, pts, goal_p)
     tip = robot.tip_transform(q)[:3, 3]
     lengths = robot.actuator_lengths(q)
     name = "config_final" if final else "config"
-    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p],
+    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p, margin],
                           [ca.vertcat(*rows.g), tip, lengths],
-                          ["z", "e", "clearance", "obstacles", "goal"],
+                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale"],
                           ["g", "tip", "lengths"])
     # The bounds depend on the parameters only.
     bounds_fn = ca.Function(f"{name}_bounds", [clearance, obstacle_p, goal_p],
@@ -485,8 +500,8 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    extra = sym.sym("extra", 2)  # step bound, unused
-    step = extra[0]
+    extra = sym.sym("extra", 2)  # step bound, margin scale
+    step, margin = extra[0], extra[1]
     E_way = [sym.sym(f"e{i}", ctx.nx) for i in range(1, K)]
     E_mid = [sym.sym(f"em{i}", ctx.nx) for i in range(K - 1)]
     rows = _Rows()
@@ -500,8 +515,9 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     efforts = [ca.DM.zeros(ctx.nx), *E_way[:K - 2], *E_mid]
     count = len(configs)
     g_all, tip_all, len_all = inner.map(count)(
-        ca.horzcat(*configs), ca.horzcat(*efforts), clearance, obstacle_p, goal_p)
-    g_last, tip_last, len_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p)
+        ca.horzcat(*configs), ca.horzcat(*efforts), clearance, obstacle_p, goal_p, margin)
+    g_last, tip_last, len_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p,
+                                      margin)
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
@@ -581,11 +597,16 @@ class PlannerWorkspace:
 
 # ---- solving ----
 def parameters(scene: Scene, built: BuiltProblem, *, wrap_sign: float = 1.0,
-               step: float = 1.0) -> np.ndarray:
-    """The parameter vector of ``built`` for ``scene``."""
+               step: float = 1.0, margin_scale: float = 1.0,
+               clearance: float | None = None) -> np.ndarray:
+    """The parameter vector of ``built`` for ``scene``: ``step`` bounds the normalised step
+    between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
+    ``clearance`` [m] replaces the scene's ``planner.clearance`` when given."""
     start_z = built.scaling.to_z(scene.start)
-    return np.concatenate([start_z.ravel(), [scene.planner.clearance],
-                           obstacle_params(scene), goal_params(scene, wrap_sign), [step, 0.0]])
+    clearance = scene.planner.clearance if clearance is None else float(clearance)
+    return np.concatenate([start_z.ravel(), [clearance],
+                           obstacle_params(scene), goal_params(scene, wrap_sign),
+                           [step, margin_scale]])
 
 
 def initial_efforts(statics: Statics | None, ctx: _Context, q: np.ndarray) -> np.ndarray:

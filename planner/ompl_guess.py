@@ -367,7 +367,9 @@ def _worker(conn: Any, job: dict[str, Any]) -> None:
     try:
         from ompl import util as ou
 
-        ou.RNG.setSeed(job["seed"])  # must be the first OMPL call in the process
+        # must be the first OMPL call in the process; OMPL refuses 0 (warns, takes 1), so
+        # seeds map one-to-one onto 1, 2, ...
+        ou.RNG.setSeed(job["seed"] + 1)
         ou.setLogLevel(ou.LOG_NONE)
         message: tuple[str, Any] = ("ok", _solve(job))
     except BaseException:

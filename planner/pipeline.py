@@ -18,20 +18,27 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from planner.collision import CollisionWorld
-from planner.ik import IKStatus, solve_ik
+from planner.ik import IKStatus, out_of_reach, solve_ik
 from planner.nlp import BuiltProblem, PlannerWorkspace, initial_efforts, parameters, solve
 from planner.result import PlanResult, PlanStatus
 from planner.scene import Scene, WrapGoal
-from planner.verification import Verification, verify
+from planner.verification import Verification, VerifyOptions, ViolationKind, verify
 
 logger = logging.getLogger(__name__)
 
 #: OMPL guesses tried after the straight line, at most.
 OMPL_ATTEMPTS = 3
+#: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
+#: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
+CLEARANCE_RETRIES = 2
+#: How candidates are judged: the same verdict as a full verify, stopping at the first
+#: violation (a rejected candidate costs a fraction of a full check).
+JUDGE = VerifyOptions(first_violation=True)
 
 
 def straight_line(q_a: np.ndarray, q_b: np.ndarray, waypoints: int) -> np.ndarray:
@@ -59,9 +66,11 @@ def check_start(scene: Scene, workspace: PlannerWorkspace) -> str | None:
 
 
 def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
-            guess: np.ndarray, deadline: float, wrap_sign: float
+            guess: np.ndarray, deadline: float, wrap_sign: float,
+            clearance: float | None = None, margin_scale: float = 1.0
             ) -> tuple[np.ndarray, dict, float]:
-    """Trajectory NLP from ``guess`` ``(K, n, 3)``: ``(path, stats, seconds)``."""
+    """Trajectory NLP from ``guess`` ``(K, n, 3)`` keeping ``clearance`` [m] (None: the
+    scene's) with sample margins scaled by ``margin_scale``: ``(path, stats, seconds)``."""
     t0 = time.perf_counter()
     ctx = built.extra["ctx"]
     statics = workspace.statics(scene)
@@ -74,7 +83,8 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     # step bound: 2.5 times the largest step of the guess, at least a tenth of the range
     steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
     step = max(2.5 * float(steps.max()), 0.1)
-    p = parameters(scene, built, wrap_sign=wrap_sign, step=step)
+    p = parameters(scene, built, wrap_sign=wrap_sign, step=step, clearance=clearance,
+                   margin_scale=margin_scale)
     x, stats, _ = solve(built, p, x0, deadline)
     n = scene.robot.n_sections
     Zs = x[:3 * n * (K - 1)].reshape(K - 1, n, 3)
@@ -121,19 +131,56 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
                                           f"{status.message} ({v.message})"))
 
 
+def path_cost(scene: Scene, path: np.ndarray) -> float:
+    """What ``keep_best`` minimises: the tip's path length [m] along ``path`` ``(K, n, 3)``
+    (waypoint to waypoint)."""
+    tips = np.array([scene.robot.tip_transform(q)[:3, 3] for q in path])
+    return float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
+
+
+def clearance_deficit(scene: Scene, v: Verification) -> float | None:
+    """How much [m] clearance ``v`` found missing when clearance (or contact) is all it
+    rejected, else None: the required clearance minus the smallest distance checked."""
+    kinds = {x.kind for x in v.violations}
+    if not kinds or not kinds <= {ViolationKind.CLEARANCE, ViolationKind.COLLISION}:
+        return None
+    required = scene.planner.clearance * (1.0 - JUDGE.clearance_slack)
+    return max(required - min(v.min_clearance, v.proven_clearance), 0.0)
+
+
+@dataclass
+class _Clock:
+    """The plan's deadline [s, ``time.perf_counter()``]; solver builds (once per problem
+    structure, cached by the workspace) extend it by their duration."""
+
+    deadline: float
+    build: float = 0.0
+
+    def charge_build(self, seconds: float) -> None:
+        self.build += seconds
+        self.deadline += seconds
+
+    def expired(self) -> bool:
+        return time.perf_counter() > self.deadline
+
+
 def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = None,
          workspace: PlannerWorkspace | None = None, use_ompl: bool = True,
-         ompl_path: Callable | None = None) -> PlanResult:
+         ompl_path: Callable | None = None, keep_best: bool = False) -> PlanResult:
     """Plan a verified path for ``scene``.
 
     Args:
         scene: the problem.
         seed: random seed of IK starts and OMPL guesses; None takes ``scene.planner.seed``.
-        time_limit: wall clock [s] of the whole plan; None takes ``scene.planner.time_limit``.
+        time_limit: wall clock [s] of the plan; None takes ``scene.planner.time_limit``.
+            Building a solver for a problem structure the workspace has not seen (a one-off,
+            cached; reported as ``timings["build"]``) extends it by the build's duration.
         workspace: per-process cache of built solvers (a fresh one when None: pass one in
             to reuse solvers across plans).
         use_ompl: try OMPL guesses after the straight line.
         ompl_path: the OMPL guess function (default :func:`planner.ompl_guess.ompl_path`).
+        keep_best: try every guess within the time limit and return the verified path of
+            least :func:`path_cost` (default: the first verified path).
 
     Returns:
         A :class:`PlanResult`; ``success`` iff verify accepted its path.
@@ -141,7 +188,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     t_start = time.perf_counter()
     seed = scene.planner.seed if seed is None else int(seed)
     time_limit = scene.planner.time_limit if time_limit is None else float(time_limit)
-    deadline = t_start + time_limit
+    clock = _Clock(t_start + time_limit)
     workspace = PlannerWorkspace() if workspace is None else workspace
     K = scene.planner.waypoints
     timings: dict[str, float] = {"build": 0.0, "ik": 0.0, "guess": 0.0, "solve": 0.0,
@@ -153,8 +200,22 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
              *, won: str | None = None, iterations: int | None = None,
              solver_status: str | None = None, message: str = "") -> PlanResult:
         timings["total"] = time.perf_counter() - t_start
+        timings["build"] = clock.build
         return _result(scene, workspace, status, path, v, seed=won, timings=timings,
                        iterations=iterations, solver_status=solver_status, message=message)
+
+    def build(get: Callable[[], BuiltProblem]) -> BuiltProblem:
+        n_built = len(workspace)
+        built = get()
+        if len(workspace) > n_built:
+            clock.charge_build(built.build_seconds)
+        return built
+
+    def judge(path: np.ndarray) -> Verification:
+        t0 = time.perf_counter()
+        v = verify(scene, path, JUDGE)
+        timings["verify"] += time.perf_counter() - t0
+        return v
 
     # ---- start ----
     why = check_start(scene, workspace)
@@ -162,12 +223,11 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         return done(PlanStatus.INVALID_START, message=f"{PlanStatus.INVALID_START.message}: "
                     f"{why}")
     # ---- goal-only IK ----
+    if not out_of_reach(scene):
+        build(lambda: workspace.ik(scene))
     t0 = time.perf_counter()
-    n_built = len(workspace)
-    ik = solve_ik(scene, workspace, rng, deadline=deadline)
+    ik = solve_ik(scene, workspace, rng, deadline=clock.deadline)
     timings["ik"] = time.perf_counter() - t0
-    if len(workspace) > n_built:
-        timings["build"] += workspace.ik(scene).build_seconds
     timings["ik_iterations"] = float(ik.iterations)
     if not ik.found:
         # Unreachable only when proven (beyond the arm's reach); a search that found no
@@ -176,14 +236,15 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                   IKStatus.OUT_OF_REACH: PlanStatus.UNREACHABLE_GOAL}.get(
                       ik.status, PlanStatus.SOLVER_FAILED)
         return done(status, message=f"{status.message}: {ik.status.value}")
-    q_goal = ik.solutions[0]
+    q_goal, margin_scale = ik.solutions[0], ik.margin_scales[0]
     # ---- straight line ----
-    t0 = time.perf_counter()
     guess = straight_line(scene.start, q_goal, K)
-    v = verify(scene, guess)
-    timings["verify"] += time.perf_counter() - t0
+    v = judge(guess)
+    best: tuple[float, np.ndarray, Verification, str, int | None, str | None] | None = None
     if v.accepted:
-        return done(PlanStatus.SOLVED, guess, v, won="straight")
+        if not keep_best:
+            return done(PlanStatus.SOLVED, guess, v, won="straight")
+        best = (path_cost(scene, guess), guess, v, "straight", None, None)
     last: tuple[np.ndarray, Verification, str, int, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):
@@ -201,40 +262,53 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         ompl_seeds = rng.integers(0, 2**31 - 1, OMPL_ATTEMPTS)
         for i, s in enumerate(ompl_seeds):
             def make(s: int = int(s)) -> np.ndarray | None:
-                remaining = max(0.05, min(2.0, deadline - time.perf_counter()) / 2)
+                remaining = max(0.05, min(2.0, clock.deadline - time.perf_counter()) / 2)
                 return ompl_path(scene, q_goal, seed=s, time_limit=remaining, waypoints=K)
             guesses.append((f"nlp:ompl:RRTConnect:{i}", make))
     for label, make_guess in guesses:
-        if time.perf_counter() > deadline:
+        if clock.expired():
             break
         t0 = time.perf_counter()
         g = make_guess()
         timings["guess"] += time.perf_counter() - t0
         if g is None:
             continue
-        n_built = len(workspace)
-        built = workspace.trajectory(scene, K)
-        if len(workspace) > n_built:
-            timings["build"] += built.build_seconds
-        path, stats, secs = _refine(scene, built, workspace, np.asarray(g, float), deadline,
-                                    wrap_sign)
-        timings["solve"] += secs
-        timings["trajectory_solves"] += 1
-        t0 = time.perf_counter()
-        v = verify(scene, path)
-        timings["verify"] += time.perf_counter() - t0
-        its, ret = int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
-        logger.info("%s: %s, %d iterations, verify %s", label, ret, its, v.message)
-        if v.accepted:
-            return done(PlanStatus.SOLVED, path, v, won=label, iterations=its,
-                        solver_status=ret)
-        last = (path, v, label, its, ret)
+        built = build(lambda: workspace.trajectory(scene, K))
+        start_path, clearance = np.asarray(g, float), scene.planner.clearance
+        for attempt in range(1 + CLEARANCE_RETRIES):
+            if attempt and clock.expired():
+                break
+            path, stats, secs = _refine(scene, built, workspace, start_path, clock.deadline,
+                                        wrap_sign, clearance, margin_scale)
+            timings["solve"] += secs
+            timings["trajectory_solves"] += 1
+            v = judge(path)
+            its, ret = int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
+            won = label if attempt == 0 else f"{label}:clearance+{attempt}"
+            logger.info("%s: %s, %d iterations, verify %s", won, ret, its, v.message)
+            if v.accepted:
+                cost = path_cost(scene, path)
+                if not keep_best:
+                    return done(PlanStatus.SOLVED, path, v, won=won, iterations=its,
+                                solver_status=ret)
+                if best is None or cost < best[0]:
+                    best = (cost, path, v, won, its, ret)
+                break
+            last = (path, v, won, its, ret)
+            deficit = clearance_deficit(scene, v)
+            if deficit is None:
+                break
+            # Rejected for clearance alone: again from this path, keeping more.
+            clearance += max(2.0 * deficit, 0.25 * scene.planner.clearance)
+            start_path = path
+    if best is not None:
+        _, path, v, won, its, ret = best
+        return done(PlanStatus.SOLVED, path, v, won=won, iterations=its, solver_status=ret)
     if last is None:
-        status = (PlanStatus.TIME_LIMIT if time.perf_counter() > deadline
-                  else PlanStatus.NO_INITIAL_GUESS)
+        status = PlanStatus.TIME_LIMIT if clock.expired() else PlanStatus.NO_INITIAL_GUESS
         return done(status)
     path, v, label, its, ret = last
-    if time.perf_counter() > deadline:
+    if clock.expired():
         status = PlanStatus.TIME_LIMIT
     elif ret in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         status = PlanStatus.VERIFICATION_FAILED

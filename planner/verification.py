@@ -102,6 +102,10 @@ class VerifyOptions:
         limit_tolerance: tolerance on material and actuator-length limits [m].
         sample_spacing: largest displacement bound between initial samples [m]; None uses
             the clearance (or 5 mm when the clearance is 0).
+        first_violation: stop at the first violation found (the verdict is the same, the
+            violations and statistics cover only what was checked until then: the goal,
+            then the motion in path order, then limits and statics of those samples). The
+            planner judges its candidates so; a rejected path then costs a fraction.
     """
 
     capsule_tolerance: float = 2e-4
@@ -109,6 +113,7 @@ class VerifyOptions:
     max_bisections: int = 10
     limit_tolerance: float = 1e-7
     sample_spacing: float | None = None
+    first_violation: bool = False
 
 
 @dataclass(frozen=True)
@@ -213,6 +218,10 @@ def _exact_margins(parts: list[_Part]) -> tuple[float, float, str]:
     return distance, margin, nearest
 
 
+class _Stop(Exception):
+    """Raised inside :func:`verify` at the first violation when asked to stop there."""
+
+
 class _Sample:
     """One checked configuration: collision margins with lazily refined distances.
 
@@ -258,12 +267,22 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-9):
         keyed.append(((-1, 0), Violation(ViolationKind.START, "the first waypoint differs "
                                          "from the scene's start", 0)))
+    if options.first_violation:
+        goal = _goal_violations(scene, path[-1], path.shape[0])[0]
+        if keyed or goal:
+            stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
+            return _finish(scene, path, [v for _, v in keyed], stats)
     judge = _Judge(scene, options)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     events = itertools.count()
     samples: list[_Sample] = []
     leaves: list[tuple[_Sample, _Sample, float]] = []
     failed: list[float] = []
+
+    def found(key: tuple[int, int], violation: Violation) -> None:
+        keyed.append((key, violation))
+        if options.first_violation:
+            raise _Stop
 
     def sample(i: int, t: float) -> _Sample:
         q = path[i] if t == 0.0 else path[i] + t * (path[i + 1] - path[i])
@@ -273,12 +292,12 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
         if s.d_lo < 0.0 or s.m_lo < 0.0:  # a violation is possible: decide exactly
             distance, margin, nearest = s.exact()
             if distance < 0.0:
-                keyed.append(((s.seq, 2), Violation(
-                    ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t)))
+                found((s.seq, 2), Violation(
+                    ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t))
             elif margin < 0.0:
-                keyed.append(((s.seq, 2), Violation(
+                found((s.seq, 2), Violation(
                     ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "
-                    f"required {judge.required:.4g} m", i, t)))
+                    f"required {judge.required:.4g} m", i, t))
         return s
 
     def prove(i: int, a: float, b: float, at_a: _Sample, at_b: _Sample, bound: float,
@@ -299,10 +318,10 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
             return  # already reported at the sample
         if depth == 0:
             failed.append(lower)
-            keyed.append(((next(events), 0), Violation(
+            found((next(events), 0), Violation(
                 ViolationKind.CLEARANCE, f"cannot prove the clearance near "
                 f"{at_a.exact()[2] or at_b.exact()[2]}: lower bound {lower:.4g} m short",
-                i, (a + b) / 2)))
+                i, (a + b) / 2))
             return
         mid = (a + b) / 2.0
         at_mid = sample(i, mid)
@@ -310,17 +329,20 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
         prove(i, mid, b, at_mid, at_b, bound, depth - 1)
 
     K = path.shape[0]
-    first = sample(0, 0.0)
-    for i in range(K - 1):
-        bound = displacement_bound(robot, path[i], path[i + 1])
-        steps = max(1, math.ceil(bound / spacing))
-        ts = np.linspace(0.0, 1.0, steps + 1)
-        prev = first
-        for a, b in itertools.pairwise(ts):
-            end = sample(i + 1, 0.0) if b == 1.0 else sample(i, float(b))
-            prove(i, float(a), float(b), prev, end, bound, options.max_bisections)
-            prev = end
-        first = prev
+    try:
+        first = sample(0, 0.0)
+        for i in range(K - 1):
+            bound = displacement_bound(robot, path[i], path[i + 1])
+            steps = max(1, math.ceil(bound / spacing))
+            ts = np.linspace(0.0, 1.0, steps + 1)
+            prev = first
+            for a, b in itertools.pairwise(ts):
+                end = sample(i + 1, 0.0) if b == 1.0 else sample(i, float(b))
+                prove(i, float(a), float(b), prev, end, bound, options.max_bisections)
+                prev = end
+            first = prev
+    except _Stop:
+        pass
     keyed += _limits_and_statics(judge, samples, options.limit_tolerance)
     keyed.sort(key=lambda kv: kv[0])
     stats = {"samples": len(samples), "min_distance": _min_distance(samples),
@@ -387,8 +409,20 @@ def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]
 
 def _finish(scene: Scene, path: np.ndarray, violations: list[Violation],
             stats: dict) -> Verification:
-    robot, goal, last = scene.robot, scene.goal, path[-1]
     K = path.shape[0]
+    goal_violations, (tip_error, direction_error, wrap) = _goal_violations(scene, path[-1], K)
+    violations = violations + goal_violations
+    violations.sort(key=lambda v: (v.waypoint is not None, v.waypoint or 0, v.t))
+    return Verification(not violations, tuple(violations), stats["min_distance"],
+                        stats["proven"], tip_error, direction_error, wrap, stats["samples"])
+
+
+def _goal_violations(scene: Scene, last: np.ndarray, K: int
+                     ) -> tuple[list[Violation], tuple[float | None, float | None, float | None]]:
+    """The goal's violations at the final configuration ``last`` ``(n_sections, 3)`` and
+    ``(tip error [m], direction error [rad], wrap angle [rad])`` (None where n/a)."""
+    robot, goal = scene.robot, scene.goal
+    violations: list[Violation] = []
     tip_error = direction_error = wrap = None
     if isinstance(goal, ReachGoal):
         T = robot.tip_transform(last)
@@ -414,9 +448,7 @@ def _finish(scene: Scene, path: np.ndarray, violations: list[Violation],
             violations.append(Violation(ViolationKind.GOAL, f"a wrapping section is "
                                         f"{band:.4g} m from {goal.object}, gap {goal.gap:.4g} m",
                                         K - 1))
-    violations.sort(key=lambda v: (v.waypoint is not None, v.waypoint or 0, v.t))
-    return Verification(not violations, tuple(violations), stats["min_distance"],
-                        stats["proven"], tip_error, direction_error, wrap, stats["samples"])
+    return violations, (tip_error, direction_error, wrap)
 
 
 def wrap_measures(scene: Scene, q: np.ndarray, points_per_section: int = 64

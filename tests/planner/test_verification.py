@@ -11,7 +11,7 @@ import pytest
 from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
 from planner.collision import CollisionWorld
-from planner.verification import ViolationKind, verify, wrap_measures
+from planner.verification import ViolationKind, VerifyOptions, verify, wrap_measures
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
@@ -133,6 +133,32 @@ def test_statics_violations_name_the_cable():
     assert statics and statics[-1].waypoint == 1 and statics[-1].t == 0.0
     assert "section 1 cable" in statics[-1].detail
     assert "above max 10 N" in statics[-1].detail or "push" in statics[-1].detail
+
+
+def test_stopping_at_the_first_violation_keeps_the_verdict():
+    fast = VerifyOptions(first_violation=True)
+    far = corner_box()
+    far["position"] = [0.5, 0.5, 0.5]
+    cases = [(scene([corner_box()]), np.stack([A, B])),                 # collision
+             (scene([far]), np.stack([A, 0.5 * (A + B), B])),           # accepted
+             (scene([]), np.stack([A, 0.5 * (A + B)])),                 # goal missed
+             (scene([], goal_q=np.array([[0.2, 80.0, 0.0]])),           # limits
+              np.stack([A, A, np.array([[0.2, 80.0, 0.0]])]))]
+    for sc, path in cases:
+        full, quick = verify(sc, path), verify(sc, path, fast)
+        assert quick.accepted == full.accepted
+        assert quick.samples <= full.samples
+        assert {str(v) for v in quick.violations} <= {str(v) for v in full.violations}
+        if not full.accepted:
+            assert quick.violations
+        else:
+            assert quick == full
+    # the colliding motion: stopped on the approach to the box, before the full count
+    sc, path = cases[0]
+    quick = verify(sc, path, fast)
+    assert len(quick.violations) == 1
+    assert quick.violations[0].kind in {ViolationKind.CLEARANCE, ViolationKind.COLLISION}
+    assert quick.samples < verify(sc, path).samples
 
 
 def test_start_shape_and_goal_violations():
