@@ -41,6 +41,12 @@ import casadi as ca
 import numpy as np
 
 from kinematics import Robot, Statics
+from planner.assembly import (
+    TrajectoryLayout,
+    TrajectoryParts,
+    trajectory_hessian,
+    trajectory_jacobian,
+)
 from planner.distance_expr import (
     DEFAULT_EPS,
     N_SHAPE_PARAMS,
@@ -95,6 +101,10 @@ class SolverOptions:
     max_iter: int = 300
     mu_strategy: str = "adaptive"
     hessian_approximation: str = "exact"
+    #: the trajectory NLP's constraint Jacobian and Lagrangian Hessian assembled from
+    #: per-configuration blocks (:mod:`planner.assembly`) instead of CasADi's whole-graph
+    #: derivatives (same values, a fraction of the cost)
+    assembled_derivatives: bool = True
 
     def ipopt(self) -> dict[str, Any]:
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -447,9 +457,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
 
 
 def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Function]:
-    """The rows of one configuration as Functions built once (SX inside unless a mesh
-    field needs MX): ``(z, e, clearance, obstacles, goal, margin_scale) -> (g, tip,
-    lengths)`` and
+    """The rows of one configuration as SX Functions built once (a mesh field enters as a
+    call node): ``(z, e, clearance, obstacles, goal, margin_scale) -> g`` and
     ``(clearance, obstacles, goal) -> (lb, ub)``.
 
     The trajectory NLP calls it at every waypoint and midpoint, so its expression graph is
@@ -468,13 +477,10 @@ def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Fun
                           margin_scale=margin)
     if final:
         _goal_rows(ctx, rows, q, pts, goal_p)
-    tip = robot.tip_transform(q)[:3, 3]
-    lengths = robot.actuator_lengths(q)
     name = "config_final" if final else "config"
     rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p, margin],
-                          [ca.vertcat(*rows.g), tip, lengths],
-                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale"],
-                          ["g", "tip", "lengths"])
+                          [ca.vertcat(*rows.g)],
+                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale"], ["g"])
     # The bounds depend on the parameters only.
     bounds_fn = ca.Function(f"{name}_bounds", [clearance, obstacle_p, goal_p],
                             [ca.vertcat(*rows.lb), ca.vertcat(*rows.ub)],
@@ -514,34 +520,41 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     configs = [*Z[:K - 1], *[0.5 * (Z[i] + Z[i + 1]) for i in range(K - 1)]]
     efforts = [ca.DM.zeros(ctx.nx), *E_way[:K - 2], *E_mid]
     count = len(configs)
-    g_all, tip_all, len_all = inner.map(count)(
+    g_all = inner.map(count)(
         ca.horzcat(*configs), ca.horzcat(*efforts), clearance, obstacle_p, goal_p, margin)
-    g_last, tip_last, len_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p,
-                                      margin)
+    g_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p, margin)
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
-    tips = [tip_all[:, c] for c in range(K - 1)] + [tip_last]
-    lengths = [len_all[:, c] for c in range(K - 1)] + [len_last]
     # ---- step bound ----
     for i in range(K - 1):
         rows.add(ca.sumsqr(Z[i + 1] - Z[i]) - step ** 2, -ca.inf, 0.0)
-    # ---- cost ----
-    L = ctx.total_length
-    cost = 0.0
-    for i in range(K - 1):
-        cost += weights.path * ca.sumsqr(Z[i + 1] - Z[i])
-        cost += weights.tip * ca.sumsqr(tips[i + 1] - tips[i]) / L ** 2
-        cost += weights.cable * ca.sumsqr(lengths[i + 1] - lengths[i]) / L ** 2
+    # ---- cost: segment terms (their own small Function: the cost's gradient never
+    # sweeps the constraint rows), smoothness, effort regularisation ----
+    segment = _segment_cost(ctx, weights, K)
+    cost = ca.sum2(segment.map(K - 1)(ca.horzcat(*[ca.vertcat(flat[i], flat[i + 1])
+                                                   for i in range(K - 1)])))
     for i in range(1, K - 1):
-        cost += weights.smooth * ca.sumsqr(Z[i + 1] - 2 * Z[i] + Z[i - 1])
-    cost = cost * (K - 1)  # O(1) whatever K: steps shrink as 1/(K-1)
+        cost += (K - 1) * weights.smooth * ca.sumsqr(Z[i + 1] - 2 * Z[i] + Z[i - 1])
     for e in E_way + E_mid:
         cost += 1e-4 * ca.sumsqr(e) / (2 * K)
     x = ca.vertcat(*flat[1:], *E_way, *E_mid)
     p = ca.vertcat(flat[0], clearance, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
-    solver, stop = _nlpsol(f"trajectory_{K}", x, p, cost, g, options)
+    derivatives: dict[str, ca.Function] = {}
+    if options.assembled_derivatives:
+        layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0))
+        parts = TrajectoryParts(
+            layout, _flat_rows(ctx, inner), _flat_rows(ctx, last),
+            segment, _constant_hessian(layout, weights), flat, E_way,
+            E_mid, [clearance, obstacle_p, goal_p, margin])
+        lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", g.numel())
+        derivatives["jac_g"] = ca.Function("jac_g", [x, p], [g, trajectory_jacobian(parts)],
+                                           ["x", "p"], ["g", "jac_g_x"])
+        derivatives["hess_lag"] = ca.Function(
+            "hess_lag", [x, p, lam_f, lam_g], [trajectory_hessian(parts, lam_f, lam_g)],
+            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    solver, stop = _nlpsol(f"trajectory_{K}", x, p, cost, g, options, derivatives)
     zlo, zhi = z_bounds(robot)
     elo, ehi = _effort_bounds(ctx)
     lbx = np.concatenate([np.tile(zlo.ravel(), K - 1), np.tile(elo, 2 * (K - 1))])
@@ -555,6 +568,51 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     logger.info("built trajectory NLP: %d variables, %d constraints, %.2f s", x.numel(),
                 g.numel(), built.build_seconds)
     return built
+
+
+def _flat_rows(ctx: _Context, fn: ca.Function) -> ca.Function:
+    """``(v, clearance, obstacles, goal, margin_scale) -> rows`` of the configuration
+    function ``fn`` with ``v = (z row-major (3n,), e (nx,))`` (SX)."""
+    n = ctx.robot.n_sections
+    v = ca.SX.sym("v", 3 * n + ctx.nx)
+    params = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
+    z = ca.reshape(v[:3 * n], 3, n).T
+    rows = fn(z, v[3 * n:], *params)
+    return ca.Function(f"{fn.name()}_flat", [v, *params], [rows])
+
+
+def _segment_cost(ctx: _Context, weights: CostWeights, K: int) -> ca.Function:
+    """``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling two waypoints (SX): ``(K -
+    1) (w_path |dz|^2 + w_tip |dtip|^2 / L^2 + w_cable |dl|^2 / L^2)``, ``L`` the longest
+    arm (the factor ``K - 1`` keeps the cost O(1) whatever K: steps shrink as 1/(K-1))."""
+    robot, n = ctx.robot, ctx.robot.n_sections
+    zab = ca.SX.sym("zab", 6 * n)
+    za, zb = ca.reshape(zab[:3 * n], 3, n).T, ca.reshape(zab[3 * n:], 3, n).T
+    qa, qb = ctx.scaling.to_q(za), ctx.scaling.to_q(zb)
+    L = ctx.total_length
+    tip = ca.sumsqr(robot.tip_transform(qb)[:3, 3] - robot.tip_transform(qa)[:3, 3])
+    travel = ca.sumsqr(robot.actuator_lengths(qb) - robot.actuator_lengths(qa))
+    cost = (K - 1) * (weights.path * ca.sumsqr(zb - za) + weights.tip * tip / L ** 2
+                      + weights.cable * travel / L ** 2)
+    return ca.Function("segment_cost", [zab], [cost])
+
+
+def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndarray:
+    """``(n_vars, n_vars)`` Hessian of the cost's quadratic terms: smoothness and the
+    effort regularisation (see :func:`build_trajectory`)."""
+    K, N = layout.K, layout.n_vars
+    H = np.zeros((N, N))
+    a = np.array([1.0, -2.0, 1.0])
+    for i in range(1, K - 1):
+        idx = [layout.z(j) for j in (i - 1, i, i + 1)]
+        for r in range(3):
+            for c in range(3):
+                ok = (idx[r] >= 0) & (idx[c] >= 0)
+                H[idx[r][ok], idx[c][ok]] += 2.0 * weights.smooth * (K - 1) * a[r] * a[c]
+    e0 = layout.e_way(1)[0]
+    diag = np.arange(e0, N)
+    H[diag, diag] += 2.0 * 1e-4 / (2 * K)
+    return H
 
 
 class PlannerWorkspace:
@@ -660,9 +718,15 @@ class _Deadline(ca.Callback):
         return [1 if time.perf_counter() > self.deadline else 0]
 
 
-def _nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions
+def _nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions,
+            derivatives: dict[str, ca.Function] | None = None
             ) -> tuple[ca.Function, _Deadline]:
+    """IPOPT for ``min f(x; p) s.t. g``; ``derivatives``: nlpsol's ``jac_g`` / ``hess_lag``
+    Functions to use instead of CasADi's own."""
     stop = _Deadline(f"{name}_deadline", x.numel(), g.numel(), p.numel())
     opts = options.ipopt()
     opts["iteration_callback"] = stop
+    for option, fn in (derivatives or {}).items():
+        if option != "hess_lag" or options.hessian_approximation == "exact":
+            opts[option] = fn
     return ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts), stop

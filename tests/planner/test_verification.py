@@ -11,7 +11,7 @@ import pytest
 from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
 from planner.collision import CollisionWorld
-from planner.verification import ViolationKind, VerifyOptions, verify, wrap_measures
+from planner.verification import VerifyOptions, ViolationKind, verify, wrap_measures
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
