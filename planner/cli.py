@@ -210,6 +210,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=_positive_seconds, metavar="S",
                    help="wall-clock limit of the whole plan [s] (default: the scene's "
                    "planner.time_limit)")
+    p.add_argument("--keep-best", action="store_true",
+                   help="try every initial guess within the time limit and keep the verified "
+                   "path whose tip travels least (default: the first verified path)")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -308,7 +311,8 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     began = time.perf_counter()
     with _stdout_to_stderr():
-        result = plan(scene, seed=args.seed, time_limit=args.time_limit)
+        result = plan(scene, seed=args.seed, time_limit=args.time_limit,
+                      keep_best=args.keep_best)
     seconds = result.timings.get("total", time.perf_counter() - began)
 
     if args.output is not None:

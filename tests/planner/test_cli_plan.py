@@ -58,8 +58,8 @@ class FakePlanner:
         self.status, self.raises, self.calls = status, raises, []
 
     def __call__(self, scene: Scene, *, seed: int | None = None,
-                 time_limit: float | None = None) -> PlanResult:
-        self.calls.append({"seed": seed, "time_limit": time_limit})
+                 time_limit: float | None = None, keep_best: bool = False) -> PlanResult:
+        self.calls.append({"seed": seed, "time_limit": time_limit, "keep_best": keep_best})
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
         if self.raises is not None:
@@ -101,7 +101,7 @@ def test_json_is_the_only_thing_on_stdout_even_when_the_planner_prints(
     assert doc["scene"]["name"] == "one-section"
     assert doc["waypoints"] == 3 and len(doc["times"]) == 3
     assert "IPOPT-like noise" in err and "python noise" in err  # sent to stderr instead
-    assert fake.calls == [{"seed": 7, "time_limit": 2.5}]
+    assert fake.calls == [{"seed": 7, "time_limit": 2.5, "keep_best": False}]
     os.write(1, b"after\n")  # descriptor 1 is stdout again
     assert capfd.readouterr().out == "after\n"
 
@@ -110,11 +110,18 @@ def test_summary_goes_to_stderr(monkeypatch, capfd, scene_file):
     fake = install(monkeypatch, FakePlanner())
     code, out, err = run(capfd, "plan", str(scene_file))
     assert (code, out) == (0, "")
-    assert fake.calls == [{"seed": None, "time_limit": None}]
+    assert fake.calls == [{"seed": None, "time_limit": None, "keep_best": False}]
     assert "one-section: solved" in err
     for text in ("time            1.50 s", "3 waypoints", "min clearance   0.0123 m",
                  "min tension     0.75 N", "seed            ompl:RRTConnect:3"):
         assert text in err, text
+
+
+def test_keep_best_is_passed_on(monkeypatch, capfd, scene_file):
+    fake = install(monkeypatch, FakePlanner())
+    code, _, err = run(capfd, "plan", str(scene_file), "--keep-best", "-q")
+    assert code == 0, err
+    assert fake.calls == [{"seed": None, "time_limit": None, "keep_best": True}]
 
 
 def test_quiet_prints_no_summary(monkeypatch, capfd, scene_file):

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import copy
+import itertools
 
 import numpy as np
+import pytest
 from plan_scenes import one_section
 
 from planner.nlp import PlannerWorkspace
-from planner.pipeline import plan, straight_line
+from planner.pipeline import clearance_deficit, path_cost, plan, straight_line
 from planner.result import PlanStatus
 from planner.scene import load_scene, scene_from_dict
-from planner.verification import verify
+from planner.verification import ViolationKind, verify
 
 SCENES = "scenes"
 
@@ -126,3 +128,33 @@ def test_goal_within_reach_distance_but_not_found_is_a_solver_failure() -> None:
     assert result.status is PlanStatus.SOLVER_FAILED
     assert "no start led to a goal configuration" in result.message
     assert not result.success and result.path.shape == (0, 1, 3)
+
+
+def test_keep_best_returns_the_shortest_verified_candidate() -> None:
+    scene, _, _ = _detour_scene()
+    ws = PlannerWorkspace()
+    first = plan(scene, workspace=ws, use_ompl=False)
+    best = plan(scene, workspace=ws, use_ompl=False, keep_best=True)
+    assert first.success and best.success
+    assert verify(scene, best.path).accepted
+    # every candidate of the first run is a candidate of the second: never worse
+    assert path_cost(scene, best.path) <= path_cost(scene, first.path) + 1e-12
+    # the metric: the tip's path length, waypoint to waypoint
+    tips = np.array([scene.robot.tip_transform(q)[:3, 3] for q in best.path])
+    assert path_cost(scene, best.path) == pytest.approx(
+        sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(tips)), rel=1e-12)
+
+
+def test_clearance_deficit_only_for_clearance_rejections() -> None:
+    scene, q0, qg = _detour_scene()
+    straight = straight_line(q0, qg, 12)
+    v = verify(scene, straight)
+    assert not v.accepted
+    # the sweep hits the ball and ends at the goal: clearance (and contact) alone
+    assert {x.kind for x in v.violations} <= {ViolationKind.CLEARANCE, ViolationKind.COLLISION}
+    required = scene.planner.clearance * 0.9  # verify's default slack of 10 %
+    deficit = clearance_deficit(scene, v)
+    assert deficit == pytest.approx(required - min(v.min_clearance, v.proven_clearance))
+    assert deficit > required  # it overlaps the ball: more than the clearance is missing
+    # stopping short of the goal adds a goal violation: no clearance retry helps then
+    assert clearance_deficit(scene, verify(scene, straight[:6])) is None
