@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kinematics import Statics
 from kinematics.robot import Section
 from planner.nlp import MARGIN_LADDER, PlannerWorkspace, initial_efforts, parameters, solve
 from planner.scene import ReachGoal, Scene, WrapGoal
@@ -98,9 +99,10 @@ def out_of_reach(scene: Scene) -> bool:
     return distance > longest
 
 
-def accepts_goal(scene: Scene, q: np.ndarray) -> bool:
-    """Does :func:`verify` accept ``q`` as a one-waypoint path (start aside)?"""
-    v = verify(scene, np.asarray(q)[None])
+def accepts_goal(scene: Scene, q: np.ndarray, statics: Statics | None = None) -> bool:
+    """Does :func:`verify` accept ``q`` as a one-waypoint path (start aside)? ``statics``:
+    the scene's, to reuse (see :func:`verify`)."""
+    v = verify(scene, np.asarray(q)[None], statics=statics)
     return all(x.kind is ViolationKind.START for x in v.violations)
 
 
@@ -380,7 +382,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
-        if accepts_goal(scene, q):
+        if accepts_goal(scene, q, statics):
             found.append((cost, q, mu))
             logger.debug("IK start %s: accepted", label)
             return True

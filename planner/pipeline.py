@@ -213,7 +213,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
 
     def judge(path: np.ndarray) -> Verification:
         t0 = time.perf_counter()
-        v = verify(scene, path, JUDGE)
+        v = verify(scene, path, JUDGE, statics=workspace.statics(scene))
         timings["verify"] += time.perf_counter() - t0
         return v
 

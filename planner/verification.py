@@ -149,6 +149,7 @@ class _Judge:
 
     scene: Scene
     options: VerifyOptions
+    prebuilt: Statics | None = None
     main: CollisionWorld = field(init=False)
     wrapped: CollisionWorld | None = field(init=False)
     wrap_sections: tuple[int, ...] = field(init=False)
@@ -167,8 +168,10 @@ class _Judge:
                             if k not in self.wrap_sections)
         self._arms = (ArmObjects(), ArmObjects(), ArmObjects())
         robot = self.scene.robot
-        self.statics = (Statics(robot, self.scene.gravity, self.scene.payload_mass)
-                        if all(sec.stiffness is not None for sec in robot.sections) else None)
+        self.statics = None
+        if all(sec.stiffness is not None for sec in robot.sections):
+            self.statics = self.prebuilt or Statics(robot, self.scene.gravity,
+                                                    self.scene.payload_mass)
 
     @property
     def required(self) -> float:
@@ -246,13 +249,25 @@ class _Sample:
         return self._exact
 
 
-def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
-           ) -> Verification:
+def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None, *,
+           statics: Statics | None = None) -> Verification:
     """Judge ``path`` ``(K, n_sections, 3)`` for ``scene`` (see the module docstring).
 
     Every violation is reported with its waypoint (or segment and fraction) and reason.
+    ``statics``: a :class:`kinematics.Statics` of the scene's robot, gravity and payload to
+    reuse (building one costs ~75 ms; built here when None).
+
+    Raises:
+        ValueError: ``statics`` was built for another robot, gravity or payload.
     """
     options = options or VerifyOptions()
+    if statics is not None:
+        gravity = None if scene.gravity is None else np.asarray(scene.gravity, float)
+        same_gravity = (statics.gravity is None) == (gravity is None) and (
+            gravity is None or np.array_equal(statics.gravity, gravity))
+        if statics.robot != scene.robot or not same_gravity or \
+                statics.payload_mass != float(scene.payload_mass):
+            raise ValueError("statics was built for another robot, gravity or payload")
     robot = scene.robot
     path = np.asarray(path, dtype=float)
     n = robot.n_sections
@@ -272,7 +287,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None
         if keyed or goal:
             stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
             return _finish(scene, path, [v for _, v in keyed], stats)
-    judge = _Judge(scene, options)
+    judge = _Judge(scene, options, statics)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     events = itertools.count()
     samples: list[_Sample] = []

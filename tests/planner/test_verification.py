@@ -161,6 +161,21 @@ def test_stopping_at_the_first_violation_keeps_the_verdict():
     assert quick.samples < verify(sc, path).samples
 
 
+def test_a_prebuilt_statics_gives_the_same_verdict_and_must_match():
+    from kinematics import Statics
+
+    section = copy.deepcopy(SECTION)
+    section["stiffness"] = {"bending": 0.05, "axial": 300.0, "rest_length": 0.2}
+    section["actuation"]["tension"] = {"min": 0, "max": 10}
+    straight = np.array([[0.19, 0.0, 0.0]])
+    sc = scene([], start=straight, goal_q=A, section=section)
+    path = np.stack([straight, A])
+    built = Statics(sc.robot, sc.gravity, sc.payload_mass)
+    assert verify(sc, path, statics=built) == verify(sc, path)
+    with pytest.raises(ValueError, match="another robot"):
+        verify(sc, path, statics=Statics(sc.robot, [0.0, 0.0, -9.81], sc.payload_mass))
+
+
 def test_start_shape_and_goal_violations():
     sc = scene([])
     wrong_start = verify(sc, np.stack([B, B]))
