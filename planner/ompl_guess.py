@@ -38,9 +38,14 @@ edge at ~2 ms each. The bound is reported (``OmplResult.max_step_bound``) for th
 actually taken by the resampled path.
 
 Determinism and processes. ``ompl.util.RNG.setSeed`` must be the first OMPL call in a
-process, so every solve runs in a fresh worker process (``multiprocessing`` context
-``spawn``; the frozen :class:`~planner.scene.Scene` pickles) that seeds OMPL first and
-imports nothing of OMPL before. This module never imports OMPL in the calling process.
+process, so every solve runs in a fresh worker process (the frozen
+:class:`~planner.scene.Scene` pickles) that seeds OMPL first and imports nothing of OMPL
+before. This module never imports OMPL in the calling process. Workers are forked by a
+``multiprocessing`` fork server that has imported this module (and so NumPy, CasADi,
+FCL, ...) but not OMPL: a worker starts in ~0.1 s instead of the ~1.3 s a freshly
+spawned interpreter spends importing them (measured on 2 loaded cores), which matters
+because a guess's time limit includes the start-up. The fork server is started once per
+process, on the first solve.
 Planners that stop at their first solution (RRTConnect, RRT, KPIECE1, ...) and the
 fixed-iteration simplification make the path a function of ``(scene, q_goal, seed)``
 alone, provided the solve finishes within its time. Asymptotically optimal planners
@@ -329,9 +334,10 @@ def ompl_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float
 # ---- the worker process ----
 
 def _run_worker(job: dict[str, Any], timeout: float) -> dict[str, Any] | None:
-    """Run :func:`_worker` in a fresh spawned process; its reply, or None after killing it
-    at ``timeout`` [s]."""
-    ctx = mp.get_context("spawn")
+    """Run :func:`_worker` in a fresh process forked by the fork server (see the module
+    docstring); its reply, or None after killing it at ``timeout`` [s]."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
     receiver, sender = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_worker, args=(sender, job), daemon=True,
                        name=f"ompl-{job['planner_name']}-{job['seed']}")

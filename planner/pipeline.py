@@ -33,6 +33,9 @@ logger = logging.getLogger(__name__)
 
 #: OMPL guesses tried after the straight line, at most.
 OMPL_ATTEMPTS = 3
+#: Each OMPL guess gets half the time left, at least this much [s] (worker start-up
+#: included) when that much is left; none is started with less than a quarter of it.
+OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
 CLEARANCE_RETRIES = 2
@@ -262,8 +265,11 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         ompl_seeds = rng.integers(0, 2**31 - 1, OMPL_ATTEMPTS)
         for i, s in enumerate(ompl_seeds):
             def make(s: int = int(s)) -> np.ndarray | None:
-                remaining = max(0.05, min(2.0, clock.deadline - time.perf_counter()) / 2)
-                return ompl_path(scene, q_goal, seed=s, time_limit=remaining, waypoints=K)
+                left = clock.deadline - time.perf_counter()
+                if left < OMPL_MIN_SECONDS / 4:
+                    return None
+                budget = min(left, max(OMPL_MIN_SECONDS, left / 2))
+                return ompl_path(scene, q_goal, seed=s, time_limit=budget, waypoints=K)
             guesses.append((f"nlp:ompl:RRTConnect:{i}", make))
     for label, make_guess in guesses:
         if clock.expired():
