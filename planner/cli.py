@@ -192,6 +192,17 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _ompl_planner(text: str) -> str:
+    from planner.ompl_guess import PLANNERS, REFUSED_PLANNERS
+
+    if text in REFUSED_PLANNERS:
+        raise argparse.ArgumentTypeError(f"{text} is not supported: {REFUSED_PLANNERS[text]}")
+    if text not in PLANNERS:
+        raise argparse.ArgumentTypeError(f"unknown OMPL planner {text!r}; choose one of "
+                                         f"{', '.join(PLANNERS)}")
+    return text
+
+
 def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "plan", help="plan a path for a scene",
@@ -210,6 +221,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=_positive_seconds, metavar="S",
                    help="wall-clock limit of the whole plan [s] (default: the scene's "
                    "planner.time_limit)")
+    p.add_argument("--ompl-planner", metavar="NAME", default="RRTConnect", type=_ompl_planner,
+                   help="OMPL geometric planner of the initial guesses (default RRTConnect; "
+                   "e.g. RRTstar, BITstar, KPIECE1)")
     p.add_argument("--keep-best", action="store_true",
                    help="try every initial guess within the time limit and keep the verified "
                    "path whose tip travels least (default: the first verified path)")
@@ -312,7 +326,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     began = time.perf_counter()
     with _stdout_to_stderr():
         result = plan(scene, seed=args.seed, time_limit=args.time_limit,
-                      keep_best=args.keep_best)
+                      keep_best=args.keep_best, ompl_planner=args.ompl_planner)
     seconds = result.timings.get("total", time.perf_counter() - began)
 
     if args.output is not None:

@@ -169,7 +169,8 @@ class _Clock:
 
 def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = None,
          workspace: PlannerWorkspace | None = None, use_ompl: bool = True,
-         ompl_path: Callable | None = None, keep_best: bool = False) -> PlanResult:
+         ompl_path: Callable | None = None, keep_best: bool = False,
+         ompl_planner: str = "RRTConnect") -> PlanResult:
     """Plan a verified path for ``scene``.
 
     Args:
@@ -181,14 +182,27 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         workspace: per-process cache of built solvers (a fresh one when None: pass one in
             to reuse solvers across plans).
         use_ompl: try OMPL guesses after the straight line.
-        ompl_path: the OMPL guess function (default :func:`planner.ompl_guess.ompl_path`).
+        ompl_path: the OMPL guess function (default :func:`planner.ompl_guess.ompl_path`),
+            called as ``ompl_path(scene, q_goal, seed=, time_limit=, planner_name=,
+            waypoints=)``.
         keep_best: try every guess within the time limit and return the verified path of
             least :func:`path_cost` (default: the first verified path).
+        ompl_planner: the OMPL geometric planner of the guesses, one of
+            :data:`planner.ompl_guess.PLANNERS`.
+
+    Raises:
+        ValueError: an unknown or refused ``ompl_planner``.
 
     Returns:
         A :class:`PlanResult`; ``success`` iff verify accepted its path.
     """
     t_start = time.perf_counter()
+    if use_ompl:
+        from planner.ompl_guess import PLANNERS  # lazy: optional stage
+
+        if ompl_planner not in PLANNERS:
+            raise ValueError(f"unknown OMPL planner {ompl_planner!r}; choose one of "
+                             f"{', '.join(PLANNERS)}")
     seed = scene.planner.seed if seed is None else int(seed)
     time_limit = scene.planner.time_limit if time_limit is None else float(time_limit)
     clock = _Clock(t_start + time_limit)
@@ -269,8 +283,9 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                 if left < OMPL_MIN_SECONDS / 4:
                     return None
                 budget = min(left, max(OMPL_MIN_SECONDS, left / 2))
-                return ompl_path(scene, q_goal, seed=s, time_limit=budget, waypoints=K)
-            guesses.append((f"nlp:ompl:RRTConnect:{i}", make))
+                return ompl_path(scene, q_goal, seed=s, time_limit=budget,
+                                 planner_name=ompl_planner, waypoints=K)
+            guesses.append((f"nlp:ompl:{ompl_planner}:{i}", make))
     for label, make_guess in guesses:
         if clock.expired():
             break

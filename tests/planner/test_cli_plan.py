@@ -56,10 +56,13 @@ class FakePlanner:
 
     def __init__(self, status: PlanStatus = PlanStatus.SOLVED, raises: BaseException | None = None):
         self.status, self.raises, self.calls = status, raises, []
+        self.planners: list[str] = []
 
     def __call__(self, scene: Scene, *, seed: int | None = None,
-                 time_limit: float | None = None, keep_best: bool = False) -> PlanResult:
+                 time_limit: float | None = None, keep_best: bool = False,
+                 ompl_planner: str = "RRTConnect") -> PlanResult:
         self.calls.append({"seed": seed, "time_limit": time_limit, "keep_best": keep_best})
+        self.planners.append(ompl_planner)
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
         if self.raises is not None:
@@ -122,6 +125,14 @@ def test_keep_best_is_passed_on(monkeypatch, capfd, scene_file):
     code, _, err = run(capfd, "plan", str(scene_file), "--keep-best", "-q")
     assert code == 0, err
     assert fake.calls == [{"seed": None, "time_limit": None, "keep_best": True}]
+    assert fake.planners == ["RRTConnect"]
+
+
+def test_the_ompl_planner_is_passed_on(monkeypatch, capfd, scene_file):
+    fake = install(monkeypatch, FakePlanner())
+    code, _, err = run(capfd, "plan", str(scene_file), "--ompl-planner", "BITstar", "-q")
+    assert code == 0, err
+    assert fake.planners == ["BITstar"]
 
 
 def test_quiet_prints_no_summary(monkeypatch, capfd, scene_file):
@@ -148,6 +159,8 @@ def test_no_plan_found_exits_1(monkeypatch, capfd, scene_file):
     ["plan", "SCENE", "--time-limit", "0"],
     ["plan", "SCENE", "--time-limit", "nan"],
     ["plan", "SCENE", "--no-such-option"],
+    ["plan", "SCENE", "--ompl-planner", "NoSuchPlanner"],
+    ["plan", "SCENE", "--ompl-planner", "PRM"],
 ])
 def test_bad_arguments_exit_2(monkeypatch, capfd, scene_file, argv):
     fake = install(monkeypatch, FakePlanner())

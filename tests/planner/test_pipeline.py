@@ -158,3 +158,9 @@ def test_clearance_deficit_only_for_clearance_rejections() -> None:
     assert deficit > required  # it overlaps the ball: more than the clearance is missing
     # stopping short of the goal adds a goal violation: no clearance retry helps then
     assert clearance_deficit(scene, verify(scene, straight[:6])) is None
+
+
+def test_an_unknown_ompl_planner_is_refused_before_planning() -> None:
+    scene, _, _ = _detour_scene()
+    with pytest.raises(ValueError, match="unknown OMPL planner 'Nope'"):
+        plan(scene, ompl_planner="Nope")
