@@ -4,18 +4,22 @@ Between waypoints the robot moves on the straight line ``q(t) = q_a + t (q_b - q
 ``(s, kx, ky)`` (conventions doc). For any material point of the arm -- on the backbone or
 up to a radius ``r`` off it -- the speed in ``t`` is bounded by
 
-    |dX/dt| <= sum_i [ |ds_i| (1 + kappa_i (L + r)) + |dk_i| s_i (s_i/2 + L + r) ],
+    |dX/dt| <= sum_i [ |ds_i| (1 + kappa_i (D_i + r)) + |dk_i| s_i (s_i/2 + D_i + r) ],
 
 with ``ds_i, dk_i`` the section's change over the segment (``|dk|`` the norm of the
 curvature-vector change), ``s_i, kappa_i`` their largest values on the segment (at an end:
-both are convex along a line), ``L`` the largest total length and ``r`` the largest radius.
+both are convex along a line), ``D_i`` the largest total length of the sections distal
+to section ``i`` and ``r`` the largest radius.
 
 Derivation: changing section ``i`` moves the frame at its tip with linear speed at most
 ``|ds_i| + (s_i^2/2) |dk_i|`` (the tip is ``int_0^s R(sigma k) e_z dsigma`` and the
 differential of the rotation exponential has norm <= 1) and angular speed at most
-``kappa_i |ds_i| + s_i |dk_i|``; every point distal to it lies within ``L + r`` of that tip.
-A point inside section ``i`` itself is bounded by the same terms. So the body at any
-``t`` in ``[t_1, t_2]`` lies within ``bound * |t_2 - t_1|`` of the body at ``t_1``
+``kappa_i |ds_i| + s_i |dk_i|``; every point distal to it lies within ``D_i + r`` of that
+tip (a straight distance is at most the arc length along the backbone, plus the radius).
+A point inside section ``i`` itself is bounded by the same terms with ``D_i = 0``, so by
+them as written. (An earlier bound used the whole arm's length for every ``D_i``: valid,
+but about twice as loose on three sections.) So the body at any ``t`` in ``[t_1, t_2]``
+lies within ``bound * |t_2 - t_1|`` of the body at ``t_1``
 (Hausdorff), and any distance to an obstacle changes by at most that much.
 """
 
@@ -35,5 +39,6 @@ def displacement_bound(robot: Robot, q_a: np.ndarray, q_b: np.ndarray) -> float:
     dk = np.hypot(q_b[:, 1] - q_a[:, 1], q_b[:, 2] - q_a[:, 2])
     s_max = np.maximum(q_a[:, 0], q_b[:, 0])
     kappa_max = np.maximum(np.hypot(q_a[:, 1], q_a[:, 2]), np.hypot(q_b[:, 1], q_b[:, 2]))
-    reach = float(s_max.sum()) + max(sec.diameter for sec in robot.sections) / 2.0
+    distal = np.concatenate([np.cumsum(s_max[::-1])[::-1][1:], [0.0]])  # D_i
+    reach = distal + max(sec.diameter for sec in robot.sections) / 2.0
     return float(np.sum(ds * (1.0 + kappa_max * reach) + dk * s_max * (s_max / 2.0 + reach)))

@@ -61,7 +61,7 @@ def test_bound_covers_the_largest_displacement_of_any_body_point(n):
             assert moved <= bound * (ts[i + 1] - ts[i]) * (1 + 1e-9)
         ratios.append(np.linalg.norm(bodies[-1] - bodies[0], axis=1).max() / bound)
     # The bound is conservative but not absurdly so: typical ratios are far from zero.
-    assert max(ratios) > 0.15
+    assert max(ratios) > 0.5
 
 
 def test_bound_is_zero_without_motion_and_exact_for_pure_extension():
