@@ -48,12 +48,16 @@ def section_frames(q: Any, T_world_base: Any = None) -> list[Any]:
     n = n_sections_of(q)
     base = np.eye(4) if T_world_base is None else T_world_base
     frames = [base]
+    if bk.is_symbolic(q):
+        for k in range(n):
+            frames.append(bk.matmul(frames[-1], arc_transform_xy(*section_params(q, k))))
+        return frames
+    q = np.asarray(q, dtype=float)
+    arcs = arc_transform_xy(q[..., 0], q[..., 1], q[..., 2])  # (..., n, 4, 4), one call
     for k in range(n):
-        frames.append(bk.matmul(frames[-1], arc_transform_xy(*section_params(q, k))))
-    if not bk.is_symbolic(q):
-        batch = np.asarray(q).shape[:-2]
-        frames = [np.broadcast_to(f, (*batch, 4, 4)) for f in frames]
-    return frames
+        frames.append(frames[-1] @ arcs[..., k, :, :])
+    batch = q.shape[:-2]
+    return [np.broadcast_to(f, (*batch, 4, 4)) for f in frames]
 
 
 def tip_transform(q: Any, T_world_base: Any = None) -> Any:
