@@ -112,7 +112,7 @@ class SolverOptions:
                 "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
                 "ipopt.mu_strategy": self.mu_strategy,
                 "ipopt.hessian_approximation": self.hessian_approximation,
-                "error_on_fail": False, "verbose_init": False}
+                "error_on_fail": False, "verbose_init": False, "calc_lam_p": False}
 
 
 @dataclass(frozen=True)
