@@ -410,14 +410,20 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # status, decides: the NLP's margins (smooth distances, effort margins) are
             # stricter than verify, so a solve that IPOPT calls infeasible can still end at
             # an accepted goal.
+            # A smaller margin is tried only after a solve that converged (to a goal the
+            # judge rejected): one that ran out of iterations or was found infeasible says
+            # nothing about the margin, and the next start is the better bet (wrap-pole:
+            # 4.8 s -> 2.4 s of IK on a loaded machine).
             z, e, _, _ = run(z0, None, p_free)
             for mu in MARGIN_LADDER:
                 if accepted or time.perf_counter() > deadline:
                     break
                 p_mu = p_full.copy()
                 p_mu[-1] = mu
-                z, e, _, cost = run(z, e, p_mu)
+                z, e, converged, cost = run(z, e, p_mu)
                 accepted = consider(z, cost, f"{start.label} (margin scale {mu:g})", mu)
+                if not converged:
+                    break
         if accepted and len(found) >= max_solutions:
             break
     found.sort(key=lambda c: c[0])
