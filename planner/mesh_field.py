@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -125,7 +126,7 @@ class MeshField:
         """The spline alone: ``3x1`` shape-frame point inside the grid box -> value [m]
         (an MX B-spline; extrapolates polynomially outside, so clamp first)."""
         return ca.Function.bspline(
-            f"spline_{self.name}", [k.tolist() for k in self.knots],
+            f"spline_{_identifier(self.name)}", [k.tolist() for k in self.knots],
             self.coefficients.ravel(order="F").tolist(), [3, 3, 3], 1, {})
 
     def function(self, name: str | None = None) -> ca.Function:
@@ -144,8 +145,15 @@ class MeshField:
         s_smooth = ca.sqrt(sq + delta**2) - delta  # <= s, smooth at 0
         outer = ca.sqrt(ca.fmax(inner, 0.0) ** 2 + sq + 2.0 * m * s_smooth + 1e-30)
         d = ca.if_else(sq > 0.0, outer, inner)
-        return ca.Function(name or f"sdf_{self.name}", [x], [d], ["p"], ["d"],
+        return ca.Function(name or f"sdf_{_identifier(self.name)}", [x], [d], ["p"], ["d"],
                            {"never_inline": True})
+
+
+def _identifier(name: str) -> str:
+    """``name`` as a CasADi Function name (a C identifier): other characters become ``_``
+    (obstacle names such as ``rock-1`` are valid in scenes)."""
+    out = re.sub(r"[^0-9A-Za-z_]", "_", name)
+    return out if out[:1].isalpha() else f"m_{out}"
 
 
 def mesh_distance_function(mesh: Mesh, *, spacing: float | None = None,

@@ -609,8 +609,7 @@ def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndar
             for c in range(3):
                 ok = (idx[r] >= 0) & (idx[c] >= 0)
                 H[idx[r][ok], idx[c][ok]] += 2.0 * weights.smooth * (K - 1) * a[r] * a[c]
-    e0 = layout.e_way(1)[0]
-    diag = np.arange(e0, N)
+    diag = np.arange((K - 1) * 3 * layout.n, N)  # every effort variable (none without statics)
     H[diag, diag] += 2.0 * 1e-4 / (2 * K)
     return H
 

@@ -59,3 +59,22 @@ def test_assembled_derivatives_match_casadi(with_mesh):
         g_b, J_b = (np.array(v.full()) for v in j_auto(x, p))
         np.testing.assert_allclose(g_a, g_b, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(J_a, J_b, atol=1e-9 * np.abs(J_b).max(), rtol=1e-9)
+
+
+def test_no_statics_and_a_mesh_named_with_a_dash():
+    """A robot without stiffness has no effort variables; mesh names need not be C names."""
+    doc = _two_section_scene(with_mesh=True)
+    for sec in doc["robot"]["sections"]:
+        del sec["stiffness"]
+    doc["obstacles"][-1]["name"] = "rock-1"
+    scene = scene_from_dict(doc, base_dir=MESHES)
+    K = scene.planner.waypoints
+    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True)).trajectory(scene, K)
+    auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False)).trajectory(scene, K)
+    assert mine.nx == 0
+    p = parameters(scene, mine, step=0.4)
+    x = np.tile([0.5, 0.2, -0.1], 2 * (K - 1))
+    lam_g = np.random.default_rng(1).normal(size=mine.n_constraints)
+    A = np.array(mine.solver.get_function("nlp_hess_l")(x, p, 1.0, lam_g).full())
+    B = np.array(auto.solver.get_function("nlp_hess_l")(x, p, 1.0, lam_g).full())
+    np.testing.assert_allclose(np.triu(A), np.triu(B), atol=1e-9 * np.abs(B).max())
