@@ -7,9 +7,15 @@ statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
 the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
 it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else OMPL
 guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each refined by
-the NLP (``"nlp:ompl:<planner>:<i>"``). The first verified path wins; ``success`` only if
-verify accepts it. Same scene and seed -> same path (every random draw comes from a
-``numpy.random.Generator`` seeded by ``seed``; IPOPT is deterministic).
+the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale the IK goal
+was found with; a candidate rejected for clearance alone is solved again from itself with
+more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`). Candidates are
+judged with ``verify(first_violation=True)`` (same verdict). The first verified path wins
+(or, ``keep_best``, the one of least :func:`path_cost`); ``success`` only if verify accepts
+it. Same scene and seed -> same path (every random draw comes from a
+``numpy.random.Generator`` seeded by ``seed``; IPOPT is deterministic); wall-clock limits
+can cut a solve at a different iteration, so determinism holds when solves end on their
+own.
 """
 
 from __future__ import annotations
