@@ -39,11 +39,11 @@ import traceback
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from importlib import metadata
-from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 import yaml
 
+from planner.cli_args import int_at_least, output_problem, seconds
 from planner.scene import Scene, SceneError, load_scene
 
 if TYPE_CHECKING:
@@ -172,26 +172,6 @@ def _cmd_kin(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 # ---- plan ----
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
-    return value
-
-
 def _ompl_planner(text: str) -> str:
     from planner.ompl_guess import PLANNERS, REFUSED_PLANNERS
 
@@ -215,10 +195,10 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", metavar="FILE",
                    help="write the timed trajectory; the format follows the extension: "
                    ".json, .csv or .npz (written also when no plan was found)")
-    p.add_argument("--seed", type=_nonnegative_int, metavar="N",
+    p.add_argument("--seed", type=int_at_least(0), metavar="N",
                    help="random seed of the initial guesses (default: the scene's "
                    "planner.seed)")
-    p.add_argument("--time-limit", type=_positive_seconds, metavar="S",
+    p.add_argument("--time-limit", type=seconds(), metavar="S",
                    help="wall-clock limit of the whole plan [s] (default: the scene's "
                    "planner.time_limit)")
     p.add_argument("--ompl-planner", metavar="NAME", default="RRTConnect", type=_ompl_planner,
@@ -311,14 +291,9 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(exc, file=err)
         return EXIT_INVALID_INPUT
     if args.output is not None:  # fail before a long plan, not after it
-        try:
-            output.output_format(args.output)
-        except output.OutputFormatError as exc:
-            print(f"tentacle plan: -o {exc}", file=err)
-            return EXIT_INVALID_INPUT
-        folder = Path(args.output).parent
-        if not folder.is_dir():
-            print(f"tentacle plan: -o {args.output}: folder {folder} does not exist", file=err)
+        problem = output_problem(args.output, output.output_format)
+        if problem is not None:
+            print(f"tentacle plan: -o {problem}", file=err)
             return EXIT_INVALID_INPUT
 
     from planner.pipeline import plan

@@ -227,18 +227,25 @@ def result_document(result: PlanResult, scene: Scene,
 
 
 # ---- writers ----
+def extension_format(path: str | Path, formats: tuple[str, ...], what: str,
+                     error: type[ValueError] = ValueError) -> str:
+    """The lower-case extension of ``path`` when it is one of ``formats``; else raises
+    ``error`` naming the path, the ``what`` ("output", "picture") and the choices."""
+    ext = Path(path).suffix.lower()
+    if ext not in formats:
+        shown = f"'{ext}'" if ext else "none"
+        raise error(f"{path}: unknown {what} format (extension {shown}); use one of "
+                    f"{', '.join(formats)}")
+    return ext
+
+
 def output_format(path: str | Path) -> str:
     """The format (``".json"``, ``".csv"``, ``".npz"``) of ``path`` by its extension.
 
     Raises:
         OutputFormatError: for any other extension.
     """
-    ext = Path(path).suffix.lower()
-    if ext not in FORMATS:
-        shown = f"'{ext}'" if ext else "none"
-        raise OutputFormatError(f"{path}: unknown output format (extension {shown}); use "
-                                f"one of {', '.join(FORMATS)}")
-    return ext
+    return extension_format(path, FORMATS, "output", OutputFormatError)
 
 
 def write_result(path: str | Path, result: PlanResult, scene: Scene) -> Path:

@@ -22,6 +22,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
+from planner.output import extension_format
 from planner.scene import Scene
 from planner.show_drawing import DEFAULT_WAYPOINTS, frame_drawings, still_drawing
 from planner.show_figure import DEFAULT_AZIM_DEG, DEFAULT_ELEV_DEG
@@ -56,12 +57,7 @@ def show_format(path: str | Path) -> str:
     Raises:
         ShowFormatError: for any other extension.
     """
-    ext = Path(path).suffix.lower()
-    if ext not in SHOW_FORMATS:
-        shown = f"'{ext}'" if ext else "none"
-        raise ShowFormatError(f"{path}: unknown picture format (extension {shown}); use "
-                              f"one of {', '.join(SHOW_FORMATS)}")
-    return ext
+    return extension_format(path, SHOW_FORMATS, "picture", ShowFormatError)
 
 
 def render(scene: Scene, plan: ShownPlan | None, output: str | Path,

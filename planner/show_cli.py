@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import TextIO
+
+from planner.cli_args import int_at_least, output_problem
 
 
 def _view(text: str) -> tuple[float, float]:
@@ -28,16 +29,6 @@ def _view(text: str) -> tuple[float, float]:
     if not (math.isfinite(elev) and math.isfinite(azim)):
         raise argparse.ArgumentTypeError(f"angles must be finite, got {text!r}")
     return elev, azim
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -57,7 +48,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="a plan of this scene: the .json or .npz of 'tentacle plan -o'")
     p.add_argument("-o", "--output", metavar="FILE", required=True,
                    help="the picture to write: .png, .gif or .html")
-    p.add_argument("--waypoints", type=_positive_int, metavar="N", default=default.waypoints,
+    p.add_argument("--waypoints", type=int_at_least(1), metavar="N", default=default.waypoints,
                    help="configurations drawn in a still picture or page, first and last "
                    f"included (default {default.waypoints})")
     p.add_argument("--view", type=_view, metavar="ELEV,AZIM",
@@ -70,17 +61,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def _cmd_show(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from planner.cli import EXIT_INVALID_INPUT, EXIT_OK
     from planner.scene import SceneError, load_scene
-    from planner.show import ShowFormatError, View, render, show_format
+    from planner.show import View, render, show_format
     from planner.show_result import ResultFileError, load_result
 
-    try:
-        show_format(args.output)
-    except ShowFormatError as exc:
-        print(f"tentacle show: -o {exc}", file=err)
-        return EXIT_INVALID_INPUT
-    folder = Path(args.output).parent
-    if not folder.is_dir():
-        print(f"tentacle show: -o {args.output}: folder {folder} does not exist", file=err)
+    problem = output_problem(args.output, show_format)
+    if problem is not None:
+        print(f"tentacle show: -o {problem}", file=err)
         return EXIT_INVALID_INPUT
     try:
         scene = load_scene(args.scene)

@@ -22,6 +22,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TextIO
 
+from planner.cli_args import int_at_least, seconds
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``tentacle bench``."""
@@ -34,12 +36,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "benchmark logs, summary.md and plots into OUTDIR.")
     p.add_argument("suite", metavar="SUITE", help="suite YAML file")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
+    p.add_argument("--jobs", type=int_at_least(1), default=1, metavar="N",
                    help="worker processes (default 1)")
     p.add_argument("--planners", nargs="+", default=list(PLANNERS), metavar="NAME",
                    help=f"configurations to run (default: {' '.join(PLANNERS)}); "
                    "module:function names a custom one")
-    p.add_argument("--time-limit", type=float, default=None, metavar="S",
+    p.add_argument("--time-limit", type=seconds(), default=None, metavar="S",
                    help="seconds per run (default: the suite's time_limit)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local worker processes, or a Ray cluster (pip install "
@@ -50,9 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="continue OUTDIR/results.jsonl: skip runs already recorded")
     p.add_argument("--families", nargs="+", default=None, metavar="NAME",
                    help="only these families")
-    p.add_argument("--limit", type=int, default=None, metavar="N",
+    p.add_argument("--limit", type=int_at_least(1), default=None, metavar="N",
                    help="only the first N problems of each family")
-    p.add_argument("--grace", type=float, default=None, metavar="S",
+    p.add_argument("--grace", type=seconds(positive=False), default=None, metavar="S",
                    help="seconds beyond the time limit before a run's worker is killed "
                    "(default 60)")
     p.add_argument("--generate-only", action="store_true",
@@ -68,15 +70,6 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from planner.bench.suite import SuiteError, generate, load_suite, write_problem
     from planner.cli import EXIT_INVALID_INPUT, EXIT_OK, EXIT_USAGE
 
-    if args.jobs < 1:
-        print("tentacle bench: --jobs must be >= 1", file=err)
-        return EXIT_USAGE
-    if args.time_limit is not None and not args.time_limit > 0:
-        print("tentacle bench: --time-limit must be > 0", file=err)
-        return EXIT_USAGE
-    if args.limit is not None and args.limit < 1:
-        print("tentacle bench: --limit must be >= 1", file=err)
-        return EXIT_USAGE
     for name in args.planners:
         try:
             resolve(name)
