@@ -179,11 +179,6 @@ def summary_markdown(records: Iterable[RunRecord], *, title: str = "benchmark",
 def figures(records: Iterable[RunRecord]) -> dict[str, Any]:
     """``{name: matplotlib Figure}``: ``success`` (success rate per family and planner),
     ``time`` (solved-run times, log scale), ``outcomes`` (status counts per planner)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
     recs = latest(records)
     cs = [c for c in cells(recs) if c.family != ALL]
     fams = families_of(recs)
@@ -193,21 +188,16 @@ def figures(records: Iterable[RunRecord]) -> dict[str, Any]:
     x = np.arange(len(fams))
     out: dict[str, Any] = {}
 
-    fig = Figure(figsize=(10, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = _axes()
     for i, p in enumerate(planners):
         vals = [100 * by[(f, p)].success if (f, p) in by else 0.0 for f in fams]
         ax.bar(x + (i - (len(planners) - 1) / 2) * width, vals, width, label=p)
     ax.set_xticks(x, fams, rotation=20)
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(0, 100)
-    fig.legend(*ax.get_legend_handles_labels(), ncols=len(planners), fontsize="small",
-               loc="outside lower center")
-    ax.set_title("verified success per family")
-    out["success"] = fig
+    out["success"] = _planner_legend(fig, ax, len(planners), "verified success per family")
 
-    fig = Figure(figsize=(10, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = _axes()
     for i, p in enumerate(planners):
         data = [[r.time for r in recs if r.family == f and r.planner == p and r.solved]
                 for f in fams]
@@ -222,13 +212,9 @@ def figures(records: Iterable[RunRecord]) -> dict[str, Any]:
     ax.set_yscale("log")
     ax.set_xticks(x, fams, rotation=20)
     ax.set_ylabel("time of solved runs [s]")
-    fig.legend(*ax.get_legend_handles_labels(), ncols=len(planners), fontsize="small",
-               loc="outside lower center")
-    ax.set_title("time to a verified path")
-    out["time"] = fig
+    out["time"] = _planner_legend(fig, ax, len(planners), "time to a verified path")
 
-    fig = Figure(figsize=(10, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = _axes()
     statuses = sorted({r.status for r in recs}, key=lambda s: (s != "solved", s))
     count = Counter((r.planner, r.status) for r in recs)
     bottom = np.zeros(len(planners))
@@ -241,6 +227,22 @@ def figures(records: Iterable[RunRecord]) -> dict[str, Any]:
     ax.set_title("outcomes per planner (all families)")
     out["outcomes"] = fig
     return out
+
+
+def _axes() -> tuple[Any, Any]:
+    """A figure of the report's size with one axes."""
+    from matplotlib.figure import Figure  # lazy: plotting only
+
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def _planner_legend(fig: Any, ax: Any, n_planners: int, title: str) -> Any:
+    """Title ``ax``, put its legend (one entry per planner) below it; returns ``fig``."""
+    fig.legend(*ax.get_legend_handles_labels(), ncols=n_planners, fontsize="small",
+               loc="outside lower center")
+    ax.set_title(title)
+    return fig
 
 
 def write_plots(records: Iterable[RunRecord], folder: str | Path) -> list[Path]:

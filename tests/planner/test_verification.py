@@ -120,15 +120,20 @@ def test_limits_are_reported_at_the_waypoint_that_breaks_them():
     assert not any(v.waypoint == 1 and v.t == 0.0 for v in limits)
 
 
-def test_statics_violations_name_the_cable():
+def _weak_cables():
+    """A stiff section with 10 N cables, from straight to A: curvature 5 /m needs a moment
+    EI kappa = 0.25 N m from cables 8 mm out, about 31 N more on the +x side than
+    elsewhere, beyond the bound. ``(scene, path)``."""
     section = copy.deepcopy(SECTION)
     section["stiffness"] = {"bending": 0.05, "axial": 300.0, "rest_length": 0.2}
-    # Curvature 5 /m needs a moment EI kappa = 0.25 N m from cables 8 mm out: about 31 N
-    # more on the +x side than elsewhere, beyond a 10 N bound.
     section["actuation"]["tension"] = {"min": 0, "max": 10}
     straight = np.array([[0.19, 0.0, 0.0]])
-    sc = scene([], start=straight, goal_q=A, section=section)
-    result = verify(sc, np.stack([straight, A]))
+    return scene([], start=straight, goal_q=A, section=section), np.stack([straight, A])
+
+
+def test_statics_violations_name_the_cable():
+    sc, path = _weak_cables()
+    result = verify(sc, path)
     statics = [v for v in result.violations if v.kind is ViolationKind.STATICS]
     assert statics and statics[-1].waypoint == 1 and statics[-1].t == 0.0
     assert "section 1 cable" in statics[-1].detail
@@ -164,12 +169,7 @@ def test_stopping_at_the_first_violation_keeps_the_verdict():
 def test_a_prebuilt_statics_gives_the_same_verdict_and_must_match():
     from kinematics import Statics
 
-    section = copy.deepcopy(SECTION)
-    section["stiffness"] = {"bending": 0.05, "axial": 300.0, "rest_length": 0.2}
-    section["actuation"]["tension"] = {"min": 0, "max": 10}
-    straight = np.array([[0.19, 0.0, 0.0]])
-    sc = scene([], start=straight, goal_q=A, section=section)
-    path = np.stack([straight, A])
+    sc, path = _weak_cables()
     built = Statics(sc.robot, sc.gravity, sc.payload_mass)
     assert verify(sc, path, statics=built) == verify(sc, path)
     with pytest.raises(ValueError, match="another robot"):
