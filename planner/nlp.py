@@ -250,7 +250,6 @@ class _Context:
         self.obstacles = ordered_obstacles(scene)
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
-        self.sym = ca.SX  # a mesh field enters as a call node
         self.scaling = Scaling.of(robot)
         self.m = key.points
         self.margins = sample_margins(robot, self.m)
@@ -391,8 +390,8 @@ class BuiltProblem:
 
 def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(start_z_flat, start_z, clearance, obstacles, goal, extra)``; the configuration
-    is a plain flat symbol (row-major, as NLP inputs must be for MX) and its (n, 3) view."""
-    sym = ctx.sym
+    is a plain flat symbol (row-major) and its (n, 3) view."""
+    sym = ca.SX  # a mesh field enters as a call node
     start_flat = sym.sym("start_z", 3 * n)
     start_z = ca.reshape(start_flat, 3, n).T
     clearance = sym.sym("clearance")
@@ -422,9 +421,9 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
     ctx = _Context(scene, key)
     n = ctx.robot.n_sections
     start_flat, start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
-    z_flat = ctx.sym.sym("z", 3 * n)
+    z_flat = ca.SX.sym("z", 3 * n)
     z = ca.reshape(z_flat, 3, n).T
-    e = ctx.sym.sym("e", ctx.nx)
+    e = ca.SX.sym("e", ctx.nx)
     rows = _Rows()
     q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p,
                           margin_scale=extra[1])
@@ -465,7 +464,7 @@ def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Fun
     built once instead of ``2K - 1`` times (the NLP's build time drops accordingly)."""
     robot = ctx.robot
     n = robot.n_sections
-    sym = ctx.sym
+    sym = ca.SX  # a mesh field enters as a call node
     z = sym.sym("z", n, 3)
     e = sym.sym("e", ctx.nx)
     clearance = sym.sym("clearance")
