@@ -276,7 +276,20 @@ class Statics:
     def unheld(self, qs: Any) -> list[tuple[int, StaticsResult]]:
         """``[(index, result)]`` for every configuration of ``qs`` ``(N, n_sections, 3)``
         that no efforts in range hold; the same verdicts and messages as
-        :meth:`min_efforts`, batched.
+        :meth:`min_efforts`, batched (see :meth:`batch`)."""
+        return [(n, res) for n, res in enumerate(self.batch(qs)) if not res.feasible]
+
+    def held_efforts(self, qs: Any) -> np.ndarray:
+        """``(N, n_efforts)``: the efforts of :meth:`min_efforts` for every configuration of
+        ``qs`` ``(N, n_sections, 3)``, NaN rows where none in range hold; batched (see
+        :meth:`batch`)."""
+        rows = [res.efforts if res.feasible else np.full(self.A.shape[1], np.nan)
+                for res in self.batch(qs)]
+        return np.array(rows).reshape(len(rows), self.A.shape[1])
+
+    def batch(self, qs: Any) -> list[StaticsResult]:
+        """:meth:`min_efforts` of every configuration of ``qs`` ``(N, n_sections, 3)``:
+        the same verdicts, messages and (to the LP's tolerance) efforts.
 
         When ``A`` is square and well conditioned the efforts are unique, ``x = A^-1 b(q)``,
         and the check is closed form: inside the bounds by more than the LP's tolerances ->
@@ -287,7 +300,7 @@ class Statics:
         N = qs.shape[0]
         A = self.A
         if A.shape[0] != A.shape[1] or np.linalg.cond(A) >= 1e10:
-            return [(n, res) for n in range(N) if not (res := self.min_efforts(qs[n])).feasible]
+            return [self.min_efforts(q) for q in qs]
         b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
         x = np.linalg.solve(A, b).T  # (N, nx)
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
@@ -299,13 +312,9 @@ class Statics:
                 + 10.0 * self.tol * sc)
         inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
         outside = np.any((x < lo - band) | (x > hi + band), axis=1)
-        out = []
-        for n in np.flatnonzero(~inside):
-            res = (self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
-                   else self.min_efforts(qs[n]))
-            if not res.feasible:
-                out.append((int(n), res))
-        return out
+        return [self._result(StaticsStatus.FEASIBLE, x[n]) if inside[n]
+                else self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
+                else self.min_efforts(qs[n]) for n in range(N)]
 
     def _closest(self, b: np.ndarray) -> StaticsResult:
         nx = self.A.shape[1]

@@ -118,11 +118,7 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
     tips = np.array([robot.tip_transform(q)[:3, 3] for q in path])
     lengths = np.array([robot.actuator_lengths(q) for q in path])
     if statics is not None:
-        efforts = []
-        for q in path:
-            res = statics.min_efforts(q)
-            efforts.append(res.efforts if res.feasible else np.full(len(names), np.nan))
-        efforts_a = np.array(efforts)
+        efforts_a = statics.held_efforts(path)
         units = statics.layout.units
         cable_cols = [j for j, u in enumerate(units) if u == "N"]
         min_tension = (float(np.nanmin(efforts_a[:, cable_cols])) if cable_cols

@@ -545,3 +545,32 @@ def test_residual_is_the_free_body_defect_for_any_efforts(mixed, load):
         d = free_body_defects(MIXED, q, x, gravity, payload)
         np.testing.assert_allclose(d, np.column_stack([-res[:, 1], res[:, 0], -res[:, 2]]),
                                    rtol=1e-10, atol=1e-11)
+
+
+@pytest.mark.parametrize("kind", ["square", "mixed"])
+def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
+    """:meth:`Statics.held_efforts` (closed form where ``A`` is square): every row it holds
+    balances the free body built in this file, and held / not held agrees with the LP."""
+    if kind == "square":
+        spec = {"sections": [cable_section(axial=3000.0, rest=0.22),
+                             cable_section(angle=60.0, offset=0.011, axial=3000.0, rest=0.22,
+                                           tension=(0.0, 40.0))]}
+        robot = Robot.from_dict(spec)
+        statics, gravity, payload = Statics(robot), None, 0.0
+        assert statics.A.shape[0] == statics.A.shape[1]
+    else:
+        spec, (robot, statics), gravity, payload = MIXED, mixed, MIXED_GRAVITY, 0.01
+    rng = np.random.default_rng(4)
+    n = robot.n_sections
+    s = rng.uniform(0.17, 0.23, (40, n))
+    kappa, phi = rng.uniform(0.0, 4.0, (40, n)), rng.uniform(-np.pi, np.pi, (40, n))
+    qs = np.stack([s, kappa * np.cos(phi), kappa * np.sin(phi)], axis=-1)
+    efforts = statics.held_efforts(qs)
+    assert efforts.shape == (40, statics.A.shape[1])
+    held = np.isfinite(efforts).all(axis=1)
+    assert held.any() and (~held).any()  # both outcomes exercised
+    for q, x, ok in zip(qs, efforts, held, strict=True):
+        assert ok == statics.min_efforts(q).feasible
+        if ok:
+            defect = free_body_defects(spec, q, x, gravity, payload)
+            assert np.abs(defect).max() < 1e-6
