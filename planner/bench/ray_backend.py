@@ -73,9 +73,6 @@ class BenchActor:
         except Exception as exc:
             return error_record(t, exc, time.perf_counter() - t0).to_dict()
 
-    def ping(self) -> bool:
-        return True
-
 
 class _Slot:
     def __init__(self, actor: Any) -> None:

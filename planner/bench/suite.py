@@ -175,11 +175,6 @@ class Problem:
     doc: dict = field(repr=False, compare=False)
     scene: Scene = field(repr=False, compare=False)
 
-    @property
-    def structure(self) -> str:
-        """A label shared by problems whose solvers are the same."""
-        return f"{self.family}/v{self.variant}"
-
 
 # ---- seeds ----
 def _crc(text: str) -> int:
