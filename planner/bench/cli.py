@@ -203,12 +203,7 @@ def _report(outdir: Path, suite: object, results: object, out: TextIO, err: Text
                       seed=suite.seed, meta=meta)  # type: ignore[attr-defined]
     text = summary_markdown(records, title=f"{suite.name}", meta=meta)  # type: ignore[attr-defined]
     (outdir / "summary.md").write_text(text, encoding="utf-8")
-    try:
-        plots = write_plots(records, outdir / "plots")
-    except ImportError as exc:  # matplotlib is the optional extra "bench"
-        print(f"tentacle bench: plots skipped ({exc}); pip install "
-              "'tentacle-planner[bench]'", file=err)
-        plots = []
+    plots = write_plots(records, outdir / "plots")
     print(text, file=out)
     print(f"tentacle bench: wrote {outdir / 'summary.md'}, {len(logs)} OMPL logs in "
           f"{outdir / 'ompl'}, {len(plots)} plots", file=err)

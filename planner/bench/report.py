@@ -6,8 +6,8 @@ that overrun their deadline -- a solve or a verify that does not stop at it -- g
 credit for it there), median and 98th-percentile time of the solved runs [s], the path
 length relative to the best (per problem, a solved run's tip path length over the
 shortest among the planners that solved it; the median of those ratios), and the
-commonest failure. Figures (:func:`figures`) are returned, never shown; matplotlib
-(``pip install 'tentacle-planner[bench]'``) is imported only there.
+commonest failure. Figures (:func:`figures`) are returned, never shown; matplotlib is
+imported only there.
 """
 
 from __future__ import annotations

@@ -38,7 +38,6 @@ def test_cells_per_family_and_overall():
 
 
 def test_summary_and_plots(tmp_path):
-    pytest.importorskip("matplotlib")
     text = summary_markdown(RECORDS, title="t", meta={"time_limit": 4, "jobs": 2,
                                                         "command": "tentacle bench s"})
     assert "| f | 3 | 67 / 67 % · 1.50 s · 1.00× | 33 / 33 % · 3.00 s · 2.00× |" in text
