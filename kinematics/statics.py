@@ -52,6 +52,13 @@ class EffortLayout:
     n_actuators: int = 0
     central_sections: tuple[int, ...] = ()
 
+    def min_tension(self, efforts: np.ndarray) -> float:
+        """Smallest cable tension [N] in ``efforts`` ``(N, n_efforts)`` (rows of NaN, for
+        configurations nothing holds, ignored); NaN without cables or a held row."""
+        cables = [j for j, u in enumerate(self.units) if u == "N"]
+        values = np.asarray(efforts, float)[:, cables]
+        return float(np.nanmin(values)) if np.isfinite(values).any() else float("nan")
+
 
 def effort_layout(robot: Robot) -> EffortLayout:
     """Unknowns of ``A x = b``: the actuators, then the central chambers."""

@@ -119,10 +119,7 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
     lengths = np.array([robot.actuator_lengths(q) for q in path])
     if statics is not None:
         efforts_a = statics.held_efforts(path)
-        units = statics.layout.units
-        cable_cols = [j for j, u in enumerate(units) if u == "N"]
-        min_tension = (float(np.nanmin(efforts_a[:, cable_cols])) if cable_cols
-                       and np.isfinite(efforts_a[:, cable_cols]).any() else math.nan)
+        min_tension = statics.layout.min_tension(efforts_a)
     else:
         efforts_a = np.full((len(path), 0), np.nan)
         min_tension = math.nan

@@ -119,8 +119,6 @@ def _finite(x: Any) -> float | None:
 
 # ---- the configurations ----
 def _from_plan(result: Any) -> Attempt:
-    from planner.result import PlanStatus  # noqa: F401 -- names map one to one
-
     path = result.path if result.path.size else None
     return Attempt(BenchStatus[result.status.name], path, result.verification,
                    result.iterations, result.seed, result.message)
@@ -176,7 +174,7 @@ def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
     if res.path is None:
         status = BenchStatus.TIME_LIMIT if res.status == "killed" else BenchStatus.NO_PATH
         return Attempt(status, won=label, message=f"OMPL: {res.status}")
-    v = verify(scene, res.path)
+    v = verify(scene, res.path, statics=workspace.statics(scene))
     status = BenchStatus.SOLVED if v.accepted else BenchStatus.VERIFICATION_FAILED
     return Attempt(status, res.path, v, None, label, v.message)
 

@@ -66,12 +66,4 @@ def min_cable_tension(statics: Any, path: np.ndarray) -> float:
     :class:`kinematics.Statics` or None); NaN without cables, statics, or a held sample."""
     if statics is None:
         return math.nan
-    cols = [j for j, u in enumerate(statics.layout.units) if u == "N"]
-    if not cols:
-        return math.nan
-    best = math.inf
-    for q in path:
-        res = statics.min_efforts(q)
-        if res.feasible:
-            best = min(best, float(np.min(res.efforts[cols])))
-    return best if math.isfinite(best) else math.nan
+    return statics.layout.min_tension(statics.held_efforts(np.asarray(path, float)))
