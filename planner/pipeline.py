@@ -115,8 +115,8 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
                           np.zeros((0, len(names))), tuple(names), seed=seed, timings=timings,
                           iterations=iterations, solver_status=solver_status,
                           verification=verification, message=message or status.message)
-    tips = np.array([robot.tip_transform(q)[:3, 3] for q in path])
-    lengths = np.array([robot.actuator_lengths(q) for q in path])
+    tips = robot.tip_transform(path)[:, :3, 3]  # batched over the waypoints
+    lengths = robot.actuator_lengths(path)
     if statics is not None:
         efforts_a = statics.held_efforts(path)
         min_tension = statics.layout.min_tension(efforts_a)
@@ -136,7 +136,7 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
 def path_cost(scene: Scene, path: np.ndarray) -> float:
     """What ``keep_best`` minimises: the tip's path length [m] along ``path`` ``(K, n, 3)``
     (waypoint to waypoint)."""
-    tips = np.array([scene.robot.tip_transform(q)[:3, 3] for q in path])
+    tips = scene.robot.tip_transform(np.asarray(path, float))[:, :3, 3]
     return float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
 
 

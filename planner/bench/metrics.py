@@ -15,7 +15,7 @@ from kinematics import Robot
 
 def tip_positions(robot: Robot, path: np.ndarray) -> np.ndarray:
     """``(K, 3)`` tip positions [m, world]."""
-    return np.array([robot.tip_transform(q)[:3, 3] for q in path])
+    return robot.tip_transform(np.asarray(path, float))[:, :3, 3]
 
 
 def path_length(tips: np.ndarray) -> float:

@@ -584,6 +584,6 @@ def test_min_tension_reads_cables_only_and_skips_unheld_rows(mixed):
     efforts = np.full((3, len(lay.units)), 7.0)
     efforts[0, cables[1]] = 2.5
     efforts[1] = np.nan                              # a configuration nothing holds
-    efforts[2, [j for j in range(len(lay.units)) if j not in cables][0]] = 0.1  # a pressure
+    efforts[2, next(j for j in range(len(lay.units)) if j not in cables)] = 0.1  # a pressure
     assert lay.min_tension(efforts) == 2.5
     assert math.isnan(lay.min_tension(np.full((2, len(lay.units)), np.nan)))
