@@ -282,11 +282,10 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-9):
         keyed.append(((-1, 0), Violation(ViolationKind.START, "the first waypoint differs "
                                          "from the scene's start", 0)))
-    if options.first_violation:
-        goal = _goal_violations(scene, path[-1], path.shape[0])[0]
-        if keyed or goal:
-            stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
-            return _finish(scene, path, [v for _, v in keyed], stats)
+    goal = _goal_violations(scene, path[-1], path.shape[0])
+    if options.first_violation and (keyed or goal[0]):
+        stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
+        return _finish([v for _, v in keyed], goal, stats)
     judge = _Judge(scene, options, statics)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     events = itertools.count()
@@ -362,7 +361,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     keyed.sort(key=lambda kv: kv[0])
     stats = {"samples": len(samples), "min_distance": _min_distance(samples),
              "proven": min([_min_proven(leaves), *failed])}
-    return _finish(scene, path, [v for _, v in keyed], stats)
+    return _finish([v for _, v in keyed], goal, stats)
 
 
 def _min_distance(samples: list[_Sample]) -> float:
@@ -422,10 +421,11 @@ def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]
     return [(n, "; ".join(res.violations)) for n, res in statics.unheld(qs)]
 
 
-def _finish(scene: Scene, path: np.ndarray, violations: list[Violation],
-            stats: dict) -> Verification:
-    K = path.shape[0]
-    goal_violations, (tip_error, direction_error, wrap) = _goal_violations(scene, path[-1], K)
+def _finish(violations: list[Violation], goal: tuple[list[Violation], tuple], stats: dict
+            ) -> Verification:
+    """The verdict from the motion's violations, the goal's (:func:`_goal_violations`) and
+    the sampling statistics."""
+    goal_violations, (tip_error, direction_error, wrap) = goal
     violations = violations + goal_violations
     violations.sort(key=lambda v: (v.waypoint is not None, v.waypoint or 0, v.t))
     return Verification(not violations, tuple(violations), stats["min_distance"],
