@@ -7,15 +7,19 @@ Collision-free motion, proven: between two samples ``t_1 < t_2`` of a segment ev
 point of the arm body moves at most ``Delta = bound (t_2 - t_1)``
 (:func:`planner.motion.displacement_bound`), so if the capsule chain (which contains the
 arm, :mod:`planner.arm_capsules`) keeps distance ``D_1`` and ``D_2`` at the samples, the
-body keeps at least ``(D_1 + D_2 - Delta) / 2`` throughout. Each segment starts with
-samples spaced ``Delta <= clearance`` and is bisected where that lower bound falls short of
-the required distance, up to :attr:`VerifyOptions.max_bisections` times. So nothing can slip
-between samples at all -- a fortiori nothing thicker than the clearance -- and a path is
-accepted only when the bound proves ``clearance * (1 - clearance_slack)`` along the whole
-motion (zero penetration of a wrapped object by its wrapping sections).
+body keeps at least ``(D_1 + D_2 - Delta) / 2`` throughout. The collision samples of a
+segment step by ``Delta = max(spacing, m)``, where ``m`` is the margin (distance minus what
+is required of it) found at the last sample and ``spacing`` the clearance: far from every
+obstacle the step is long, near one it is the clearance. Where the lower bound falls short
+of the required distance the interval is bisected, up to
+:attr:`VerifyOptions.max_bisections` times. So nothing can slip between samples at all -- a
+fortiori nothing thicker than the clearance -- and a path is accepted only when the bound
+proves ``clearance * (1 - clearance_slack)`` along the whole motion (zero penetration of a
+wrapped object by its wrapping sections).
 
 Limits (material eqs. 2-4, actuator lengths) and statics (efforts in range, cables only
-pull) are checked at every sample of that same resolution: waypoints and sub-samples.
+pull) are checked on a uniform grid of the same resolution, vectorised: each segment
+divided so that no point of the arm moves more than ``spacing`` between grid points.
 
 Evaluation (same verdict, violations, samples and clearances as evaluating everything
 exactly at every sample, only cheaper):
@@ -100,11 +104,12 @@ class VerifyOptions:
             (the optimiser enforces the clearance at samples of its own).
         max_bisections: how often a segment's sub-step may be halved to prove clearance.
         limit_tolerance: tolerance on material and actuator-length limits [m].
-        sample_spacing: largest displacement bound between initial samples [m]; None uses
-            the clearance (or 5 mm when the clearance is 0).
+        sample_spacing: largest displacement bound between the grid points of limits and
+            statics, and the shortest step between collision samples [m]; None uses the
+            clearance (or 5 mm when the clearance is 0).
         first_violation: stop at the first violation found (the verdict is the same, the
             violations and statistics cover only what was checked until then: the goal,
-            then the motion in path order, then limits and statics of those samples). The
+            then limits and statics on the grid, then the motion in path order). The
             planner judges its candidates so; a rejected path then costs a fraction.
     """
 
@@ -122,9 +127,9 @@ class Verification:
 
     ``min_clearance``: smallest capsule-chain distance to any obstacle at any sample [m]
     (the wrapped object excluded for its wrapping sections); ``proven_clearance``: the
-    smallest lower bound proven along the motion [m]; ``tip_error``: distance of the final
-    tip from a reach goal [m]; ``wrap_angle``: achieved winding angle [rad] of a wrap goal;
-    ``samples``: configurations checked.
+    smallest lower bound of that distance proven along the motion between samples [m];
+    ``tip_error``: distance of the final tip from a reach goal [m]; ``wrap_angle``: achieved
+    winding angle [rad] of a wrap goal; ``samples``: configurations checked for collision.
     """
 
     accepted: bool
@@ -230,15 +235,18 @@ class _Sample:
 
     ``d_lo`` / ``m_lo`` bound the exact distance and margin from below (from each part's
     :attr:`LazyClearance.lower`); :meth:`exact` refines them and makes them exact.
+    ``m_step`` keeps the margin's first lower bound: the next sample's step is taken from it
+    (so the samples do not depend on which distances were refined).
     """
 
-    __slots__ = ("_exact", "d_lo", "i", "m_lo", "parts", "q", "seq", "t")
+    __slots__ = ("_exact", "d_lo", "i", "m_lo", "m_step", "parts", "q", "seq", "t")
 
     def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part]) -> None:
         self.seq, self.i, self.t, self.q, self.parts = seq, i, t, q, parts
         self._exact: tuple[float, float, str] | None = None
         self.d_lo = min((p.clearance.lower for p in parts if p.counts), default=math.inf)
         self.m_lo = min(p.clearance.lower - p.offset for p in parts)
+        self.m_step = self.m_lo
         if all(p.clearance.resolved for p in parts):
             self.exact()
 
@@ -276,24 +284,31 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         v = Violation(ViolationKind.SHAPE, f"expected a finite array (K, {n}, 3), got shape "
                       f"{path.shape}")
         return Verification(False, (v,))
-    # Violations keyed by (event, order within the event): the order the straightforward
-    # sample-by-sample check would have appended them in (limits, statics, collision).
-    keyed: list[tuple[tuple[int, int], Violation]] = []
+    # Violations keyed by (waypoint, t, kind order, event): limits, statics, then collision
+    # at the same point, each in the order found.
+    keyed: list[tuple[tuple[int, float, int, int], Violation]] = []
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-9):
-        keyed.append(((-1, 0), Violation(ViolationKind.START, "the first waypoint differs "
-                                         "from the scene's start", 0)))
+        keyed.append(((-1, 0.0, 0, 0), Violation(ViolationKind.START, "the first waypoint "
+                                                 "differs from the scene's start", 0)))
     goal = _goal_violations(scene, path[-1], path.shape[0])
+    empty = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
     if options.first_violation and (keyed or goal[0]):
-        stats = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
-        return _finish([v for _, v in keyed], goal, stats)
+        return _finish([v for _, v in keyed], goal, empty)
     judge = _Judge(scene, options, statics)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
+    K = path.shape[0]
+    bounds = [displacement_bound(robot, path[i], path[i + 1]) for i in range(K - 1)]
+    grid = _grid(path, bounds, spacing)
+    keyed += _limits_and_statics(judge, path, grid, options.limit_tolerance)
+    if options.first_violation and keyed:
+        keyed.sort(key=lambda kv: kv[0])
+        return _finish([v for _, v in keyed], goal, empty)
     events = itertools.count()
     samples: list[_Sample] = []
     leaves: list[tuple[_Sample, _Sample, float]] = []
     failed: list[float] = []
 
-    def found(key: tuple[int, int], violation: Violation) -> None:
+    def found(key: tuple[int, float, int, int], violation: Violation) -> None:
         keyed.append((key, violation))
         if options.first_violation:
             raise _Stop
@@ -306,10 +321,10 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         if s.d_lo < 0.0 or s.m_lo < 0.0:  # a violation is possible: decide exactly
             distance, margin, nearest = s.exact()
             if distance < 0.0:
-                found((s.seq, 2), Violation(
+                found((i, t, 2, s.seq), Violation(
                     ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t))
             elif margin < 0.0:
-                found((s.seq, 2), Violation(
+                found((i, t, 2, s.seq), Violation(
                     ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "
                     f"required {judge.required:.4g} m", i, t))
         return s
@@ -331,8 +346,8 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         if m_a < 0.0 or m_b < 0.0:
             return  # already reported at the sample
         if depth == 0:
-            failed.append(lower)
-            found((next(events), 0), Violation(
+            failed.append((at_a.exact()[0] + at_b.exact()[0] - bound * (b - a)) / 2.0)
+            found((i, (a + b) / 2, 2, next(events)), Violation(
                 ViolationKind.CLEARANCE, f"cannot prove the clearance near "
                 f"{at_a.exact()[2] or at_b.exact()[2]}: lower bound {lower:.4g} m short",
                 i, (a + b) / 2))
@@ -342,26 +357,33 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         prove(i, a, mid, at_a, at_mid, bound, depth - 1)
         prove(i, mid, b, at_mid, at_b, bound, depth - 1)
 
-    K = path.shape[0]
     try:
-        first = sample(0, 0.0)
-        for i in range(K - 1):
-            bound = displacement_bound(robot, path[i], path[i + 1])
-            steps = max(1, math.ceil(bound / spacing))
-            ts = np.linspace(0.0, 1.0, steps + 1)
-            prev = first
-            for a, b in itertools.pairwise(ts):
-                end = sample(i + 1, 0.0) if b == 1.0 else sample(i, float(b))
-                prove(i, float(a), float(b), prev, end, bound, options.max_bisections)
-                prev = end
-            first = prev
+        prev = sample(0, 0.0)
+        for i, bound in enumerate(bounds):
+            a = 0.0
+            while a < 1.0:
+                # step by the margin at the last sample, at least the spacing
+                b = 1.0 if bound <= 0.0 else min(1.0, a + max(spacing, prev.m_step) / bound)
+                end = sample(i + 1, 0.0) if b == 1.0 else sample(i, b)
+                prove(i, a, b, prev, end, bound, options.max_bisections)
+                a, prev = b, end
     except _Stop:
         pass
-    keyed += _limits_and_statics(judge, samples, options.limit_tolerance)
     keyed.sort(key=lambda kv: kv[0])
     stats = {"samples": len(samples), "min_distance": _min_distance(samples),
              "proven": min([_min_proven(leaves), *failed])}
     return _finish([v for _, v in keyed], goal, stats)
+
+
+def _grid(path: np.ndarray, bounds: list[float], spacing: float) -> list[tuple[int, float]]:
+    """``[(segment, t)]``: the points of limits and statics, every waypoint and each segment
+    divided so that the arm moves at most ``spacing`` [m] between neighbours."""
+    out: list[tuple[int, float]] = []
+    for i, bound in enumerate(bounds):
+        steps = max(1, math.ceil(bound / spacing))
+        out += [(i, float(t)) for t in np.linspace(0.0, 1.0, steps + 1)[:-1]]
+    out.append((path.shape[0] - 1, 0.0))
+    return out
 
 
 def _min_distance(samples: list[_Sample]) -> float:
@@ -375,35 +397,34 @@ def _min_distance(samples: list[_Sample]) -> float:
 
 
 def _min_proven(leaves: list[tuple[_Sample, _Sample, float]]) -> float:
-    """Smallest exact lower bound over the proven intervals (refining only those that can
-    hold it): ``(m_a + m_b - Delta) / 2`` as the bisection computes it."""
+    """Smallest exact lower bound of the distance over the proven intervals (refining only
+    those that can hold it): ``(D_a + D_b - Delta) / 2``."""
     best = math.inf
-    keyed = sorted(((a.m_lo + b.m_lo - delta) / 2.0, n) for n, (a, b, delta) in enumerate(leaves))
+    keyed = sorted(((a.d_lo + b.d_lo - delta) / 2.0, n) for n, (a, b, delta) in enumerate(leaves))
     for lo, n in keyed:
         if lo > best:
             break
         a, b, delta = leaves[n]
-        best = min(best, (a.exact()[1] + b.exact()[1] - delta) / 2.0)
+        best = min(best, (a.exact()[0] + b.exact()[0] - delta) / 2.0)
     return best
 
 
-def _limits_and_statics(judge: _Judge, samples: list[_Sample], tol: float
-                        ) -> list[tuple[tuple[int, int], Violation]]:
-    """Limit and statics violations of every sample, vectorised over the samples; a sample
-    gets the straightforward per-sample check wherever the vectorised one cannot decide."""
-    if not samples:
-        return []
+def _limits_and_statics(judge: _Judge, path: np.ndarray, grid: list[tuple[int, float]],
+                        tol: float) -> list[tuple[tuple[int, float, int, int], Violation]]:
+    """Limit and statics violations at the ``grid`` points of ``path``, vectorised; a point
+    gets the straightforward per-point check wherever the vectorised one cannot decide."""
     robot = judge.scene.robot
-    qs = np.stack([s.q for s in samples])
-    out: list[tuple[tuple[int, int], Violation]] = []
+    qs = np.stack([path[i] if t == 0.0 else path[i] + t * (path[i + 1] - path[i])
+                   for i, t in grid])
+    out: list[tuple[tuple[int, float, int, int], Violation]] = []
     for n in np.flatnonzero(_maybe_outside_limits(robot, qs, tol)):
-        s = samples[n]
-        out += [((s.seq, 0), Violation(ViolationKind.LIMITS, problem, s.i, s.t))
-                for problem in robot.limit_violations(s.q, tol=tol)]
+        i, t = grid[n]
+        out += [((i, t, 0, 0), Violation(ViolationKind.LIMITS, problem, i, t))
+                for problem in robot.limit_violations(qs[n], tol=tol)]
     if judge.statics is not None:
         for n, detail in _statics_failures(judge.statics, qs):
-            s = samples[n]
-            out.append(((s.seq, 1), Violation(ViolationKind.STATICS, detail, s.i, s.t)))
+            i, t = grid[n]
+            out.append(((i, t, 1, 0), Violation(ViolationKind.STATICS, detail, i, t)))
     return out
 
 

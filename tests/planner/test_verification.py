@@ -11,6 +11,7 @@ import pytest
 from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
 from planner.collision import CollisionWorld
+from planner.motion import displacement_bound
 from planner.verification import VerifyOptions, ViolationKind, verify, wrap_measures
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
@@ -90,7 +91,12 @@ def test_the_same_motion_past_a_distant_box_is_accepted():
     true = min(np.linalg.norm(p - corner) for t in ts
                for p in _backbone(sc.robot, A + t * (B - A))) - SECTION["diameter"] / 2
     assert result.min_clearance <= true + 1e-9
-    assert result.proven_clearance >= 0.9 * 0.001
+    assert 0.9 * 0.001 <= result.proven_clearance <= result.min_clearance
+    # Far from every obstacle the collision samples step by the margin (~0.4 m here), not
+    # by the 1 mm clearance: a handful instead of hundreds.
+    moves = [displacement_bound(sc.robot, a, b) for a, b in [(A, 0.5 * (A + B)),
+                                                             (0.5 * (A + B), B)]]
+    assert result.samples < sum(math.ceil(m / 0.001) for m in moves) / 10
 
 
 def _backbone(robot: Robot, q: np.ndarray) -> np.ndarray:
