@@ -10,7 +10,8 @@ guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), eac
 the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale the IK goal
 was found with; a candidate rejected for clearance alone is solved again from itself with
 more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`). Candidates are
-judged with ``verify(first_violation=True)`` (same verdict). The first verified path wins
+judged with ``verify(first_violation=True)`` (same verdict) inside the time limit (a check
+cut by the deadline rejects its candidate: ``TIME_LIMIT``). The first verified path wins
 (or, ``keep_best``, the one of least :func:`path_cost`); ``success`` only if verify accepts
 it. Same scene and seed -> same path (every random draw comes from a
 ``numpy.random.Generator`` seeded by ``seed``; IPOPT is deterministic); wall-clock limits
@@ -229,7 +230,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
 
     def judge(path: np.ndarray) -> Verification:
         t0 = time.perf_counter()
-        v = verify(scene, path, JUDGE, statics=workspace.statics(scene))
+        v = verify(scene, path, JUDGE, statics=workspace.statics(scene),
+                   deadline=clock.deadline)
         timings["verify"] += time.perf_counter() - t0
         return v
 

@@ -49,6 +49,7 @@ import enum
 import itertools
 import logging
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,7 @@ class ViolationKind(enum.Enum):
     LIMITS = "a material or actuator-length limit is exceeded"
     STATICS = "no efforts inside their ranges hold the shape"
     GOAL = "the goal is not reached"
+    INCOMPLETE = "the check was stopped at its deadline before it covered the path"
 
 
 @dataclass(frozen=True)
@@ -258,12 +260,14 @@ class _Sample:
 
 
 def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None, *,
-           statics: Statics | None = None) -> Verification:
+           statics: Statics | None = None, deadline: float | None = None) -> Verification:
     """Judge ``path`` ``(K, n_sections, 3)`` for ``scene`` (see the module docstring).
 
     Every violation is reported with its waypoint (or segment and fraction) and reason.
     ``statics``: a :class:`kinematics.Statics` of the scene's robot, gravity and payload to
-    reuse (building one costs ~75 ms; built here when None).
+    reuse (building one costs ~75 ms; built here when None). ``deadline``: a
+    ``time.perf_counter()`` value [s]; a check still running then stops and rejects the
+    path with an ``INCOMPLETE`` violation (a path is accepted only when checked in full).
 
     Raises:
         ValueError: ``statics`` was built for another robot, gravity or payload.
@@ -314,6 +318,11 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
             raise _Stop
 
     def sample(i: int, t: float) -> _Sample:
+        if deadline is not None and time.perf_counter() > deadline:
+            keyed.append(((i, t, 3, 0), Violation(
+                ViolationKind.INCOMPLETE, f"stopped at the deadline after {len(samples)} "
+                "collision samples", i, t)))
+            raise _Stop
         q = path[i] if t == 0.0 else path[i] + t * (path[i + 1] - path[i])
         s = _Sample(next(events), i, t, q,
                     judge.parts(arm_capsules(robot, q, options.capsule_tolerance)))

@@ -117,6 +117,32 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
     assert result.min_clearance >= 0.9 * scene.planner.clearance
 
 
+def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
+    """verify gets the plan's deadline (the time limit, extended by solver builds only), so
+    a check cannot run past it; a cut check rejects its path (see test_verification)."""
+    import time
+
+    import planner.pipeline as pp
+
+    scene, _, _ = _detour_scene()
+    ws = PlannerWorkspace()
+    plan(scene, use_ompl=False, workspace=ws)  # builds the solvers
+    seen = []
+    real = pp.verify
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["deadline"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pp, "verify", spy)
+    t0 = time.perf_counter()
+    result = plan(scene, use_ompl=False, workspace=ws, time_limit=7.0)
+    t1 = time.perf_counter()
+    assert result.success and result.timings["build"] == 0.0
+    assert len(seen) >= 2  # the straight line and the NLP's path
+    assert all(t0 + 7.0 <= d <= t1 + 7.0 for d in seen)
+
+
 def test_goal_within_reach_distance_but_not_found_is_a_solver_failure() -> None:
     """5 cm above the base: closer than the arm's length, so not provably out of reach
     by the arm-length test, but not reachable: cables only pull, so the total tension is

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 
 import numpy as np
 import pytest
@@ -97,6 +98,18 @@ def test_the_same_motion_past_a_distant_box_is_accepted():
     moves = [displacement_bound(sc.robot, a, b) for a, b in [(A, 0.5 * (A + B)),
                                                              (0.5 * (A + B), B)]]
     assert result.samples < sum(math.ceil(m / 0.001) for m in moves) / 10
+
+
+def test_a_check_cut_at_its_deadline_rejects_the_path():
+    far = corner_box()
+    far["position"] = [0.5, 0.5, 0.5]
+    sc = scene([far])
+    path = np.stack([A, 0.5 * (A + B), B])
+    assert verify(sc, path, deadline=math.inf) == verify(sc, path)
+    cut = verify(sc, path, deadline=time.perf_counter() - 1.0)
+    assert not cut.accepted and cut.samples == 0
+    assert [v.kind for v in cut.violations] == [ViolationKind.INCOMPLETE]
+    assert "stopped at the deadline" in cut.message
 
 
 def _backbone(robot: Robot, q: np.ndarray) -> np.ndarray:
