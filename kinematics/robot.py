@@ -257,6 +257,11 @@ class Robot:
         """
         q = np.asarray(q, dtype=float)
         self.check_config(q)
+        return self._excess(q, np.asarray(self.actuator_lengths(q)))
+
+    def _excess(self, q: np.ndarray, lengths: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`limit_excess` from the actuator ``lengths`` of ``q``, already computed."""
         s = q[..., 0]
         kappa = np.hypot(q[..., 1], q[..., 2])
         half_d = np.array([sec.diameter / 2 for sec in self.sections])
@@ -264,7 +269,6 @@ class Robot:
         s_max = np.array([sec.length[1] for sec in self.sections])
         outer = s * (1 + kappa * half_d) - s_max
         inner = s_min - s * (1 - kappa * half_d)
-        lengths = np.asarray(self.actuator_lengths(q))
         lo, hi = self.actuator_length_bounds()
         beyond = np.maximum(lo - lengths, lengths - hi)
         return outer, inner, np.where(np.isnan(lengths), np.inf, np.maximum(beyond, 0.0))
@@ -273,7 +277,11 @@ class Robot:
         """Human descriptions of every material or actuator-length limit that ``q``
         ``(n_sections, 3)`` violates by more than ``tol`` [m]; empty when inside."""
         q = np.asarray(q, dtype=float)
-        outer, inner, beyond = self.limit_excess(q)
+        self.check_config(q)
+        lengths = np.asarray(self.actuator_lengths(q))
+        outer, inner, beyond = self._excess(q, lengths)
+        if not (np.any(outer > tol) or np.any(inner > tol) or np.any(beyond > tol)):
+            return []
         problems = []
         for k, sec in enumerate(self.sections):
             s_min, s_max = sec.length
@@ -283,7 +291,6 @@ class Robot:
             if inner[k] > tol:
                 problems.append(f"section {k + 1}: inner fibre {s_min - inner[k]:.6g} m is "
                                 f"below length.min {s_min:.6g} m (eq. 3)")
-        lengths = self.actuator_lengths(q)
         lo, hi = self.actuator_length_bounds()
         for name, l, a, b, x in zip(self.actuator_names(), lengths, lo, hi, beyond,
                                     strict=True):

@@ -462,7 +462,7 @@ class CollisionWorld:
 
     def capsule_clearance(self, caps: ArmCapsules, *, refine: bool = True,
                           mesh_depth_spacing: float | None = None,
-                          arm: ArmObjects | None = None) -> Clearance:
+                          arm: ArmObjects | None = None, depth: bool = True) -> Clearance:
         """Smallest signed distance between the capsules and the world.
 
         Args:
@@ -471,12 +471,25 @@ class CollisionWorld:
             mesh_depth_spacing: axis sample spacing [m] for mesh penetration depth;
                 default ``caps.tolerance``.
             arm: reusable FCL objects for the chain (same answer, no rebuild per call).
+            depth: measure the penetration depth of an overlap (~20 ms for a box); False
+                (with ``refine=False`` only) reports an overlap as distance ``-inf`` at
+                its first overlapping pair, for a caller that only needs to know.
+
+        Raises:
+            ValueError: ``depth=False`` with ``refine=True``.
         """
+        if refine and not depth:
+            raise ValueError("depth=False needs refine=False")
         if not refine:
             if not self.shapes or caps.n_capsules == 0:
                 return self._empty(caps)
             fcl_arm = _Arm(caps) if arm is None else arm.load(caps)
             check = self._collisions(caps, fcl_arm)
+            if check and not depth:
+                hit = check.overlaps[0]
+                nan = np.full(3, np.nan)
+                return _clearance(-math.inf, hit.obstacle, hit.section, hit.capsule, nan, nan,
+                                  caps.max_inflation)
             if check:
                 return self._deepest(caps, fcl_arm, check, mesh_depth_spacing)
             return self._as_clearance(caps, self._separation(caps, fcl_arm, False))

@@ -30,15 +30,17 @@ import numpy as np
 from kinematics import Robot
 
 
-def displacement_bound(robot: Robot, q_a: np.ndarray, q_b: np.ndarray) -> float:
+def displacement_bound(robot: Robot, q_a: np.ndarray, q_b: np.ndarray) -> float | np.ndarray:
     """Largest distance [m] any point of the arm body travels from ``q_a`` to ``q_b``
-    ``(n_sections, 3)`` along the straight line (see the module docstring)."""
+    ``(..., n_sections, 3)`` along the straight line (see the module docstring): a float
+    for single configurations, else one bound per pair of the broadcast leading axes."""
     q_a = np.asarray(q_a, dtype=float)
     q_b = np.asarray(q_b, dtype=float)
-    ds = np.abs(q_b[:, 0] - q_a[:, 0])
-    dk = np.hypot(q_b[:, 1] - q_a[:, 1], q_b[:, 2] - q_a[:, 2])
-    s_max = np.maximum(q_a[:, 0], q_b[:, 0])
-    kappa_max = np.maximum(np.hypot(q_a[:, 1], q_a[:, 2]), np.hypot(q_b[:, 1], q_b[:, 2]))
-    distal = np.concatenate([np.cumsum(s_max[::-1])[::-1][1:], [0.0]])  # D_i
+    ds = np.abs(q_b[..., 0] - q_a[..., 0])
+    dk = np.hypot(q_b[..., 1] - q_a[..., 1], q_b[..., 2] - q_a[..., 2])
+    s_max = np.maximum(q_a[..., 0], q_b[..., 0])
+    kappa_max = np.maximum(np.hypot(q_a[..., 1], q_a[..., 2]), np.hypot(q_b[..., 1], q_b[..., 2]))
+    distal = np.cumsum(s_max[..., ::-1], axis=-1)[..., ::-1] - s_max  # D_i
     reach = distal + max(sec.diameter for sec in robot.sections) / 2.0
-    return float(np.sum(ds * (1.0 + kappa_max * reach) + dk * s_max * (s_max / 2.0 + reach)))
+    bound = np.sum(ds * (1.0 + kappa_max * reach) + dk * s_max * (s_max / 2.0 + reach), axis=-1)
+    return float(bound) if bound.ndim == 0 else bound

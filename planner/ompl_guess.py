@@ -22,7 +22,11 @@ Validity of a state, cheapest test first: inside the material and actuator-lengt
 scene's ``planner.clearance`` (a margin, not mere non-collision: the optimiser refines
 later); statically held (``Statics.min_efforts(q).feasible``) when every section has
 stiffness. The distance uses ``refine=False`` (FCL's GJK, up to ~0.35 mm optimistic for
-box and cylinder pairs): about 1 ms instead of 3 ms per state.
+box and cylinder pairs) and no penetration depth: about 1 ms instead of 3 ms per clear
+state and 20 ms per overlapping one. Near a configuration found clear with room to spare
+FCL is not asked at all (:class:`Validity`), and statics are decided in closed form where
+they can be: on octarm a state costs ~1.1 ms instead of 2.7 ms, and BIT*'s first
+solution came in 0.35 s instead of 0.65 s.
 
 Edge resolution. OMPL checks an edge at states spaced ``L`` apart in normalised units.
 :func:`edge_resolution` picks ``L`` so that the arm moves at most about half the clearance
@@ -92,7 +96,8 @@ import numpy as np
 
 from kinematics import Statics
 from kinematics.robot import Robot
-from planner.collision import CollisionWorld
+from planner.arm_capsules import DEFAULT_TOLERANCE, arm_capsules
+from planner.collision import ArmObjects, CollisionWorld
 from planner.motion import displacement_bound
 from planner.scene import Scene
 
@@ -213,7 +218,18 @@ class Validity:
 
     ``__call__(q)`` takes ``(n_sections, 3)`` [m, 1/m] and returns a Python bool;
     :meth:`reasons` says why a configuration is invalid (empty when valid).
+
+    The clearance test remembers the last :attr:`REMEMBERED` configurations it found clear,
+    each with its spare distance ``room = D - clearance - sigma`` (``D`` the capsule
+    chain's distance, ``sigma`` the chain's largest radius inflation). A configuration that
+    :func:`~planner.motion.displacement_bound` puts within ``room`` of one of them keeps the
+    clearance (the body moves at most that far, and the chain hugs the body within
+    ``sigma``), so FCL is not asked. Statics use :meth:`Statics.batch` (closed form where the
+    statics matrix is square; the same verdict as :meth:`Statics.min_efforts`).
     """
+
+    #: Clear configurations remembered for the displacement test.
+    REMEMBERED = 16
 
     def __init__(self, scene: Scene, clearance: float | None = None):
         self.robot = scene.robot
@@ -223,21 +239,42 @@ class Validity:
         self.statics = (Statics(robot, scene.gravity, scene.payload_mass)
                         if all(sec.stiffness is not None for sec in robot.sections) else None)
         self.checks = 0
+        self.fcl_queries = 0
+        self._arm = ArmObjects()
+        self._clear = np.zeros((0, robot.n_sections, 3))
+        self._room = np.zeros(0)
+
+    def _keeps_clearance(self, q: np.ndarray) -> str | None:
+        """Why ``q`` is closer than the clearance to an obstacle, None when it is not."""
+        if len(self._room) and np.any(
+                displacement_bound(self.robot, self._clear, q) <= self._room):
+            return None
+        self.fcl_queries += 1
+        c = self.world.capsule_clearance(arm_capsules(self.robot, q), refine=False,
+                                         depth=False, arm=self._arm)
+        if c.distance < self.clearance:
+            return (f"distance {c.distance:.4g} m to {c.obstacle} is below the clearance "
+                    f"{self.clearance:.4g} m")
+        room = c.distance - self.clearance - DEFAULT_TOLERANCE
+        if room > 0.0 and self.REMEMBERED > 0:
+            self._clear = np.concatenate([self._clear, q[None]])[-self.REMEMBERED:]
+            self._room = np.append(self._room, room)[-self.REMEMBERED:]
+        return None
 
     def reasons(self, q: np.ndarray) -> list[str]:
         """Every reason ``q`` ``(n_sections, 3)`` is invalid, cheapest test first (stops at
         the first failing test)."""
         self.checks += 1
+        q = np.asarray(q, dtype=float)
         problems = self.robot.limit_violations(q)
         if problems:
             return problems
         if len(self.world):
-            c = self.world.min_distance(self.robot, q, refine=False)
-            if c.distance < self.clearance:
-                return [f"distance {c.distance:.4g} m to {c.obstacle} is below the clearance "
-                        f"{self.clearance:.4g} m"]
+            why = self._keeps_clearance(q)
+            if why is not None:
+                return [why]
         if self.statics is not None:
-            res = self.statics.min_efforts(q)
+            res = self.statics.batch(q[None])[0]
             if not res.feasible:
                 return ["statics: " + "; ".join(res.violations)]
         return []
@@ -453,7 +490,11 @@ def _solve(job: dict[str, Any]) -> dict[str, Any]:
     deadline[0] = math.inf
     if failure:
         raise failure[0]
-    reply: dict[str, Any] = {"status": str(status), "solve_time": solved_in,
+    status = str(status)
+    if status == "Invalid start" and time.time() > job["deadline"]:
+        # every state is invalid after the deadline: the start was never really checked
+        status = "Timeout"
+    reply: dict[str, Any] = {"status": status, "solve_time": solved_in,
                              "resolution": resolution, "setup_done": setup_done}
     if not ss.haveExactSolutionPath():
         reply.update(path=None, simplify_time=0.0, validity_checks=validity.checks)

@@ -782,3 +782,25 @@ def test_penetration_of_a_sphere_centred_on_the_arm_axis_returns():
     # direction normal to the axis does (the axis then passes 0.065 m from the centre).
     push = c.point_obstacle - c.point_arm
     assert np.linalg.norm(push) == pytest.approx(0.065, abs=1e-6) and abs(push[2]) < 1e-9
+
+
+def test_clearance_without_depth_only_says_which_pair_overlaps():
+    """``depth=False``: an overlap is distance -inf at the pair ``capsule_collisions``
+    reports first; a separated arm gets the same distance as with depth."""
+    robot = robot_of([0.04])
+    q = np.array([[0.3, 0.0, 0.0]])
+    caps = arm_capsules(robot, q)
+    for centre, hit in [((0.0, 0.0, 0.15), True), ((0.3, 0.0, 0.15), False)]:
+        world = CollisionWorld.from_shapes([Box("crate", (0.1, 0.1, 0.1),
+                                                pose_tuple(_shift(np.array(centre))))])
+        quick = world.capsule_clearance(caps, refine=False, depth=False)
+        full = world.capsule_clearance(caps, refine=False)
+        if hit:
+            first = world.capsule_collisions(caps).overlaps[0]
+            assert quick.distance == -math.inf and full.distance < 0.0
+            assert (quick.obstacle, quick.section, quick.capsule) == \
+                (first.obstacle, first.section, first.capsule)
+        else:
+            assert quick.distance == full.distance > 0.0
+    with pytest.raises(ValueError, match="depth=False needs refine=False"):
+        world.capsule_clearance(caps, depth=False)

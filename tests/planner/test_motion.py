@@ -73,3 +73,17 @@ def test_bound_is_zero_without_motion_and_exact_for_pure_extension():
     assert displacement_bound(rb, q, q2) == pytest.approx(0.05, rel=1e-12)
     moved = np.linalg.norm(body_points(rb, q2) - body_points(rb, q), axis=1).max()
     assert moved == pytest.approx(0.05, rel=1e-12)
+
+
+def test_batched_bound_is_the_bound_of_each_pair() -> None:
+    rb = robot(3)
+    rng = np.random.default_rng(11)
+    qa = np.stack([rng.uniform([0.1, -8, -8], [0.3, 8, 8], (3, 3)) for _ in range(5)])
+    qb = np.stack([rng.uniform([0.1, -8, -8], [0.3, 8, 8], (3, 3)) for _ in range(5)])
+    batched = displacement_bound(rb, qa, qb)
+    assert batched.shape == (5,)
+    each = [displacement_bound(rb, a, b) for a, b in zip(qa, qb, strict=True)]
+    np.testing.assert_allclose(batched, each, rtol=1e-14)
+    # one configuration against many broadcasts
+    np.testing.assert_allclose(displacement_bound(rb, qa, qb[0]),
+                               [displacement_bound(rb, a, qb[0]) for a in qa], rtol=1e-14)

@@ -113,3 +113,26 @@ def test_asymptotically_optimal_planner_valid_path(scene: Scene) -> None:
     for q in _dense(res.path):
         assert not world.in_collision(scene.robot, q)
     assert res.total_time < 8.0 + 5.0
+
+
+def test_remembered_clear_configurations_keep_the_verdicts() -> None:
+    """Validity skips FCL near configurations it found clear (by the displacement bound):
+    along dense lines through clutter, and for scattered states, every verdict and reason
+    is the one of the same test asking FCL every time."""
+    from planner.ompl_guess import Validity
+    from planner.scene import load_scene
+
+    sc = load_scene("scenes/octarm.yaml")
+    rng = np.random.default_rng(3)
+    q0 = np.array(sc.start)
+    states = []
+    for _ in range(4):
+        q1 = q0.copy()
+        q1[:, 1:] += rng.uniform(-4.0, 4.0, (q0.shape[0], 2))
+        states += list(np.linspace(q0, q1, 200))
+    remembering, asking = Validity(sc), Validity(sc)
+    asking.REMEMBERED = 0
+    verdicts = [remembering.reasons(q) for q in states]
+    assert verdicts == [asking.reasons(q) for q in states]
+    assert any(verdicts) and not all(verdicts)  # both outcomes
+    assert remembering.fcl_queries < asking.fcl_queries / 2
