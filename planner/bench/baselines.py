@@ -142,7 +142,8 @@ def run_nlp_straight(scene: Scene, *, seed: int, time_limit: float, workspace: A
 
 def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
              planner_name: str) -> Attempt:
-    """IK goal configuration, one OMPL solve with what is left of ``time_limit``, verify."""
+    """IK goal configuration, one OMPL solve with what is left of ``time_limit``, verify
+    (cut at the deadline like the pipeline's)."""
     from planner.ik import IKStatus, solve_ik
     from planner.ompl_guess import InvalidEndpointError, ompl_solve
     from planner.pipeline import check_start
@@ -174,7 +175,7 @@ def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
     if res.path is None:
         status = BenchStatus.TIME_LIMIT if res.status == "killed" else BenchStatus.NO_PATH
         return Attempt(status, won=label, message=f"OMPL: {res.status}")
-    v = verify(scene, res.path, statics=workspace.statics(scene))
+    v = verify(scene, res.path, statics=workspace.statics(scene), deadline=deadline)
     status = BenchStatus.SOLVED if v.accepted else BenchStatus.VERIFICATION_FAILED
     return Attempt(status, res.path, v, None, label, v.message)
 
