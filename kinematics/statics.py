@@ -280,6 +280,15 @@ class Statics:
             return self._result(StaticsStatus.FEASIBLE, x)
         return self._closest(b)
 
+    def shortfall(self, q: Any) -> float:
+        """How far [N] the efforts of :meth:`min_efforts` for ``q`` ``(n_sections, 3)`` lie
+        outside their ranges, summed (pressures as the force on their area): 0 when ``q``
+        is held. A measure of how nearly a shape can be held."""
+        x = self.min_efforts(q).efforts
+        lay = self.layout
+        outside = np.maximum(np.maximum(lay.lower - x, x - lay.upper), 0.0)
+        return float(outside @ lay.force_per_unit)
+
     def unheld(self, qs: Any) -> list[tuple[int, StaticsResult]]:
         """``[(index, result)]`` for every configuration of ``qs`` ``(N, n_sections, 3)``
         that no efforts in range hold; the same verdicts and messages as

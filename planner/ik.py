@@ -12,7 +12,10 @@ Starts, in order (all deterministic given the ``numpy.random.Generator``):
   starts whose bending planes scatter around that plane;
 * wrap: the wrapping sections curled about the object's axis at the contact radius, the
   proximal sections bent (a small 2-D search) so that the curl is centred on the axis,
-  both winding senses; then jittered copies of those and random curls.
+  both winding senses, the one whose curl the actuators come nearer to holding first
+  (least :meth:`kinematics.Statics.shortfall`: on the example wrap one sense needs 78 N
+  of 60 N cables, the other pushes by 3 N); then jittered copies of those and random
+  curls.
 
 Every start is solved in stages: first with the clearance rows disabled (the
 clearance parameter set to :data:`FREE_CLEARANCE`, so ``d - need >= clearance`` always
@@ -331,12 +334,18 @@ def _winding_sign(scene: Scene, q: np.ndarray, fallback: float) -> float:
     return math.copysign(1.0, w) if abs(w) > 1e-6 else fallback
 
 
-def _starts(scene: Scene, rng: np.random.Generator) -> Iterator[_Start]:
+def _starts(scene: Scene, rng: np.random.Generator, statics: Statics | None
+            ) -> Iterator[_Start]:
     """Every start, in the order tried (an endless stream; the caller stops)."""
     if isinstance(scene.goal, WrapGoal):
-        yield from _wrap_seeds(scene, rng)
+        def nearest_held(seeds: list[_Start]) -> list[_Start]:
+            if statics is None:
+                return seeds
+            return sorted(seeds, key=lambda start: statics.shortfall(start.q))
+
+        yield from nearest_held(_wrap_seeds(scene, rng))
         while True:
-            yield from _wrap_seeds(scene, rng, jitter=0.15)
+            yield from nearest_held(_wrap_seeds(scene, rng, jitter=0.15))
     yield _Start("scene start", np.array(scene.start, float))
     yield from _reach_seeds(scene)
     while True:
@@ -389,7 +398,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         return False
 
     lo = np.tile([0.0, -0.99, -0.99], (n, 1))
-    stream = _starts(scene, rng)
+    stream = _starts(scene, rng, statics)
     for attempt in range(starts):
         if time.perf_counter() > deadline:
             timed_out = True

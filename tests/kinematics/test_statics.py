@@ -259,6 +259,22 @@ def test_infeasible_shape_names_the_cable_that_would_push():
     np.testing.assert_allclose(ok.tensions[1], 0.01, atol=1e-9)
 
 
+def test_shortfall_is_the_force_outside_the_ranges():
+    """The shape of the test above: cable 2 would push with m/3, the others are in range;
+    with just enough compression nothing is outside."""
+    robot = Robot.from_dict({"sections": [cable_section()]})
+    statics = Statics(robot)
+    m = 0.08 * 2.0 / 0.015
+    kx, ky = 2.0 * math.cos(math.radians(30.0)), 2.0 * math.sin(math.radians(30.0))
+    assert statics.shortfall(np.array([[0.2 - m / 400.0, kx, ky]])) == \
+        pytest.approx(m / 3, rel=1e-9)
+    assert statics.shortfall(np.array([[0.2 - (2 * m + 0.03) / 400.0, kx, ky]])) == 0.0
+    # with 5 N cables the two pulling 2 m / 3 = 7.1 N are over by 2.1 N each as well
+    weak = Statics(Robot.from_dict({"sections": [cable_section(tension=(0.0, 5.0))]}))
+    assert weak.shortfall(np.array([[0.2 - m / 400.0, kx, ky]])) == \
+        pytest.approx(m / 3 + 2 * (2 * m / 3 - 5.0), rel=1e-9)
+
+
 def test_infeasible_distal_section_is_named_with_its_section():
     spec = {"sections": [cable_section(), cable_section(angle=0.0)]}
     robot = Robot.from_dict(spec)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from plan_scenes import one_section
@@ -67,6 +69,22 @@ def test_wrap_seeds_wind_about_the_axis_both_ways() -> None:
                                           scene.goal.axis_direction)))
     assert sorted(np.sign(angles)) == [-1.0, 1.0]
     assert min(abs(a) for a in angles) > 0.9 * scene.goal.angle
+
+
+def test_the_curl_the_cables_come_nearer_to_holding_is_tried_first() -> None:
+    """The example wrap: one winding sense needs more than the 60 N cables give, the
+    other only a slight push; the IK starts from the latter and finds its goal there (one
+    start: the obstacle-free stage and the full one)."""
+    from kinematics import Statics
+    from planner.ik import _starts
+
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
+    first, second = itertools.islice(_starts(scene, np.random.default_rng(0), statics), 2)
+    assert first.label == second.label == "curl" and first.sign == -second.sign
+    assert statics.shortfall(first.q) < 10.0 < statics.shortfall(second.q)
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
+    assert res.found and res.solves == 2
 
 
 # ---- the example scenes are feasible for the planner (statics: cables only pull) ----

@@ -35,6 +35,21 @@ def test_octarm_plan_is_verified() -> None:
     assert result.to_dict()["success"] is True
 
 
+def test_wrap_pole_plan_is_verified_and_winds_far_enough() -> None:
+    from planner.verification import wrap_measures
+
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    result = plan(scene, use_ompl=False)
+    assert result.success, result.message
+    v = verify(scene, result.path)
+    assert v.accepted, v.message
+    # the reported angle is the final configuration's, and reaches the goal's angle
+    angle, band = wrap_measures(scene, result.path[-1])
+    assert result.wrap_angle == pytest.approx(angle, abs=1e-12)
+    assert abs(angle) >= scene.goal.angle and band <= scene.goal.gap
+    assert np.array_equal(result.path[0], scene.start)
+
+
 def test_unreachable_goal_is_reported_without_a_trajectory_solve() -> None:
     scene = scene_from_dict(_one_section([5.0, 0.0, 0.5]))
     ws = PlannerWorkspace()
