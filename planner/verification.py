@@ -7,10 +7,11 @@ Collision-free motion, proven: between two samples ``t_1 < t_2`` of a segment ev
 point of the arm body moves at most ``Delta = bound (t_2 - t_1)``
 (:func:`planner.motion.displacement_bound`), so if the capsule chain (which contains the
 arm, :mod:`planner.arm_capsules`) keeps distance ``D_1`` and ``D_2`` at the samples, the
-body keeps at least ``(D_1 + D_2 - Delta) / 2`` throughout. The collision samples of a
-segment step by ``Delta = max(spacing, m)``, where ``m`` is the margin (distance minus what
-is required of it) found at the last sample and ``spacing`` the clearance: far from every
-obstacle the step is long, near one it is the clearance. Where the lower bound falls short
+body keeps at least ``(D_1 + D_2 - Delta) / 2`` throughout; across waypoints the bounds
+of the pieces add up. The collision samples step along the whole path (across waypoints)
+by ``Delta = max(spacing, m)``, where ``m`` is the margin (distance minus what is required
+of it) found at the last sample and ``spacing`` the clearance: far from every obstacle the
+step is long, near one it is the clearance. Where the lower bound falls short
 of the required distance the interval is bisected, up to
 :attr:`VerifyOptions.max_bisections` times. So nothing can slip between samples at all -- a
 fortiori nothing thicker than the clearance -- and a path is accepted only when the bound
@@ -338,44 +339,55 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
                     f"required {judge.required:.4g} m", i, t))
         return s
 
-    def prove(i: int, a: float, b: float, at_a: _Sample, at_b: _Sample, bound: float,
-              depth: int) -> None:
-        """Prove the margin along ``[a, b]`` of segment ``i``, bisecting as needed.
+    # Collision samples are placed by u [m]: how far the arm may have moved along the path
+    # so far (the segments' bounds added up), so a step may cross waypoints.
+    ends = np.cumsum(bounds)
+    total = float(ends[-1]) if len(bounds) else 0.0
+
+    def at(u: float) -> tuple[int, float]:
+        """``(segment, t)`` of path position ``u`` (``(K - 1, 0)`` at the end)."""
+        if u >= total:
+            return K - 1, 0.0
+        i = int(np.searchsorted(ends, u, side="right"))  # first segment ending beyond u
+        return i, float((u - (ends[i] - bounds[i])) / bounds[i])
+
+    def prove(ua: float, ub: float, at_a: _Sample, at_b: _Sample, depth: int) -> None:
+        """Prove the margin along ``[ua, ub]``, bisecting as needed.
 
         Decided first on the lower bounds of the margins (proven then for the exact ones
         too), else on the exact margins: the same decisions as with exact values only."""
-        if (at_a.m_lo + at_b.m_lo - bound * (b - a)) / 2.0 >= 0.0:
-            leaves.append((at_a, at_b, bound * (b - a)))
+        delta = ub - ua
+        if (at_a.m_lo + at_b.m_lo - delta) / 2.0 >= 0.0:
+            leaves.append((at_a, at_b, delta))
             return
         m_a, m_b = at_a.exact()[1], at_b.exact()[1]
-        lower = (m_a + m_b - bound * (b - a)) / 2.0
+        lower = (m_a + m_b - delta) / 2.0
         if lower >= 0.0:
-            leaves.append((at_a, at_b, bound * (b - a)))
+            leaves.append((at_a, at_b, delta))
             return
         if m_a < 0.0 or m_b < 0.0:
             return  # already reported at the sample
         if depth == 0:
-            failed.append((at_a.exact()[0] + at_b.exact()[0] - bound * (b - a)) / 2.0)
-            found((i, (a + b) / 2, 2, next(events)), Violation(
+            failed.append((at_a.exact()[0] + at_b.exact()[0] - delta) / 2.0)
+            i, t = at((ua + ub) / 2.0)
+            found((i, t, 2, next(events)), Violation(
                 ViolationKind.CLEARANCE, f"cannot prove the clearance near "
                 f"{at_a.exact()[2] or at_b.exact()[2]}: lower bound {lower:.4g} m short",
-                i, (a + b) / 2))
+                i, t))
             return
-        mid = (a + b) / 2.0
-        at_mid = sample(i, mid)
-        prove(i, a, mid, at_a, at_mid, bound, depth - 1)
-        prove(i, mid, b, at_mid, at_b, bound, depth - 1)
+        mid = (ua + ub) / 2.0
+        at_mid = sample(*at(mid))
+        prove(ua, mid, at_a, at_mid, depth - 1)
+        prove(mid, ub, at_mid, at_b, depth - 1)
 
     try:
-        prev = sample(0, 0.0)
-        for i, bound in enumerate(bounds):
-            a = 0.0
-            while a < 1.0:
-                # step by the margin at the last sample, at least the spacing
-                b = 1.0 if bound <= 0.0 else min(1.0, a + max(spacing, prev.m_step) / bound)
-                end = sample(i + 1, 0.0) if b == 1.0 else sample(i, b)
-                prove(i, a, b, prev, end, bound, options.max_bisections)
-                a, prev = b, end
+        u, prev = 0.0, sample(0, 0.0)
+        while u < total:
+            # step by the margin at the last sample, at least the spacing
+            v = min(total, u + max(spacing, prev.m_step))
+            end = sample(*at(v))
+            prove(u, v, prev, end, options.max_bisections)
+            u, prev = v, end
     except _Stop:
         pass
     keyed.sort(key=lambda kv: kv[0])

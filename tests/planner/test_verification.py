@@ -85,14 +85,14 @@ def test_the_same_motion_past_a_distant_box_is_accepted():
     result = verify(sc, np.stack([A, 0.5 * (A + B), B]))
     assert result.accepted, result.message
     assert result.tip_error == pytest.approx(0.0, abs=1e-12)
-    # The nearest approach is the box corner (0.45, 0.45, 0.45) to the tip region:
-    # no sample can be closer than the true distance (the capsules contain the arm).
+    # The nearest approach is the box corner (0.45, 0.45, 0.45) to the tip region: what
+    # is proven along the motion cannot exceed the true smallest distance.
     corner = np.array([0.45, 0.45, 0.45])
     ts = np.linspace(0, 1, 101)
     true = min(np.linalg.norm(p - corner) for t in ts
                for p in _backbone(sc.robot, A + t * (B - A))) - SECTION["diameter"] / 2
-    assert result.min_clearance <= true + 1e-9
-    assert 0.9 * 0.001 <= result.proven_clearance <= result.min_clearance
+    assert 0.9 * 0.001 <= result.proven_clearance <= true + 1e-9
+    assert result.proven_clearance <= result.min_clearance
     # Far from every obstacle the collision samples step by the margin (~0.4 m here), not
     # by the 1 mm clearance: a handful instead of hundreds.
     moves = [displacement_bound(sc.robot, a, b) for a, b in [(A, 0.5 * (A + B)),
