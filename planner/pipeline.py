@@ -11,7 +11,8 @@ the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale 
 was found with; a candidate rejected for clearance alone is solved again from itself with
 more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`). Candidates are
 judged with ``verify(first_violation=True)`` (same verdict) inside the time limit (a check
-cut by the deadline rejects its candidate: ``TIME_LIMIT``). The first verified path wins
+cut by the deadline rejects its candidate: ``TIME_LIMIT``); NLP solves stop early enough to
+leave their check its time (:data:`VERIFY_RESERVE`). The first verified path wins
 (or, ``keep_best``, the one of least :func:`path_cost`); ``success`` only if verify accepts
 it. Same scene and seed -> same path (every random draw comes from a
 ``numpy.random.Generator`` seeded by ``seed``; IPOPT is deterministic); wall-clock limits
@@ -46,6 +47,12 @@ OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
 CLEARANCE_RETRIES = 2
+#: An NLP solve stops early enough to leave its path's check this many times the time the
+#: straight line's check took, and at least this fraction of the time limit (a solve stops
+#: at an iteration's end, and a check near obstacles takes longer than a rejection: on
+#: reach-through-gap one iteration is ~0.3 s and its path's check ~0.4 s).
+VERIFY_RESERVE = 2.0
+VERIFY_RESERVE_FRACTION = 0.1
 #: How candidates are judged: the same verdict as a full verify, stopping at the first
 #: violation (a rejected candidate costs a fraction of a full check).
 JUDGE = VerifyOptions(first_violation=True)
@@ -257,7 +264,11 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     q_goal, margin_scale = ik.solutions[0], ik.margin_scales[0]
     # ---- straight line ----
     guess = straight_line(scene.start, q_goal, K)
+    t0 = time.perf_counter()
     v = judge(guess)
+    # An NLP solve stops this much before the deadline, so that its path can still be judged.
+    reserve = max(VERIFY_RESERVE * (time.perf_counter() - t0),
+                  VERIFY_RESERVE_FRACTION * time_limit)
     best: tuple[float, np.ndarray, Verification, str, int | None, str | None] | None = None
     if v.accepted:
         if not keep_best:
@@ -300,8 +311,9 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         for attempt in range(1 + CLEARANCE_RETRIES):
             if attempt and clock.expired():
                 break
-            path, stats, secs = _refine(scene, built, workspace, start_path, clock.deadline,
-                                        wrap_sign, clearance, margin_scale)
+            path, stats, secs = _refine(scene, built, workspace, start_path,
+                                        clock.deadline - reserve, wrap_sign, clearance,
+                                        margin_scale)
             timings["solve"] += secs
             timings["trajectory_solves"] += 1
             v = judge(path)

@@ -134,7 +134,8 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
 
 def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
     """verify gets the plan's deadline (the time limit, extended by solver builds only), so
-    a check cannot run past it; a cut check rejects its path (see test_verification)."""
+    a check cannot run past it (a cut check rejects its path, see test_verification); the
+    NLP's solves stop earlier, leaving the check its time."""
     import time
 
     import planner.pipeline as pp
@@ -149,13 +150,23 @@ def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
         seen.append(kwargs["deadline"])
         return real(*args, **kwargs)
 
+    solve_deadlines = []
+    real_refine = pp._refine
+
+    def refine_spy(*args, **kwargs):
+        solve_deadlines.append(args[4])
+        return real_refine(*args, **kwargs)
+
     monkeypatch.setattr(pp, "verify", spy)
+    monkeypatch.setattr(pp, "_refine", refine_spy)
     t0 = time.perf_counter()
     result = plan(scene, use_ompl=False, workspace=ws, time_limit=7.0)
     t1 = time.perf_counter()
     assert result.success and result.timings["build"] == 0.0
     assert len(seen) >= 2  # the straight line and the NLP's path
     assert all(t0 + 7.0 <= d <= t1 + 7.0 for d in seen)
+    # the NLP stops early enough to leave its path's check a tenth of the limit at least
+    assert solve_deadlines and all(d <= t1 + 7.0 - 0.7 for d in solve_deadlines)
 
 
 def test_goal_within_reach_distance_but_not_found_is_a_solver_failure() -> None:
