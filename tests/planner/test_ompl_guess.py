@@ -117,8 +117,8 @@ def test_asymptotically_optimal_planner_valid_path(scene: Scene) -> None:
 
 def test_remembered_clear_configurations_keep_the_verdicts() -> None:
     """Validity skips FCL near configurations it found clear (by the displacement bound):
-    along dense lines through clutter, and for scattered states, every verdict and reason
-    is the one of the same test asking FCL every time."""
+    along dense lines from octarm's start past its vehicle, wall and barrel, every verdict
+    and reason is the one of the same test asking FCL every time."""
     from planner.ompl_guess import Validity
     from planner.scene import load_scene
 
