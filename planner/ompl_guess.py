@@ -82,7 +82,6 @@ endpoint and the reasons; None means only "no exact solution within the time".
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 import multiprocessing as mp
@@ -356,8 +355,8 @@ def ompl_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float
     if path is not None:
         path[0] = scene.start
         path[-1] = q_goal
-        steps = [displacement_bound(scene.robot, a, b) for a, b in itertools.pairwise(path)]
-        reply["max_step_bound"] = max(steps)
+        reply["max_step_bound"] = float(displacement_bound(scene.robot, path[:-1],
+                                                           path[1:]).max())
     startup = reply.pop("setup_done") - job["deadline"] + time_limit
     result = OmplResult(path, total_time=total, startup_time=startup,
                         planner_name=planner_name, seed=int(seed), **reply)

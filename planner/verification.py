@@ -302,7 +302,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     judge = _Judge(scene, options, statics)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     K = path.shape[0]
-    bounds = [displacement_bound(robot, path[i], path[i + 1]) for i in range(K - 1)]
+    bounds = displacement_bound(robot, path[:-1], path[1:])  # (K - 1,), batched
     grid = _grid(path, bounds, spacing)
     keyed += _limits_and_statics(judge, path, grid, options.limit_tolerance)
     if options.first_violation and keyed:
@@ -396,7 +396,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     return _finish([v for _, v in keyed], goal, stats)
 
 
-def _grid(path: np.ndarray, bounds: list[float], spacing: float) -> list[tuple[int, float]]:
+def _grid(path: np.ndarray, bounds: np.ndarray, spacing: float) -> list[tuple[int, float]]:
     """``[(segment, t)]``: the points of limits and statics, every waypoint and each segment
     divided so that the arm moves at most ``spacing`` [m] between neighbours."""
     out: list[tuple[int, float]] = []
