@@ -199,11 +199,6 @@ class _Judge:
                                                          arm=self._arms[2]), False, 0.0))
         return out
 
-    def margins(self, caps: ArmCapsules) -> tuple[float, float, str]:
-        """``(distance, margin, nearest)``: smallest obstacle distance [m] and the smallest
-        distance minus what is required of it (>= 0 is fine), for one sample."""
-        return _exact_margins(self.parts(caps))
-
 
 @dataclass(frozen=True)
 class _Part:
