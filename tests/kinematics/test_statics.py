@@ -212,7 +212,8 @@ def test_three_cables_match_published_closed_form(s, kappa, phi, angle, tmax):
     F = k * (s0 - s)                          # axial: sum tau + k (s - s0) = 0
     M = EI * kappa * np.array([math.cos(phi), math.sin(phi)]) / r
     expected = three_cable_closed_form(F, M, psis)
-    need_push = [i for i in range(3) if expected[i] < 0]
+    # a closed-form tension of -1e-16 (rounding of an exact 0) needs no push
+    need_push = [i for i in range(3) if expected[i] < -1e-9]
     too_high = [i for i in range(3) if expected[i] > tmax]
     # Stay away from the feasibility boundary (the LP tolerance decides there).
     assume(min(abs(F - least_force_three(M, psis, 0.0)), *np.abs(expected - tmax)) > 1e-4)
