@@ -177,7 +177,11 @@ class TrajectoryParts:
     the terms coupling neighbouring waypoints (weights included); ``constant``: ``(n_vars,
     n_vars)`` Hessian of the cost's constant quadratic terms; ``flat``: the ``K`` flat
     configurations (the start, a parameter, first); ``e_way``, ``e_mid``: the effort
-    variables; ``params``: the further inputs of ``inner`` and ``last``."""
+    variables; ``params``: the further inputs of ``inner`` and ``last`` shared by every
+    configuration. ``jac_data``, ``hess_data`` (both or neither): ``v -> (d_1, ..,
+    d_k)``, inputs of ``inner`` and ``last`` after ``params`` that depend on the
+    configuration (such as local models of costly terms, differentiated in place of
+    them), evaluated at every configuration for the Jacobian / the Hessian."""
 
     layout: TrajectoryLayout
     inner: ca.Function
@@ -188,6 +192,17 @@ class TrajectoryParts:
     e_way: list[Any]
     e_mid: list[Any]
     params: list[Any]
+    jac_data: ca.Function | None = None
+    hess_data: ca.Function | None = None
+
+    def _data(self, fn: ca.Function | None) -> tuple[list[Any], list[Any]]:
+        """``fn`` at the inner configurations (one column each) and at the last one."""
+        if fn is None:
+            return [], []
+        inner = fn.map(self.layout.n_inner_configs)(self._inner_args())
+        last = fn(self._last_arg())
+        wrap = (lambda v: [v]) if fn.n_out() == 1 else list
+        return wrap(inner), wrap(last)
 
     def _inner_args(self) -> Any:
         L, flat = self.layout, self.flat
@@ -215,11 +230,13 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
         if second.size:
             acc.add_entries(local[is_z], rows[is_z], second[col[is_z]], w)
 
-    acc.add_blocks(jac_in.map(count)(parts._inner_args(), *parts.params), block, count,
-                   place_inner)
+    data_in, data_last = parts._data(parts.jac_data)
+    acc.add_blocks(jac_in.map(count)(parts._inner_args(), *parts.params, *data_in), block,
+                   count, place_inner)
     jac_last = block_jacobian(parts.last)
     row0, cols = count * L.inner, np.r_[L.z(K - 1), L.e_way(K - 1)]
-    acc.add_blocks(jac_last(parts._last_arg(), *parts.params), jac_last.sparsity_out(0), 1,
+    acc.add_blocks(jac_last(parts._last_arg(), *parts.params, *data_last),
+                   jac_last.sparsity_out(0), 1,
                    lambda _, r, col, local: acc.add_entries(local, row0 + r, cols[col]))
     # step rows |z_{i+1} - z_i|^2: 2 (z_{i+1} - z_i) and its negative
     diffs = ca.vertcat(*[2.0 * (parts.flat[i + 1] - parts.flat[i]) for i in range(K - 1)])
@@ -257,7 +274,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
             acc.add_entries(local[off], second[r[off]], cols[col[off]], w * w)
 
     lam_in = ca.reshape(lam_g[:count * L.inner], L.inner, count)
-    acc.add_blocks(hess_in.map(count)(parts._inner_args(), *parts.params, lam_in),
+    data_in, data_last = parts._data(parts.hess_data)
+    acc.add_blocks(hess_in.map(count)(parts._inner_args(), *parts.params, *data_in, lam_in),
                    hess_in.sparsity_out(0), count, place_inner)
     hess_last = block_hessian(parts.last)
     lam_last = lam_g[count * L.inner:count * L.inner + L.last]
@@ -267,7 +285,7 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
         keep = r <= col
         acc.add_entries(local[keep], cols[r[keep]], cols[col[keep]])
 
-    acc.add_blocks(hess_last(parts._last_arg(), *parts.params, lam_last),
+    acc.add_blocks(hess_last(parts._last_arg(), *parts.params, *data_last, lam_last),
                    hess_last.sparsity_out(0), 1, place_last)
     # step rows: lam_i |z_{i+1} - z_i|^2
     first = count * L.inner + L.last

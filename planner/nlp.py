@@ -69,6 +69,12 @@ N_REACH_PARAMS = 8
 N_WRAP_PARAMS = 3
 #: Fraction of the goal tolerances the optimiser aims inside (verify gets the rest).
 GOAL_SAFETY = 0.6
+#: A trajectory's reach goal admits its goal configuration from the IK (which may end
+#: anywhere inside the scene's tolerances): each tolerance is at least that configuration's
+#: error plus this fraction of the tolerance, and at most :data:`GOAL_CAP` of it.
+GOAL_ROOM = 0.2
+#: The largest fraction of a reach tolerance the optimiser may use.
+GOAL_CAP = 0.95
 #: Wrapping sections keep at least this much [m] off the wrapped object's surface.
 WRAP_TOUCH = 5.0e-4
 #: Fraction of every effort range kept free at the constrained samples.
@@ -174,13 +180,28 @@ def obstacle_params(scene: Scene) -> np.ndarray:
     return np.concatenate(rows) if rows else np.zeros(0)
 
 
-def goal_params(scene: Scene, wrap_sign: float = 1.0) -> np.ndarray:
+def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None = None
+                ) -> np.ndarray:
+    """The goal's parameters (:data:`N_REACH_PARAMS` or :data:`N_WRAP_PARAMS`). A reach
+    goal's tolerances are :data:`GOAL_SAFETY` of the scene's; with ``goal_q`` ``(n_sections,
+    3)``, a configuration the final waypoint must be able to take (the IK's goal), they
+    are widened to admit it with room (:data:`GOAL_ROOM`, :data:`GOAL_CAP`): a final
+    waypoint with no feasible point nearby makes the NLP degenerate (its multipliers
+    diverge; measured on ``scenes/reach-through-gap.yaml``, whose IK goal is 8.7 deg off
+    the direction against the 6 deg the safety factor asks)."""
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         direction = goal.direction if goal.direction is not None else np.array([0, 0, 1.0])
-        cos_tol = math.cos(GOAL_SAFETY * goal.direction_tolerance)
-        return np.concatenate([goal.position, [goal.tolerance * GOAL_SAFETY], direction,
-                               [cos_tol]])
+        tol, angle = GOAL_SAFETY * goal.tolerance, GOAL_SAFETY * goal.direction_tolerance
+        if goal_q is not None:
+            T = scene.robot.tip_transform(np.asarray(goal_q, float))
+            err = float(np.linalg.norm(T[:3, 3] - goal.position))
+            tol = min(max(tol, err + GOAL_ROOM * goal.tolerance), GOAL_CAP * goal.tolerance)
+            if goal.direction is not None:
+                off = math.acos(float(np.clip(np.dot(T[:3, 2], direction), -1.0, 1.0)))
+                angle = min(max(angle, off + GOAL_ROOM * goal.direction_tolerance),
+                            GOAL_CAP * goal.direction_tolerance)
+        return np.concatenate([goal.position, [tol], direction, [math.cos(angle)]])
     return np.array([goal.angle + WRAP_EXTRA, goal.gap, wrap_sign])
 
 
@@ -284,17 +305,21 @@ class _Context:
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
         self.total_length = float(sum(sec.length[1] for sec in robot.sections))
 
-    def distances(self, pts: Any, obstacle_p: Any) -> list[Any]:
+    def distances(self, pts: Any, obstacle_p: Any, mesh_model: MeshModel | None = None
+                  ) -> list[Any]:
         """Per obstacle (NLP order), a column of smooth distances [m] of the rows of
-        ``pts`` (M x 3)."""
+        ``pts`` (M x 3); with ``mesh_model``, its local models replace the mesh fields."""
         out = []
         M = pts.size1()
         mesh_i = 0
         for j, o in enumerate(self.obstacles):
             if isinstance(o, Mesh):
-                fn = self.mesh_fns[mesh_i]
+                if mesh_model is None:
+                    fn = self.mesh_fns[mesh_i]
+                    out.append(fn.map(M)(pts.T).T)  # one call node for all M points
+                else:
+                    out.append(mesh_model.values(pts, mesh_i))
                 mesh_i += 1
-                out.append(fn.map(M)(pts.T).T)  # one call node for all M points
                 continue
             prm = obstacle_p[j * N_SHAPE_PARAMS:(j + 1) * N_SHAPE_PARAMS]
             kind = kind_of(o)
@@ -304,10 +329,46 @@ class _Context:
         return out
 
 
+@dataclass(frozen=True)
+class MeshModel:
+    """Second-order models of the mesh fields about given points, for the derivatives of
+    the mesh clearance rows (:mod:`planner.assembly`).
+
+    Differentiating the rows through the B-spline call nodes of an SX graph costs ~75 us
+    per point and mesh for the Hessian (measured on ``mesh-clutter``); the field's own
+    gradient and Hessian at every point cost a fraction of that in one mapped MX call.
+    So the derivative blocks are built from ``m_i(p) = g_i . (p - p0) + (p - p0)^T H_i (p -
+    p0) / 2`` per point and mesh, whose first and second derivatives at ``p = p0`` are the
+    field's: with ``p0`` the point itself the chain rule gives the exact Jacobian
+    ``g^T J_p`` and Hessian ``J_p^T H J_p + sum_k g_k d^2 p_k`` (the values themselves are
+    not the field's; the rows keep the real field).
+
+    ``p0``: ``(3M,)`` the points, point-major (``x0, y0, z0, x1, ...``); ``grad``: ``(3M
+    n_mesh,)`` field gradients, mesh-major then point-major; ``hess``: ``(9M n_mesh,)``
+    field Hessians (3 x 3 column-major each), same order."""
+
+    p0: Any
+    grad: Any
+    hess: Any
+
+    def values(self, pts: Any, mesh: int) -> Any:
+        """``(M, 1)``: the model of mesh ``mesh`` (NLP order among meshes) at the rows of
+        ``pts`` (M x 3)."""
+        M = pts.size1()
+        out = []
+        for r in range(M):
+            d = pts[r, :].T - self.p0[3 * r:3 * r + 3]
+            k = mesh * M + r
+            H = ca.reshape(self.hess[9 * k:9 * k + 9], 3, 3)
+            out.append(ca.dot(self.grad[3 * k:3 * k + 3], d) + 0.5 * ca.dot(d, ca.mtimes(H, d)))
+        return ca.vertcat(*out)
+
+
 def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
-                 obstacle_p: Any, *, final: bool, goal_p: Any, margin_scale: Any
-                 ) -> tuple[Any, Any]:
-    """Add the constraints of one configuration; return ``(q, backbone points)``."""
+                 obstacle_p: Any, *, final: bool, goal_p: Any, margin_scale: Any,
+                 mesh_model: MeshModel | None = None) -> tuple[Any, Any]:
+    """Add the constraints of one configuration; return ``(q, backbone points)``.
+    ``mesh_model``: see :class:`MeshModel` (derivative blocks only)."""
     robot = ctx.robot
     q = ctx.scaling.to_q(z)
     # ---- material limits ----
@@ -324,7 +385,7 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
         rows.add(ca.DM(ctx.row_scale) * ctx.statics.residual(q, x), 0.0, 0.0)
     # ---- clearance ----
     pts, _ = robot.backbone(q, ctx.m)
-    dists = ctx.distances(pts, obstacle_p)
+    dists = ctx.distances(pts, obstacle_p, mesh_model)
     sec_of = np.repeat(np.arange(robot.n_sections), ctx.m)
     # the base point never moves: its row would be constant
     need = ca.vertcat(-1.0, ca.DM(ctx.radii[sec_of][1:])
@@ -455,10 +516,13 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProb
     return built
 
 
-def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Function]:
+def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
+                     ) -> tuple[ca.Function, ca.Function]:
     """The rows of one configuration as SX Functions built once (a mesh field enters as a
     call node): ``(z, e, clearance, obstacles, goal, margin_scale) -> g`` and
-    ``(clearance, obstacles, goal) -> (lb, ub)``.
+    ``(clearance, obstacles, goal) -> (lb, ub)``. ``modelled`` (with meshes): the mesh
+    fields replaced by :class:`MeshModel` s, whose ``p0, grad, hess`` are three further
+    inputs of ``g`` (for the derivative blocks).
 
     The trajectory NLP calls it at every waypoint and midpoint, so its expression graph is
     built once instead of ``2K - 1`` times (the NLP's build time drops accordingly)."""
@@ -472,14 +536,21 @@ def _config_function(ctx: _Context, *, final: bool) -> tuple[ca.Function, ca.Fun
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
     rows = _Rows()
     margin = sym.sym("margin_scale")
+    model, further = None, []
+    if modelled and ctx.mesh_fns:
+        M, n_mesh = n * ctx.m, len(ctx.mesh_fns)
+        further = [sym.sym("p0", 3 * M), sym.sym("grad", 3 * M * n_mesh),
+                   sym.sym("hess", 9 * M * n_mesh)]
+        model = MeshModel(*further)
     q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=final, goal_p=goal_p,
-                          margin_scale=margin)
+                          margin_scale=margin, mesh_model=model)
     if final:
         _goal_rows(ctx, rows, q, pts, goal_p)
-    name = "config_final" if final else "config"
-    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p, margin],
+    name = ("config_final" if final else "config") + ("_modelled" if further else "")
+    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p, margin, *further],
                           [ca.vertcat(*rows.g)],
-                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale"], ["g"])
+                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale",
+                           *(("p0", "grad", "hess") if further else ())], ["g"])
     # The bounds depend on the parameters only.
     bounds_fn = ca.Function(f"{name}_bounds", [clearance, obstacle_p, goal_p],
                             [ca.vertcat(*rows.lb), ca.vertcat(*rows.ub)],
@@ -543,10 +614,14 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     derivatives: dict[str, ca.Function] = {}
     if options.assembled_derivatives:
         layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0))
+        modelled = ctx.has_mesh
         parts = TrajectoryParts(
-            layout, _flat_rows(ctx, inner), _flat_rows(ctx, last),
+            layout, _flat_rows(ctx, _config_function(ctx, final=False, modelled=modelled)[0]),
+            _flat_rows(ctx, _config_function(ctx, final=True, modelled=modelled)[0]),
             segment, _constant_hessian(layout, weights), flat, E_way,
-            E_mid, [clearance, obstacle_p, goal_p, margin])
+            E_mid, [clearance, obstacle_p, goal_p, margin],
+            _mesh_data(ctx, False) if modelled else None,
+            _mesh_data(ctx, True) if modelled else None)
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", g.numel())
         derivatives["jac_g"] = ca.Function("jac_g", [x, p], [g, trajectory_jacobian(parts)],
                                            ["x", "p"], ["g", "jac_g_x"])
@@ -567,6 +642,35 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     logger.info("built trajectory NLP: %d variables, %d constraints, %.2f s", x.numel(),
                 g.numel(), built.build_seconds)
     return built
+
+
+def _mesh_data(ctx: _Context, second_order: bool) -> ca.Function:
+    """``v = (z row-major (3n,), e (nx,)) -> (p0, grad, hess)`` of :class:`MeshModel` at
+    the configuration's backbone samples: the points (SX), then every mesh field's
+    gradient and, when ``second_order``, Hessian (zeros otherwise: a Jacobian needs none)
+    at all of them in one mapped call per mesh."""
+    n, M = ctx.robot.n_sections, ctx.robot.n_sections * ctx.m
+    v = ca.SX.sym("v", 3 * n + ctx.nx)
+    pts, _ = ctx.robot.backbone(ctx.scaling.to_q(ca.reshape(v[:3 * n], 3, n).T), ctx.m)
+    points = ca.Function("backbone_points", [v], [ca.vec(pts.T)])
+    vm = ca.MX.sym("v", v.numel())
+    p0 = points(vm)
+    grads, hessians = [], []
+    for fn in ctx.mesh_fns:
+        x = ca.MX.sym("x", 3)
+        d = fn(x)
+        if second_order:
+            H, grad = ca.hessian(d, x)
+            derivs = ca.Function(f"{fn.name()}_derivs", [x], [grad, ca.vec(H)])
+            grad_m, hess_m = derivs.map(M)(ca.reshape(p0, 3, M))
+            hessians.append(ca.vec(hess_m))
+        else:
+            derivs = ca.Function(f"{fn.name()}_grad", [x], [ca.gradient(d, x)])
+            grad_m = derivs.map(M)(ca.reshape(p0, 3, M))
+        grads.append(ca.vec(grad_m))
+    hess = ca.vertcat(*hessians) if second_order else ca.MX.zeros(9 * M * len(ctx.mesh_fns))
+    return ca.Function("mesh_data_2" if second_order else "mesh_data_1", [vm],
+                       [p0, ca.vertcat(*grads), hess])
 
 
 def _flat_rows(ctx: _Context, fn: ca.Function) -> ca.Function:
@@ -654,14 +758,16 @@ class PlannerWorkspace:
 # ---- solving ----
 def parameters(scene: Scene, built: BuiltProblem, *, wrap_sign: float = 1.0,
                step: float = 1.0, margin_scale: float = 1.0,
-               clearance: float | None = None) -> np.ndarray:
+               clearance: float | None = None, goal_q: np.ndarray | None = None
+               ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``step`` bounds the normalised step
     between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
-    ``clearance`` [m] replaces the scene's ``planner.clearance`` when given."""
+    ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
+    see :func:`goal_params`."""
     start_z = built.scaling.to_z(scene.start)
     clearance = scene.planner.clearance if clearance is None else float(clearance)
     return np.concatenate([start_z.ravel(), [clearance],
-                           obstacle_params(scene), goal_params(scene, wrap_sign),
+                           obstacle_params(scene), goal_params(scene, wrap_sign, goal_q),
                            [step, margin_scale]])
 
 

@@ -101,7 +101,7 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
     step = max(2.5 * float(steps.max()), 0.1)
     p = parameters(scene, built, wrap_sign=wrap_sign, step=step, clearance=clearance,
-                   margin_scale=margin_scale)
+                   margin_scale=margin_scale, goal_q=guess[-1])
     x, stats, _ = solve(built, p, x0, deadline)
     n = scene.robot.n_sections
     Zs = x[:3 * n * (K - 1)].reshape(K - 1, n, 3)

@@ -1,0 +1,136 @@
+"""The NLPs' parameters and building blocks (planner/nlp.py)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from plan_scenes import one_section
+
+from planner import scene_from_dict
+from planner.geometry import pose_matrix
+from planner.mesh_field import build_mesh_field
+from planner.nlp import (
+    GOAL_CAP,
+    GOAL_ROOM,
+    GOAL_SAFETY,
+    MeshModel,
+    _Context,
+    _mesh_data,
+    goal_params,
+    problem_key,
+)
+
+MESHES = Path(__file__).parents[2] / "scenes" / "meshes"
+
+
+def _reach_scene(goal: list[float], direction: list[float] | None = None) -> object:
+    doc = one_section(goal)
+    if direction is not None:
+        doc["goal"].update({"direction": direction, "direction_tolerance": 20,
+                            "tolerance": 0.01})
+    else:
+        doc["goal"]["tolerance"] = 0.01
+    return scene_from_dict(doc)
+
+
+def _straight(length: float) -> np.ndarray:
+    """A straight section along the base's z axis: its tip is at ``(0, 0, length)``."""
+    return np.array([[length, 0.0, 0.0]])
+
+
+def test_reach_tolerances_are_the_safety_share_without_a_goal_configuration() -> None:
+    scene = _reach_scene([0.0, 0.05, 0.2], direction=[0, 1, 0])
+    p = goal_params(scene)
+    assert p[3] == pytest.approx(GOAL_SAFETY * 0.01)
+    assert p[7] == pytest.approx(math.cos(math.radians(GOAL_SAFETY * 20)))
+
+
+@pytest.mark.parametrize("offset", [0.001, 0.005, 0.0098])
+def test_reach_tolerance_admits_the_goal_configuration_with_room(offset: float) -> None:
+    # goal `offset` beside the tip of a straight 0.2 m section: its error is `offset`
+    scene = _reach_scene([offset, 0.0, 0.2])
+    p = goal_params(scene, goal_q=_straight(0.2))
+    expected = min(max(GOAL_SAFETY * 0.01, offset + GOAL_ROOM * 0.01), GOAL_CAP * 0.01)
+    assert p[3] == pytest.approx(expected, rel=1e-9)
+    if offset + GOAL_ROOM * 0.01 <= GOAL_CAP * 0.01:
+        assert p[3] >= offset + GOAL_ROOM * 0.01 - 1e-12  # the IK goal lies inside
+
+
+def test_direction_tolerance_admits_the_goal_configuration() -> None:
+    # a straight section points along +z; the goal asks for a tangent 12 deg from it
+    tilt = math.radians(12.0)
+    scene = _reach_scene([0.0, 0.0, 0.2], direction=[math.sin(tilt), 0.0, math.cos(tilt)])
+    p = goal_params(scene, goal_q=_straight(0.2))
+    angle = math.degrees(math.acos(p[7]))
+    assert angle == pytest.approx(12.0 + GOAL_ROOM * 20, rel=1e-9)
+    # beyond the cap the tolerance stops at GOAL_CAP of the scene's
+    tilt = math.radians(19.0)
+    scene = _reach_scene([0.0, 0.0, 0.2], direction=[math.sin(tilt), 0.0, math.cos(tilt)])
+    angle = math.degrees(math.acos(goal_params(scene, goal_q=_straight(0.2))[7]))
+    assert angle == pytest.approx(GOAL_CAP * 20, rel=1e-9)
+
+
+def test_mesh_model_derivatives_at_p0_are_the_given_ones() -> None:
+    """Gradient and Hessian of the model at ``p0`` (CasADi AD of the model) are the given
+    ones, in the documented layout: mesh-major, then point-major, 3x3 column-major."""
+    rng = np.random.default_rng(2)
+    M, n_mesh = 3, 2
+    p0 = rng.normal(size=3 * M)
+    grad = rng.normal(size=3 * M * n_mesh)
+    hess = np.concatenate([(lambda A: (A + A.T).ravel(order="F"))(rng.normal(size=(3, 3)))
+                           for _ in range(M * n_mesh)])
+    model = MeshModel(ca.DM(p0), ca.DM(grad), ca.DM(hess))
+    pts = ca.SX.sym("pts", M, 3)
+    for mesh in range(n_mesh):
+        values = model.values(pts, mesh)
+        for r in range(M):
+            p = pts[r, :].T
+            H, g = ca.hessian(values[r], p)
+            at = ca.Function("at", [pts], [g, H])(p0.reshape(M, 3))
+            k = mesh * M + r
+            np.testing.assert_allclose(np.array(at[0]).ravel(), grad[3 * k:3 * k + 3],
+                                       rtol=1e-14)
+            np.testing.assert_allclose(np.array(at[1]),
+                                       hess[9 * k:9 * k + 9].reshape(3, 3, order="F"),
+                                       rtol=1e-14)
+            assert float(ca.Function("v", [pts], [values[r]])(p0.reshape(M, 3))) == 0.0
+
+
+def test_mesh_data_are_the_fields_spline_derivatives() -> None:
+    """``_mesh_data``: the backbone points, and at those inside the grid the gradient and
+    Hessian of the B-spline field, checked against SciPy's own evaluation of the same
+    spline (an independent implementation), turned into the world frame."""
+    from scipy.interpolate import NdBSpline
+
+    doc = one_section([0.1, 0.0, 0.2], obstacles=[
+        {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
+         "position": [0.06, 0.0, 0.12], "rpy": [20, -10, 35]}])
+    scene = scene_from_dict(doc, base_dir=MESHES)
+    ctx = _Context(scene, problem_key(scene, 5))
+    field = build_mesh_field(scene.obstacles[0])
+    q = np.array([[0.2, 4.0, -2.0]])
+    v = np.concatenate([ctx.scaling.to_z(q).ravel(), np.full(ctx.nx, 0.5)])
+    p0, grad, hess = (np.array(a).ravel() for a in _mesh_data(ctx, True)(v))
+    pts = np.asarray(scene.robot.backbone(q, ctx.m)[0]).reshape(-1, 3)
+    np.testing.assert_allclose(p0.reshape(-1, 3), pts, atol=1e-14)
+    T = pose_matrix(field.pose)
+    R, t = T[:3, :3], T[:3, 3]
+    spline = NdBSpline(field.knots, field.coefficients, 3)
+    local = (pts - t) @ R
+    inside = np.all((local > field.origin) & (local < field.upper), axis=1)
+    assert inside.sum() >= 5
+    for r in np.flatnonzero(inside):
+        g_local = np.array([spline(local[r], nu=tuple(np.eye(3, dtype=int)[k]))
+                            for k in range(3)]).ravel()
+        H_local = np.array([[spline(local[r], nu=tuple(np.eye(3, dtype=int)[a]
+                                                      + np.eye(3, dtype=int)[b]))
+                             for b in range(3)] for a in range(3)]).reshape(3, 3)
+        np.testing.assert_allclose(grad[3 * r:3 * r + 3], R @ g_local, atol=1e-9)
+        np.testing.assert_allclose(hess[9 * r:9 * r + 9].reshape(3, 3, order="F"),
+                                   R @ H_local @ R.T, atol=1e-7)
+    first_order = np.array(_mesh_data(ctx, False)(v)[2]).ravel()
+    assert not first_order.any()  # a Jacobian needs no Hessian
