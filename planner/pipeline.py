@@ -32,7 +32,14 @@ import numpy as np
 
 from planner.collision import CollisionWorld
 from planner.ik import IKStatus, out_of_reach, solve_ik
-from planner.nlp import BuiltProblem, PlannerWorkspace, initial_efforts, parameters, solve
+from planner.nlp import (
+    BuiltProblem,
+    PlannerWorkspace,
+    Scaling,
+    initial_efforts,
+    parameters,
+    solve,
+)
 from planner.result import PlanResult, PlanStatus
 from planner.scene import Scene, WrapGoal
 from planner.verification import Verification, VerifyOptions, ViolationKind, verify
@@ -47,6 +54,9 @@ OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
 CLEARANCE_RETRIES = 2
+#: Configurations probed along a segment rejected for clearance (see :func:`tunnels`); a
+#: retry follows only if none of them penetrates an obstacle.
+TUNNEL_PROBES = 9
 #: An NLP solve stops early enough to leave its path's check this many times the time the
 #: straight line's check took, and at least this fraction of the time limit (a solve stops
 #: at an iteration's end, and a check near obstacles takes longer than a rejection: on
@@ -82,12 +92,21 @@ def check_start(scene: Scene, workspace: PlannerWorkspace) -> str | None:
     return None
 
 
+def step_bound(scene: Scene, guess: np.ndarray) -> float:
+    """The trajectory NLP's bound on a normalised step between waypoints for ``guess``
+    ``(K, n, 3)``: 2.5 times its largest step, at least a tenth of the range."""
+    Z = Scaling.of(scene.robot).to_z(guess)
+    steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
+    return max(2.5 * float(steps.max()), 0.1)
+
+
 def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
-            guess: np.ndarray, deadline: float, wrap_sign: float,
+            guess: np.ndarray, deadline: float, wrap_sign: float, step: float,
             clearance: float | None = None, margin_scale: float = 1.0
             ) -> tuple[np.ndarray, dict, float]:
-    """Trajectory NLP from ``guess`` ``(K, n, 3)`` keeping ``clearance`` [m] (None: the
-    scene's) with sample margins scaled by ``margin_scale``: ``(path, stats, seconds)``."""
+    """Trajectory NLP from ``guess`` ``(K, n, 3)`` with steps bounded by ``step``
+    (:func:`step_bound`) keeping ``clearance`` [m] (None: the scene's) with sample margins
+    scaled by ``margin_scale``: ``(path, stats, seconds)``."""
     t0 = time.perf_counter()
     ctx = built.extra["ctx"]
     statics = workspace.statics(scene)
@@ -97,9 +116,6 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     efforts = [initial_efforts(statics, ctx, q) for q in guess[1:]]
     efforts += [initial_efforts(statics, ctx, q) for q in mids]
     x0 = np.concatenate([Z[1:].ravel(), *efforts])
-    # step bound: 2.5 times the largest step of the guess, at least a tenth of the range
-    steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
-    step = max(2.5 * float(steps.max()), 0.1)
     p = parameters(scene, built, wrap_sign=wrap_sign, step=step, clearance=clearance,
                    margin_scale=margin_scale, goal_q=guess[-1])
     x, stats, _ = solve(built, p, x0, deadline)
@@ -146,6 +162,26 @@ def path_cost(scene: Scene, path: np.ndarray) -> float:
     (waypoint to waypoint)."""
     tips = scene.robot.tip_transform(np.asarray(path, float))[:, :3, 3]
     return float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
+
+
+def tunnels(scene: Scene, path: np.ndarray, v: Verification, world: CollisionWorld
+            ) -> bool:
+    """Does the motion ``path`` ``(K, n, 3)`` penetrate an obstacle of ``world`` on the
+    segment of ``v``'s first clearance or collision violation (probed at
+    :data:`TUNNEL_PROBES` configurations)? A path that jumps through an obstacle between
+    the NLP's samples keeps the clearance at all of them, so more clearance cannot cure
+    it; a judge that stops at the first violation sees only the edge of the obstacle."""
+    where = next((x for x in v.violations if x.waypoint is not None
+                  and x.kind in (ViolationKind.CLEARANCE, ViolationKind.COLLISION)), None)
+    if where is None:
+        return False
+    i = min(where.waypoint, len(path) - 2)
+    for t in np.linspace(0.0, 1.0, TUNNEL_PROBES):
+        q = (1.0 - t) * path[i] + t * path[i + 1]
+        c = world.min_distance(scene.robot, q)
+        if c.distance < -2.0 * c.max_inflation:  # the tube itself overlaps
+            return True
+    return False
 
 
 def clearance_deficit(scene: Scene, v: Verification) -> float | None:
@@ -298,6 +334,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                 return ompl_path(scene, q_goal, seed=s, time_limit=budget,
                                  planner_name=ompl_planner, waypoints=K)
             guesses.append((f"nlp:ompl:{ompl_planner}:{i}", make))
+    world: CollisionWorld | None = None  # built for the first clearance rejection
     for label, make_guess in guesses:
         if clock.expired():
             break
@@ -308,12 +345,13 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             continue
         built = build(lambda: workspace.trajectory(scene, K))
         start_path, clearance = np.asarray(g, float), scene.planner.clearance
+        step = step_bound(scene, start_path)  # the guess's: retries keep it
         for attempt in range(1 + CLEARANCE_RETRIES):
             if attempt and clock.expired():
                 break
             path, stats, secs = _refine(scene, built, workspace, start_path,
-                                        clock.deadline - reserve, wrap_sign, clearance,
-                                        margin_scale)
+                                        clock.deadline - reserve, wrap_sign, step,
+                                        clearance, margin_scale)
             timings["solve"] += secs
             timings["trajectory_solves"] += 1
             v = judge(path)
@@ -331,6 +369,11 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             last = (path, v, won, its, ret)
             deficit = clearance_deficit(scene, v)
             if deficit is None:
+                break
+            if world is None:
+                world = CollisionWorld.from_shapes(scene.obstacles)
+            if tunnels(scene, path, v, world):
+                logger.info("%s: the path passes through an obstacle: no clearance retry", won)
                 break
             # Rejected for clearance alone: again from this path, keeping more.
             clearance += max(2.0 * deficit, 0.25 * scene.planner.clearance)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 
 import numpy as np
@@ -10,10 +11,10 @@ import pytest
 from plan_scenes import one_section
 
 from planner.nlp import PlannerWorkspace
-from planner.pipeline import clearance_deficit, path_cost, plan, straight_line
+from planner.pipeline import clearance_deficit, path_cost, plan, straight_line, tunnels
 from planner.result import PlanStatus
 from planner.scene import load_scene, scene_from_dict
-from planner.verification import ViolationKind, verify
+from planner.verification import VerifyOptions, ViolationKind, verify
 
 SCENES = "scenes"
 
@@ -216,3 +217,25 @@ def test_an_unknown_ompl_planner_is_refused_before_planning() -> None:
     scene, _, _ = _detour_scene()
     with pytest.raises(ValueError, match="unknown OMPL planner 'Nope'"):
         plan(scene, ompl_planner="Nope")
+
+
+def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
+    from planner.collision import CollisionWorld
+
+    scene, q0, qg = _detour_scene()
+    jump = np.stack([q0, qg])  # one segment, sweeping the tip through the ball
+    v = verify(scene, jump, VerifyOptions(first_violation=True))
+    assert not v.accepted
+    assert tunnels(scene, jump, v, CollisionWorld.from_shapes(scene.obstacles))
+    # the ball moved off the sweep's plane (y) so that the arm passes 2 mm from it
+    ball = scene.obstacles[0]
+    moved = dataclasses.replace(
+        scene, obstacles=(dataclasses.replace(
+            ball, pose=(*ball.pose[:7], ball.pose[7] + 0.02 + 0.015 + 0.002,
+                        *ball.pose[8:])),))
+    world = CollisionWorld.from_shapes(moved.obstacles)
+    v = verify(moved, jump, VerifyOptions(first_violation=True))
+    assert not v.accepted
+    assert 0.0 < world.min_distance(moved.robot, 0.5 * (q0 + qg)).distance < 0.005
+    assert {x.kind for x in v.violations} == {ViolationKind.CLEARANCE}
+    assert not tunnels(moved, jump, v, world)
