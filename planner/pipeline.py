@@ -5,12 +5,14 @@ statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
 (:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when the goal is provably out of reach,
 ``SOLVER_FAILED`` when no start led to a goal configuration; the straight line from the start to
 the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
-it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else OMPL
-guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each refined by
-the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale the IK goal
-was found with; a candidate rejected for clearance alone is solved again from itself with
-more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`). Candidates are
-judged with ``verify(first_violation=True)`` (same verdict) inside the time limit (a check
+it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else, for
+a reach goal, from the follow-the-leader guess (:mod:`planner.leader`, ``"nlp:leader"``);
+else OMPL guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each
+refined by the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale
+the IK goal was found with; a candidate rejected for clearance alone is solved again from
+itself with more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`), unless
+it passes through an obstacle (:func:`tunnels`). Candidates are judged with
+``verify(first_violation=True)`` (same verdict) inside the time limit (a check
 cut by the deadline rejects its candidate: ``TIME_LIMIT``); NLP solves stop early enough to
 leave their check its time (:data:`VERIFY_RESERVE`). The first verified path wins
 (or, ``keep_best``, the one of least :func:`path_cost`); ``success`` only if verify accepts
@@ -32,6 +34,7 @@ import numpy as np
 
 from planner.collision import CollisionWorld
 from planner.ik import IKStatus, out_of_reach, solve_ik
+from planner.leader import leader_guess
 from planner.nlp import (
     BuiltProblem,
     PlannerWorkspace,
@@ -41,7 +44,7 @@ from planner.nlp import (
     solve,
 )
 from planner.result import PlanResult, PlanStatus
-from planner.scene import Scene, WrapGoal
+from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.verification import Verification, VerifyOptions, ViolationKind, verify
 
 logger = logging.getLogger(__name__)
@@ -54,6 +57,9 @@ OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
 CLEARANCE_RETRIES = 2
+#: The follow-the-leader guess (:mod:`planner.leader`) may take this share of the time
+#: left before its IK solves stop.
+LEADER_SHARE = 1.0 / 3.0
 #: Configurations probed along a segment rejected for clearance (see :func:`tunnels`); a
 #: retry follows only if none of them penetrates an obstacle.
 TUNNEL_PROBES = 9
@@ -213,7 +219,7 @@ class _Clock:
 def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = None,
          workspace: PlannerWorkspace | None = None, use_ompl: bool = True,
          ompl_path: Callable | None = None, keep_best: bool = False,
-         ompl_planner: str = "RRTConnect") -> PlanResult:
+         ompl_planner: str = "RRTConnect", use_leader: bool = True) -> PlanResult:
     """Plan a verified path for ``scene``.
 
     Args:
@@ -232,6 +238,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             least :func:`path_cost` (default: the first verified path).
         ompl_planner: the OMPL geometric planner of the guesses, one of
             :data:`planner.ompl_guess.PLANNERS`.
+        use_leader: for a reach goal, try the follow-the-leader guess
+            (:mod:`planner.leader`) after the straight line.
 
     Raises:
         ValueError: an unknown or refused ``ompl_planner``.
@@ -319,6 +327,12 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     # ---- NLP from the straight line, then from OMPL guesses ----
     guesses: list[tuple[str, Callable[[], np.ndarray | None]]] = [
         ("nlp:straight", lambda: guess)]
+    if use_leader and isinstance(scene.goal, ReachGoal):
+        def leader() -> np.ndarray | None:
+            now = time.perf_counter()
+            return leader_guess(scene, workspace, q_goal, K, rng,
+                                deadline=now + LEADER_SHARE * (clock.deadline - reserve - now))
+        guesses.append(("nlp:leader", leader))
     if use_ompl:
         if ompl_path is None:
             from planner.ompl_guess import ompl_path as _ompl_path  # lazy: optional stage
