@@ -264,7 +264,8 @@ class _Rows:
 class _Context:
     """Everything the per-configuration rows need, built once per key."""
 
-    def __init__(self, scene: Scene, key: ProblemKey) -> None:
+    def __init__(self, scene: Scene, key: ProblemKey,
+                 fields: dict[str, ca.Function] | None = None) -> None:
         robot = scene.robot
         self.robot = robot
         self.key = key
@@ -293,8 +294,13 @@ class _Context:
         if self.has_mesh:
             from planner.mesh_field import mesh_distance_function  # lazy: optional stage
 
-            self.mesh_fns = [mesh_distance_function(o) for o in self.obstacles
-                             if isinstance(o, Mesh)]
+            fields = {} if fields is None else fields
+            for o in self.obstacles:
+                if isinstance(o, Mesh):
+                    name = o.digest + repr(o.pose)  # what the field depends on
+                    if name not in fields:
+                        fields[name] = mesh_distance_function(o)
+                    self.mesh_fns.append(fields[name])
         goal = scene.goal
         self.wrap = isinstance(goal, WrapGoal)
         if self.wrap:
@@ -471,15 +477,17 @@ def _effort_bounds(ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions) -> BuiltProblem:
-    """Goal-only IK: one configuration and its efforts under every constraint.
+def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
+             fields: dict[str, ca.Function] | None = None) -> BuiltProblem:
+    """Goal-only IK: one configuration and its efforts under every constraint (``fields``:
+    see :func:`build_trajectory`).
 
     Reach: least squares ``|tip - goal|^2 / tol^2 + (max(0, cos_tol - t.d) / (1 - cos_tol))^2``
     (tolerances shrunk by ``GOAL_SAFETY``) plus a
     small pull ``1e-4 |z - z_start|^2`` (prefer goals near the start: the straight line
     then often suffices). Wrap: the goal rows as constraints, cost ``|z - z_start|^2``."""
     t0 = time.perf_counter()
-    ctx = _Context(scene, key)
+    ctx = _Context(scene, key, fields)
     n = ctx.robot.n_sections
     start_flat, start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
     z_flat = ca.SX.sym("z", 3 * n)
@@ -559,13 +567,16 @@ def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
 
 
 def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
-                     weights: CostWeights = CostWeights()) -> BuiltProblem:
+                     weights: CostWeights = CostWeights(),
+                     fields: dict[str, ca.Function] | None = None) -> BuiltProblem:
     """The trajectory NLP over ``key.waypoints`` waypoints (the first fixed to the start):
     variables ``z_1 .. z_{K-1}`` and efforts at every waypoint and segment midpoint.
+    ``fields``: mesh distance fields already built (see :class:`PlannerWorkspace`), filled
+    in with those built here.
 
     An MX graph of calls to the per-configuration Functions of :func:`_config_function`."""
     t0 = time.perf_counter()
-    ctx = _Context(scene, key)
+    ctx = _Context(scene, key, fields)
     robot = ctx.robot
     n, K = robot.n_sections, key.waypoints
     inner, last = _config_function(ctx, final=False), _config_function(ctx, final=True)
@@ -719,7 +730,9 @@ def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndar
 
 class PlannerWorkspace:
     """Per-process cache of built solvers (never stored in a Scene), keyed by
-    ``(kind, ProblemKey)``. Not thread-safe; make one per process."""
+    ``(kind, ProblemKey)``, and of the mesh distance fields they share (keyed by the mesh's
+    digest and pose: the IK and the trajectory NLP of a scene sample each mesh once). Not
+    thread-safe; make one per process."""
 
     def __init__(self, options: SolverOptions | None = None,
                  weights: CostWeights | None = None) -> None:
@@ -727,18 +740,19 @@ class PlannerWorkspace:
         self.weights = weights or CostWeights()
         self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
         self._statics: dict[tuple, Statics] = {}
+        self._fields: dict[str, ca.Function] = {}  # mesh distance fields, shared
 
     def ik(self, scene: Scene) -> BuiltProblem:
         key = problem_key(scene, 1)
         if ("ik", key) not in self._built:
-            self._built[("ik", key)] = build_ik(scene, key, self.options)
+            self._built[("ik", key)] = build_ik(scene, key, self.options, self._fields)
         return self._built[("ik", key)]
 
     def trajectory(self, scene: Scene, waypoints: int) -> BuiltProblem:
         key = problem_key(scene, waypoints)
         if ("trajectory", key) not in self._built:
-            self._built[("trajectory", key)] = build_trajectory(scene, key, self.options,
-                                                                self.weights)
+            self._built[("trajectory", key)] = build_trajectory(
+                scene, key, self.options, self.weights, self._fields)
         return self._built[("trajectory", key)]
 
     def statics(self, scene: Scene) -> Statics | None:

@@ -134,3 +134,20 @@ def test_mesh_data_are_the_fields_spline_derivatives() -> None:
                                    R @ H_local @ R.T, atol=1e-7)
     first_order = np.array(_mesh_data(ctx, False)(v)[2]).ravel()
     assert not first_order.any()  # a Jacobian needs no Hessian
+
+
+def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
+    from planner.nlp import PlannerWorkspace
+
+    doc = one_section([0.1, 0.0, 0.2], obstacles=[
+        {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
+         "position": [0.2, -0.1, 0.0]}])
+    doc["planner"] = {"waypoints": 4}
+    scene = scene_from_dict(doc, base_dir=MESHES)
+    ws = PlannerWorkspace()
+    ik, traj = ws.ik(scene), ws.trajectory(scene, 4)
+    assert ik.extra["ctx"].mesh_fns[0] is traj.extra["ctx"].mesh_fns[0]
+    # the same mesh elsewhere is another field
+    doc["obstacles"][0]["position"] = [0.2, 0.1, 0.0]
+    moved = scene_from_dict(doc, base_dir=MESHES)
+    assert ws.ik(moved).extra["ctx"].mesh_fns[0] is not ik.extra["ctx"].mesh_fns[0]
