@@ -57,6 +57,9 @@ OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
 CLEARANCE_RETRIES = 2
+#: IPOPT's return status when the deadline callback stopped it (the solve's deadline lies a
+#: reserve before the plan's: the plan ran out of time although its clock has not yet).
+STOPPED = "User_Requested_Stop"
 #: The follow-the-leader guess (:mod:`planner.leader`) may take this share of the time
 #: left before its IK solves stop.
 LEADER_SHARE = 1.0 / 3.0
@@ -399,7 +402,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         status = PlanStatus.TIME_LIMIT if clock.expired() else PlanStatus.NO_INITIAL_GUESS
         return done(status)
     path, v, label, its, ret = last
-    if clock.expired():
+    if clock.expired() or ret == STOPPED:
         status = PlanStatus.TIME_LIMIT
     elif ret in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         status = PlanStatus.VERIFICATION_FAILED

@@ -239,3 +239,20 @@ def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
     assert 0.0 < world.min_distance(moved.robot, 0.5 * (q0 + qg)).distance < 0.005
     assert {x.kind for x in v.violations} == {ViolationKind.CLEARANCE}
     assert not tunnels(moved, jump, v, world)
+
+
+def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
+    """The NLP's deadline lies a reserve before the plan's: a solve the deadline callback
+    stopped ran out of time, though the plan's clock has not yet."""
+    import planner.pipeline as pp
+
+    scene, _, _ = _detour_scene()
+
+    def stopped(scene, built, workspace, guess, *args, **kwargs):
+        return guess, {"return_status": "User_Requested_Stop", "iter_count": 3}, 0.0
+
+    monkeypatch.setattr(pp, "_refine", stopped)
+    result = plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    assert result.timings["total"] < 60.0
+    assert result.status is PlanStatus.TIME_LIMIT and not result.success
+    assert result.solver_status == "User_Requested_Stop"
