@@ -2,7 +2,12 @@
 
 One configuration ``q`` ``(n_sections, 3)`` and its efforts, inside the material and
 actuator-length limits, held by statics, clear of the obstacles, and at the goal (the IK
-problem of :func:`planner.nlp.build_ik`), solved by IPOPT from several starts.
+problem of :func:`planner.nlp.build_ik`), solved from several starts. A reach goal's
+least squares is solved first by a Gauss-Newton SQP (``sqpmethod`` + ``daqp``, convex QPs),
+and by IPOPT from the same start when that fails or verify rejects its goal (measured on a
+loaded machine, ``solve_ik`` medians: octarm 12 vs 24 ms with IPOPT alone, cluttered-reach
+32 vs 58 ms; on air-octor, whose optimum sits on the tip-direction cone, the SQP runs out
+of iterations and IPOPT finishes: 30 vs 25 ms).
 
 Starts, in order (all deterministic given the ``numpy.random.Generator``):
 
@@ -377,17 +382,32 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     iterations, solves, returns = 0, 0, []
     timed_out = False
 
-    def run(z0: np.ndarray, e0: np.ndarray | None, p: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray, bool, float]:
+    fast = "gauss_newton" in built.extra
+
+    def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool
+                 ) -> tuple[np.ndarray, np.ndarray, bool, float]:
         nonlocal iterations, solves
-        q0 = built.scaling.to_q(z0)
-        if e0 is None:
-            e0 = initial_efforts(statics, ctx, q0)
-        x, stats, cost = solve(built, p, np.concatenate([z0.ravel(), e0]), deadline)
+        x, stats, cost = solve(built, p, np.concatenate([z0.ravel(), e0]), deadline,
+                               gauss_newton)
         solves += 1
         iterations += int(stats.get("iter_count", 0))
-        returns.append(str(stats.get("return_status", "")))
+        returns.append(("gn:" if gauss_newton else "") + str(stats.get("return_status", "")))
         return x[:3 * n].reshape(n, 3), x[3 * n:], bool(stats.get("success")), cost
+
+    def run(z0: np.ndarray, e0: np.ndarray | None, p: np.ndarray,
+            judge: tuple[str, float] | None = None
+            ) -> tuple[np.ndarray, np.ndarray, bool, float, bool]:
+        """Solve from ``(z0, e0)``: the Gauss-Newton SQP first, IPOPT when it fails (or,
+        ``judge = (label, mu)``, when verify rejects its goal). ``(z, e, converged, cost,
+        accepted)``; ``accepted`` is False without ``judge``."""
+        if e0 is None:
+            e0 = initial_efforts(statics, ctx, built.scaling.to_q(z0))
+        if fast:
+            z, e, ok, cost = run_once(z0, e0, p, True)
+            if ok and (judge is None or consider(z, cost, *judge)):
+                return z, e, True, cost, judge is not None
+        z, e, ok, cost = run_once(z0, e0, p, False)
+        return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
@@ -411,8 +431,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         accepted = False
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
             # the scene's start: the full problem directly (goals near the start)
-            z2, _, _, cost = run(z0, None, p_full)
-            accepted = consider(z2, cost, start.label, 1.0)
+            accepted = run(z0, None, p_full, (start.label, 1.0))[4]
         if not accepted and time.perf_counter() <= deadline:
             # stage 1: no obstacles; stage 2: everything, from stage 1's solution, then
             # down the sample-margin ladder from the last solution. The judge, not IPOPT's
@@ -423,14 +442,14 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # judge rejected): one that ran out of iterations or was found infeasible says
             # nothing about the margin, and the next start is the better bet (wrap-pole:
             # 4.8 s -> 2.4 s of IK on a loaded machine).
-            z, e, _, _ = run(z0, None, p_free)
+            z, e, _, _, _ = run(z0, None, p_free)
             for mu in MARGIN_LADDER:
                 if accepted or time.perf_counter() > deadline:
                     break
                 p_mu = p_full.copy()
                 p_mu[-1] = mu
-                z, e, converged, cost = run(z, e, p_mu)
-                accepted = consider(z, cost, f"{start.label} (margin scale {mu:g})", mu)
+                z, e, converged, _, accepted = run(
+                    z, e, p_mu, (f"{start.label} (margin scale {mu:g})", mu))
                 if not converged:
                     break
         if accepted and len(found) >= max_solutions:

@@ -111,6 +111,11 @@ class SolverOptions:
     #: per-configuration blocks (:mod:`planner.assembly`) instead of CasADi's whole-graph
     #: derivatives (same values, a fraction of the cost)
     assembled_derivatives: bool = True
+    #: a reach IK is tried first with a Gauss-Newton SQP (``sqpmethod`` + ``daqp``), then
+    #: IPOPT where that fails (:mod:`planner.ik`)
+    gauss_newton_ik: bool = True
+    #: iterations of the Gauss-Newton SQP, at most
+    gauss_newton_iter: int = 40
 
     def ipopt(self) -> dict[str, Any]:
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -485,7 +490,10 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     Reach: least squares ``|tip - goal|^2 / tol^2 + (max(0, cos_tol - t.d) / (1 - cos_tol))^2``
     (tolerances shrunk by ``GOAL_SAFETY``) plus a
     small pull ``1e-4 |z - z_start|^2`` (prefer goals near the start: the straight line
-    then often suffices). Wrap: the goal rows as constraints, cost ``|z - z_start|^2``."""
+    then often suffices), kept as residuals for the Gauss-Newton SQP that
+    ``extra["gauss_newton"]`` holds (:func:`_gauss_newton_sqp`, when
+    ``options.gauss_newton_ik``). Wrap: the goal rows as constraints, cost ``|z -
+    z_start|^2`` (IPOPT only)."""
     t0 = time.perf_counter()
     ctx = _Context(scene, key, fields)
     n = ctx.robot.n_sections
@@ -499,15 +507,17 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     if ctx.wrap:
         _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
+        residuals = None
     else:
         # Least squares on the goal (a local minimum instead of a local infeasibility
         # when a start is poor); the solution is accepted only within tolerance.
         T = ctx.robot.tip_transform(q)
-        cost = ca.sumsqr(T[:3, 3] - goal_p[:3]) / goal_p[3] ** 2
+        res = [(T[:3, 3] - goal_p[:3]) / goal_p[3]]
         if ctx.reach_direction:
-            cost += (ca.fmax(0.0, goal_p[7] - ca.dot(T[:3, 2], goal_p[4:7]))
-                     / (1.0 - goal_p[7])) ** 2
-        cost += 1e-4 * ca.sumsqr(z - start_z) + 1e-5 * ca.sumsqr(e)
+            res.append(ca.fmax(0.0, goal_p[7] - ca.dot(T[:3, 2], goal_p[4:7]))
+                       / (1.0 - goal_p[7]))
+        residuals = ca.vertcat(*res, 1e-2 * (z_flat - start_flat), math.sqrt(1e-5) * e)
+        cost = ca.sumsqr(residuals)
     x = ca.vertcat(z_flat, e)
     p = ca.vertcat(start_flat, clearance, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
@@ -521,7 +531,29 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     built.extra["ctx"] = ctx
     built.extra["ub_fn"] = ca.Function("ik_ubg", [p], [ca.vertcat(*rows.ub)])
     built.extra["lb_fn"] = ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)])
+    if residuals is not None and options.gauss_newton_ik:
+        built.extra["gauss_newton"] = _gauss_newton_sqp("ik_gn", x, p, residuals, g, options)
     return built
+
+
+def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
+                      options: SolverOptions) -> ca.Function:
+    """CasADi ``sqpmethod`` with the ``daqp`` QP solver for ``min |residuals(x; p)|^2 s.t.
+    g``, with the Gauss-Newton Hessian ``2 lam_f J_r^T J_r`` (the constraints' curvature
+    left out: every QP is convex). Silent; at most ``options.gauss_newton_iter``
+    iterations (it has no deadline of its own)."""
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+    J = ca.jacobian(residuals, x)
+    hess = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g],
+                       [2.0 * lam_f * ca.mtimes(J.T, J)],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    opts = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
+            "max_iter": options.gauss_newton_iter, "tol_pr": 1e-8, "tol_du": 1e-6,
+            "hessian_approximation": "exact", "hess_lag": hess,
+            "print_header": False, "print_iteration": False, "print_time": False,
+            "print_status": False, "error_on_fail": False, "calc_lam_p": False}
+    return ca.nlpsol(name, "sqpmethod", {"x": x, "p": p, "f": ca.sumsqr(residuals), "g": g},
+                     opts)
 
 
 def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
@@ -794,12 +826,22 @@ def initial_efforts(statics: Statics | None, ctx: _Context, q: np.ndarray) -> np
     return np.clip(np.where(np.isfinite(e), e, 0.5), 0.0, 1.0)
 
 
-def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float
-          ) -> tuple[np.ndarray, dict[str, Any], float]:
+def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
+          gauss_newton: bool = False) -> tuple[np.ndarray, dict[str, Any], float]:
     """Run IPOPT silently until it converges or ``time.perf_counter()`` passes
-    ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``."""
+    ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``. ``gauss_newton``
+    (an IK with a least-squares goal, ``"gauss_newton" in built.extra``): the
+    Gauss-Newton SQP instead, bounded by its iteration count, not the deadline."""
     lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
     ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    if gauss_newton:
+        gn = built.extra["gauss_newton"]
+        sol = gn(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
+        try:
+            stats = gn.stats()
+        except RuntimeError:  # CasADi 3.8.2: no return status after a failed QP
+            stats = {"return_status": "QP_failure", "success": False, "iter_count": 0}
+        return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
     built.extra["stop"].deadline = deadline
     sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
     built.extra["stop"].deadline = math.inf

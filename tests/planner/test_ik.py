@@ -165,3 +165,60 @@ def test_cluttered_reach_straight_line_to_the_ik_goal_is_accepted() -> None:
     scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
     q = _assert_ik_goal_verified("cluttered-reach.yaml")
     assert verify(scene, np.linspace(np.array(scene.start), q, 2)).accepted
+
+
+def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
+    """The Gauss-Newton SQP minimises the same least squares under the same rows: from the
+    scene's start its goal is feasible (rows and bounds within 1e-6, tip within the NLP's
+    tolerance by forward kinematics) and its cost is no worse than IPOPT's to 1e-6."""
+    from planner.nlp import initial_efforts, parameters, solve
+
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    ws = PlannerWorkspace()
+    built = ws.ik(scene)
+    assert "gauss_newton" in built.extra
+    p = parameters(scene, built)
+    z0 = built.scaling.to_z(scene.start)
+    x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.extra["ctx"],
+                                                     scene.start)])
+    x_gn, st_gn, f_gn = solve(built, p, x0, float("inf"), gauss_newton=True)
+    _, st_ip, f_ip = solve(built, p, x0, float("inf"))
+    assert st_gn["success"] and st_ip["success"]
+    assert f_gn <= f_ip + 1e-6
+    g = np.asarray(built.solver.get_function("nlp_g")(x_gn, p)).ravel()
+    lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
+    ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    assert np.all(g >= lbg - 1e-6) and np.all(g <= ubg + 1e-6)
+    assert np.all(x_gn >= built.lbx - 1e-9) and np.all(x_gn <= built.ubx + 1e-9)
+    n = scene.robot.n_sections
+    tip = scene.robot.tip_transform(built.scaling.to_q(x_gn[:3 * n].reshape(n, 3)))[:3, 3]
+    assert np.linalg.norm(tip - scene.goal.position) <= 0.6 * scene.goal.tolerance + 1e-6
+
+
+def test_gauss_newton_first_ipopt_where_it_fails(monkeypatch, capfd) -> None:
+    """solve_ik tries the Gauss-Newton SQP first and IPOPT from the same start when it
+    fails; either way the goal returned is verified. Both solvers are silent."""
+    from planner.nlp import SolverOptions
+
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
+    assert res.found and any(r.startswith("gn:") for r in res.returns)
+    assert accepted_goal(scene, res.solutions[0])
+    # a Gauss-Newton SQP of one iteration fails every time: IPOPT finds the goal
+    starved = PlannerWorkspace(SolverOptions(gauss_newton_iter=1))
+    res = solve_ik(scene, starved, np.random.default_rng(0))
+    assert res.found and accepted_goal(scene, res.solutions[0])
+    gn = [r for r in res.returns if r.startswith("gn:")]
+    assert gn and not any(r == "gn:Solve_Succeeded" for r in gn)
+    assert any(not r.startswith("gn:") for r in res.returns)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    # without it, IPOPT alone
+    plain = PlannerWorkspace(SolverOptions(gauss_newton_ik=False))
+    res = solve_ik(scene, plain, np.random.default_rng(0))
+    assert res.found and not any(r.startswith("gn:") for r in res.returns)
+
+
+def accepted_goal(scene, q: np.ndarray) -> bool:
+    v = verify(scene, q[None])
+    return [x.kind for x in v.violations] == [ViolationKind.START]
