@@ -2,12 +2,12 @@
 
 One configuration ``q`` ``(n_sections, 3)`` and its efforts, inside the material and
 actuator-length limits, held by statics, clear of the obstacles, and at the goal (the IK
-problem of :func:`planner.nlp.build_ik`), solved from several starts. A reach goal's
-least squares is solved first by a Gauss-Newton SQP (``sqpmethod`` + ``daqp``, convex QPs),
-and by IPOPT from the same start when that fails or verify rejects its goal (measured on a
-loaded machine, ``solve_ik`` medians: octarm 12 vs 24 ms with IPOPT alone, cluttered-reach
-32 vs 58 ms; on air-octor, whose optimum sits on the tip-direction cone, the SQP runs out
-of iterations and IPOPT finishes: 30 vs 25 ms).
+problem of :func:`planner.nlp.build_ik`), solved from several starts. The least squares
+of a reach goal without a tip direction is solved first by a Gauss-Newton SQP
+(``sqpmethod`` + ``daqp``, convex QPs), and by IPOPT from the same start when that fails or
+verify rejects its goal (``solve_ik`` medians on a loaded machine: octarm 12 vs 24 ms with
+IPOPT alone, cluttered-reach 32 vs 58 ms). With a tip direction the SQP ran out of
+iterations on every start (air-octor, reach-through-gap), so IPOPT alone solves those.
 
 Starts, in order (all deterministic given the ``numpy.random.Generator``):
 

@@ -111,8 +111,8 @@ class SolverOptions:
     #: per-configuration blocks (:mod:`planner.assembly`) instead of CasADi's whole-graph
     #: derivatives (same values, a fraction of the cost)
     assembled_derivatives: bool = True
-    #: a reach IK is tried first with a Gauss-Newton SQP (``sqpmethod`` + ``daqp``), then
-    #: IPOPT where that fails (:mod:`planner.ik`)
+    #: a reach IK without a tip direction is tried first with a Gauss-Newton SQP
+    #: (``sqpmethod`` + ``daqp``), then IPOPT where that fails (:mod:`planner.ik`)
     gauss_newton_ik: bool = True
     #: iterations of the Gauss-Newton SQP, at most
     gauss_newton_iter: int = 40
@@ -492,8 +492,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     small pull ``1e-4 |z - z_start|^2`` (prefer goals near the start: the straight line
     then often suffices), kept as residuals for the Gauss-Newton SQP that
     ``extra["gauss_newton"]`` holds (:func:`_gauss_newton_sqp`, when
-    ``options.gauss_newton_ik``). Wrap: the goal rows as constraints, cost ``|z -
-    z_start|^2`` (IPOPT only)."""
+    ``options.gauss_newton_ik`` and the goal has no tip direction). Wrap: the goal rows as
+    constraints, cost ``|z - z_start|^2`` (IPOPT only)."""
     t0 = time.perf_counter()
     ctx = _Context(scene, key, fields)
     n = ctx.robot.n_sections
@@ -531,7 +531,10 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     built.extra["ctx"] = ctx
     built.extra["ub_fn"] = ca.Function("ik_ubg", [p], [ca.vertcat(*rows.ub)])
     built.extra["lb_fn"] = ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)])
-    if residuals is not None and options.gauss_newton_ik:
+    # Not with a tip direction: the optimum then often sits on the direction cone, where
+    # the hinge's Gauss-Newton model jumps and the SQP cycles (air-octor, reach-through-gap:
+    # every solve ran out of iterations).
+    if residuals is not None and options.gauss_newton_ik and not ctx.reach_direction:
         built.extra["gauss_newton"] = _gauss_newton_sqp("ik_gn", x, p, residuals, g, options)
     return built
 
