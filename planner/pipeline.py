@@ -11,7 +11,9 @@ else OMPL guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``se
 refined by the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale
 the IK goal was found with; a candidate rejected for clearance alone is solved again from
 itself with more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`), unless
-it passes through an obstacle (:func:`tunnels`). Candidates are judged with
+it passes through an obstacle (:func:`tunnels`): then, if its guess went round the obstacle
+there, again from the guess with half the step bound (``":steps/2"``), else not at all.
+Candidates are judged with
 ``verify(first_violation=True)`` (same verdict) inside the time limit (a check
 cut by the deadline rejects its candidate: ``TIME_LIMIT``); NLP solves stop early enough to
 leave their check its time (:data:`VERIFY_RESERVE`). The first verified path wins
@@ -55,7 +57,8 @@ OMPL_ATTEMPTS = 3
 #: included) when that much is left; none is started with less than a quarter of it.
 OMPL_MIN_SECONDS = 2.0
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
-#: path with the clearance raised by twice the deficit (at least a quarter of the scene's).
+#: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
+#: or, for a path through an obstacle, from the guess with half the step bound.
 CLEARANCE_RETRIES = 2
 #: IPOPT's return status when the deadline callback stopped it (the solve's deadline lies a
 #: reserve before the plan's: the plan ran out of time although its clock has not yet).
@@ -362,7 +365,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             continue
         built = build(lambda: workspace.trajectory(scene, K))
         start_path, clearance = np.asarray(g, float), scene.planner.clearance
-        step = step_bound(scene, start_path)  # the guess's: retries keep it
+        step = step_bound(scene, start_path)  # the guess's: clearance retries keep it
+        won = label
         for attempt in range(1 + CLEARANCE_RETRIES):
             if attempt and clock.expired():
                 break
@@ -373,7 +377,6 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             timings["trajectory_solves"] += 1
             v = judge(path)
             its, ret = int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
-            won = label if attempt == 0 else f"{label}:clearance+{attempt}"
             logger.info("%s: %s, %d iterations, verify %s", won, ret, its, v.message)
             if v.accepted:
                 cost = path_cost(scene, path)
@@ -390,11 +393,23 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             if world is None:
                 world = CollisionWorld.from_shapes(scene.obstacles)
             if tunnels(scene, path, v, world):
-                logger.info("%s: the path passes through an obstacle: no clearance retry", won)
-                break
+                # More clearance cannot cure a jump through an obstacle. If the guess went
+                # round it there (the same segment clear), again from the guess with half
+                # the step bound (the midpoint samples then lie closer); a guess that
+                # passes through it too is given up.
+                if tunnels(scene, np.asarray(g, float), v, world):
+                    logger.info("%s: the path passes through an obstacle, as its guess does",
+                                won)
+                    break
+                logger.info("%s: the path passes through an obstacle: steps halved", won)
+                step *= 0.5
+                start_path = np.asarray(g, float)
+                won = f"{won}:steps/2"
+                continue
             # Rejected for clearance alone: again from this path, keeping more.
             clearance += max(2.0 * deficit, 0.25 * scene.planner.clearance)
             start_path = path
+            won = f"{label}:clearance+{attempt + 1}"
     if best is not None:
         _, path, v, won, its, ret = best
         return done(PlanStatus.SOLVED, path, v, won=won, iterations=its, solver_status=ret)

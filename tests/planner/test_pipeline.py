@@ -256,3 +256,39 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
     assert result.timings["total"] < 60.0
     assert result.status is PlanStatus.TIME_LIMIT and not result.success
     assert result.solver_status == "User_Requested_Stop"
+
+
+def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypatch) -> None:
+    """A path that passes through an obstacle where its guess did not is solved again
+    from the guess with half the step bound (each time); a guess that passes through
+    it too is given up at once."""
+    import planner.pipeline as pp
+
+    scene, q0, qg = _detour_scene()
+    K = scene.planner.waypoints
+    jump = straight_line(q0, qg, K)  # through the ball
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, wrap_sign, step, *args, **kw):
+        calls.append((guess.copy(), step))
+        return jump, {"return_status": "Solve_Succeeded", "iter_count": 1}, 0.0
+
+    guess_clear = {"value": True}
+
+    def fake_tunnels(scene, path, v, world):
+        return path is jump or not guess_clear["value"]
+
+    monkeypatch.setattr(pp, "_refine", refine)
+    monkeypatch.setattr(pp, "tunnels", fake_tunnels)
+    result = plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    assert not result.success
+    assert len(calls) == 1 + pp.CLEARANCE_RETRIES
+    first_guess, step = calls[0]
+    for i, (g, s) in enumerate(calls):
+        np.testing.assert_array_equal(g, first_guess)  # always from the guess
+        assert s == pytest.approx(step / 2**i)
+    assert result.seed == "nlp:straight" + ":steps/2" * pp.CLEARANCE_RETRIES
+    calls.clear()
+    guess_clear["value"] = False
+    plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    assert len(calls) == 1
