@@ -177,23 +177,26 @@ def path_cost(scene: Scene, path: np.ndarray) -> float:
 
 
 def tunnels(scene: Scene, path: np.ndarray, v: Verification, world: CollisionWorld
-            ) -> bool:
+            ) -> str | None:
     """Does the motion ``path`` ``(K, n, 3)`` penetrate an obstacle of ``world`` on the
     segment of ``v``'s first clearance or collision violation (probed at
-    :data:`TUNNEL_PROBES` configurations)? A path that jumps through an obstacle between
-    the NLP's samples keeps the clearance at all of them, so more clearance cannot cure
-    it; a judge that stops at the first violation sees only the edge of the obstacle."""
+    :data:`TUNNEL_PROBES` configurations)? Says where (``"through <obstacle> (<depth> m
+    deep) between waypoints i and i + 1"``), or None. A path that jumps through an
+    obstacle between the NLP's samples keeps the clearance at all of them, so more
+    clearance cannot cure it; a judge that stops at the first violation sees only the
+    edge of the obstacle."""
     where = next((x for x in v.violations if x.waypoint is not None
                   and x.kind in (ViolationKind.CLEARANCE, ViolationKind.COLLISION)), None)
     if where is None:
-        return False
+        return None
     i = min(where.waypoint, len(path) - 2)
     for t in np.linspace(0.0, 1.0, TUNNEL_PROBES):
         q = (1.0 - t) * path[i] + t * path[i + 1]
         c = world.min_distance(scene.robot, q)
         if c.distance < -2.0 * c.max_inflation:  # the tube itself overlaps
-            return True
-    return False
+            return (f"through {c.obstacle} ({c.penetration_depth:.3g} m deep) between "
+                    f"waypoints {i} and {i + 1}")
+    return None
 
 
 def clearance_deficit(scene: Scene, v: Verification) -> float | None:
@@ -324,7 +327,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         if not keep_best:
             return done(PlanStatus.SOLVED, guess, v, won="straight")
         best = (path_cost(scene, guess), guess, v, "straight", None, None)
-    last: tuple[np.ndarray, Verification, str, int, str] | None = None
+    last: tuple[np.ndarray, Verification, str, int, str, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):
         from planner.verification import wrap_measures
@@ -386,13 +389,15 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                 if best is None or cost < best[0]:
                     best = (cost, path, v, won, its, ret)
                 break
-            last = (path, v, won, its, ret)
+            last = (path, v, won, its, ret, "")
             deficit = clearance_deficit(scene, v)
             if deficit is None:
                 break
             if world is None:
                 world = CollisionWorld.from_shapes(scene.obstacles)
-            if tunnels(scene, path, v, world):
+            through = tunnels(scene, path, v, world)
+            if through:
+                last = (path, v, won, its, ret, f"the path passes {through}")
                 # More clearance cannot cure a jump through an obstacle. If the guess went
                 # round it there (the same segment clear), again from the guess with half
                 # the step bound (the midpoint samples then lie closer); a guess that
@@ -416,11 +421,12 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     if last is None:
         status = PlanStatus.TIME_LIMIT if clock.expired() else PlanStatus.NO_INITIAL_GUESS
         return done(status)
-    path, v, label, its, ret = last
+    path, v, label, its, ret, note = last
     if clock.expired() or ret == STOPPED:
         status = PlanStatus.TIME_LIMIT
     elif ret in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         status = PlanStatus.VERIFICATION_FAILED
     else:
         status = PlanStatus.SOLVER_FAILED
-    return done(status, path, v, won=label, iterations=its, solver_status=ret)
+    return done(status, path, v, won=label, iterations=its, solver_status=ret,
+                message=f"{status.message} ({v.message}; {note})" if note else "")

@@ -226,7 +226,9 @@ def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
     jump = np.stack([q0, qg])  # one segment, sweeping the tip through the ball
     v = verify(scene, jump, VerifyOptions(first_violation=True))
     assert not v.accepted
-    assert tunnels(scene, jump, v, CollisionWorld.from_shapes(scene.obstacles))
+    where = tunnels(scene, jump, v, CollisionWorld.from_shapes(scene.obstacles))
+    assert where is not None and where.startswith("through ball (")
+    assert where.endswith("between waypoints 0 and 1")
     # the ball moved off the sweep's plane (y) so that the arm passes 2 mm from it
     ball = scene.obstacles[0]
     moved = dataclasses.replace(
@@ -238,7 +240,7 @@ def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
     assert not v.accepted
     assert 0.0 < world.min_distance(moved.robot, 0.5 * (q0 + qg)).distance < 0.005
     assert {x.kind for x in v.violations} == {ViolationKind.CLEARANCE}
-    assert not tunnels(moved, jump, v, world)
+    assert tunnels(moved, jump, v, world) is None
 
 
 def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
@@ -276,7 +278,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     guess_clear = {"value": True}
 
     def fake_tunnels(scene, path, v, world):
-        return path is jump or not guess_clear["value"]
+        return "through ball" if path is jump or not guess_clear["value"] else None
 
     monkeypatch.setattr(pp, "_refine", refine)
     monkeypatch.setattr(pp, "tunnels", fake_tunnels)
@@ -288,6 +290,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
         np.testing.assert_array_equal(g, first_guess)  # always from the guess
         assert s == pytest.approx(step / 2**i)
     assert result.seed == "nlp:straight" + ":steps/2" * pp.CLEARANCE_RETRIES
+    assert result.message.endswith("; the path passes through ball)")  # said, not hidden
     calls.clear()
     guess_clear["value"] = False
     plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
