@@ -11,8 +11,10 @@ the guess; the trajectory NLP and ``verify`` judge it like any other.
 
 Measured on ``scenes/mesh-obstacles.yaml``, where the straight line cuts through the ring
 and the NLP from it jumps the rim between two of its samples: 3 of 5 leader points found
-(3.5 s), the NLP from the guess verified after 104 iterations (13 s); the plan took 27 s,
-8 s of it the solver builds (RRTConnect had found no path in 60 s, BIT* none in 36 s).
+(3.2 s); the NLP from the guess jumped the rim as well, and again from the guess with half
+the step bound (:mod:`planner.pipeline`) it went round (52 iterations); the plan took
+18.7-19.6 s, solver builds included (RRTConnect had found no path in 60 s, BIT* none in
+36 s).
 Reach goals only: the IK for a leader point is a reach problem.
 """
 
