@@ -52,7 +52,7 @@ from kinematics.robot import Section
 from planner.nlp import MARGIN_LADDER, PlannerWorkspace, initial_efforts, parameters, solve
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
-from planner.verification import ViolationKind, verify
+from planner.verification import ViolationKind, Worlds, verify
 from planner.wrap import winding_angle
 
 logger = logging.getLogger(__name__)
@@ -107,10 +107,11 @@ def out_of_reach(scene: Scene) -> bool:
     return distance > longest
 
 
-def accepts_goal(scene: Scene, q: np.ndarray, statics: Statics | None = None) -> bool:
-    """Does :func:`verify` accept ``q`` as a one-waypoint path (start aside)? ``statics``:
-    the scene's, to reuse (see :func:`verify`)."""
-    v = verify(scene, np.asarray(q)[None], statics=statics)
+def accepts_goal(scene: Scene, q: np.ndarray, statics: Statics | None = None,
+                 worlds: Worlds | None = None) -> bool:
+    """Does :func:`verify` accept ``q`` as a one-waypoint path (start aside)? ``statics``,
+    ``worlds``: the scene's, to reuse (see :func:`verify`)."""
+    v = verify(scene, np.asarray(q)[None], statics=statics, worlds=worlds)
     return all(x.kind is ViolationKind.START for x in v.violations)
 
 
@@ -383,6 +384,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     timed_out = False
 
     fast = "gauss_newton" in built.extra
+    worlds = Worlds.of(scene)  # for every candidate's check
 
     def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool
                  ) -> tuple[np.ndarray, np.ndarray, bool, float]:
@@ -411,7 +413,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
-        if accepts_goal(scene, q, statics):
+        if accepts_goal(scene, q, statics, worlds):
             found.append((cost, q, mu))
             logger.debug("IK start %s: accepted", label)
             return True

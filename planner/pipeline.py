@@ -47,7 +47,7 @@ from planner.nlp import (
 )
 from planner.result import PlanResult, PlanStatus
 from planner.scene import ReachGoal, Scene, WrapGoal
-from planner.verification import Verification, VerifyOptions, ViolationKind, verify
+from planner.verification import Verification, VerifyOptions, ViolationKind, Worlds, verify
 
 logger = logging.getLogger(__name__)
 
@@ -288,10 +288,15 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             clock.charge_build(built.build_seconds)
         return built
 
+    worlds: Worlds | None = None
+
     def judge(path: np.ndarray) -> Verification:
+        nonlocal worlds
         t0 = time.perf_counter()
+        if worlds is None:
+            worlds = Worlds.of(scene)
         v = verify(scene, path, JUDGE, statics=workspace.statics(scene),
-                   deadline=clock.deadline)
+                   deadline=clock.deadline, worlds=worlds)
         timings["verify"] += time.perf_counter() - t0
         return v
 

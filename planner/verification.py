@@ -151,6 +151,28 @@ class Verification:
         return "rejected: " + "; ".join(f"{v.kind.name.lower()}: {v}" for v in self.violations)
 
 
+@dataclass(frozen=True, eq=False)
+class Worlds:
+    """The FCL worlds :func:`verify` judges a scene's paths in: the obstacles, and (wrap
+    goals) the wrapped object apart. Callers that judge many paths of one scene build them
+    once (:meth:`of`) and pass them in: the check of one goal configuration, interleaved in
+    one run, took 3.7 vs 4.6 ms with and without on cluttered-reach and 2.4 vs 4.6 ms on
+    reach-through-gap (its mesh's BVH). Holds FCL state: one per process, not pickled."""
+
+    scene: Scene
+    main: CollisionWorld
+    wrapped: CollisionWorld | None
+
+    @classmethod
+    def of(cls, scene: Scene) -> Worlds:
+        goal = scene.goal
+        wrap_name = goal.object if isinstance(goal, WrapGoal) else None
+        main = CollisionWorld.from_shapes([o for o in scene.obstacles if o.name != wrap_name])
+        wrapped = (CollisionWorld.from_shapes([scene.obstacle(wrap_name)])
+                   if wrap_name else None)
+        return cls(scene, main, wrapped)
+
+
 @dataclass
 class _Judge:
     """Per-call workspace: FCL worlds, reusable arm objects and the statics solver."""
@@ -158,6 +180,7 @@ class _Judge:
     scene: Scene
     options: VerifyOptions
     prebuilt: Statics | None = None
+    worlds: Worlds | None = None
     main: CollisionWorld = field(init=False)
     wrapped: CollisionWorld | None = field(init=False)
     wrap_sections: tuple[int, ...] = field(init=False)
@@ -165,11 +188,8 @@ class _Judge:
 
     def __post_init__(self) -> None:
         goal = self.scene.goal
-        wrap_name = goal.object if isinstance(goal, WrapGoal) else None
-        self.main = CollisionWorld.from_shapes(
-            [o for o in self.scene.obstacles if o.name != wrap_name])
-        self.wrapped = (CollisionWorld.from_shapes([self.scene.obstacle(wrap_name)])
-                        if wrap_name else None)
+        worlds = self.worlds or Worlds.of(self.scene)
+        self.main, self.wrapped = worlds.main, worlds.wrapped
         self.wrap_sections = (tuple(k - 1 for k in goal.sections)
                               if isinstance(goal, WrapGoal) else ())
         self.others = tuple(k for k in range(self.scene.robot.n_sections)
@@ -256,7 +276,8 @@ class _Sample:
 
 
 def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None, *,
-           statics: Statics | None = None, deadline: float | None = None) -> Verification:
+           statics: Statics | None = None, deadline: float | None = None,
+           worlds: Worlds | None = None) -> Verification:
     """Judge ``path`` ``(K, n_sections, 3)`` for ``scene`` (see the module docstring).
 
     Every violation is reported with its waypoint (or segment and fraction) and reason.
@@ -264,11 +285,15 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     reuse (building one costs ~75 ms; built here when None). ``deadline``: a
     ``time.perf_counter()`` value [s]; a check still running then stops and rejects the
     path with an ``INCOMPLETE`` violation (a path is accepted only when checked in full).
+    ``worlds``: :meth:`Worlds.of` this very scene, to reuse (built here when None).
 
     Raises:
-        ValueError: ``statics`` was built for another robot, gravity or payload.
+        ValueError: ``statics`` was built for another robot, gravity or payload, or
+            ``worlds`` for another scene.
     """
     options = options or VerifyOptions()
+    if worlds is not None and worlds.scene is not scene:
+        raise ValueError("worlds were built for another scene")
     if statics is not None:
         gravity = None if scene.gravity is None else np.asarray(scene.gravity, float)
         same_gravity = (statics.gravity is None) == (gravity is None) and (
@@ -294,7 +319,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     empty = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
     if options.first_violation and (keyed or goal[0]):
         return _finish([v for _, v in keyed], goal, empty)
-    judge = _Judge(scene, options, statics)
+    judge = _Judge(scene, options, statics, worlds)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     K = path.shape[0]
     bounds = displacement_bound(robot, path[:-1], path[1:])  # (K - 1,), batched

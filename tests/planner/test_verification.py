@@ -289,3 +289,22 @@ def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
     assert fast.samples == slow.samples
     assert fast.min_clearance == slow.min_clearance
     assert fast.proven_clearance == slow.proven_clearance
+
+
+def test_reused_worlds_give_the_same_verdict_and_belong_to_their_scene() -> None:
+    from planner.pipeline import straight_line
+    from planner.verification import Worlds
+
+    for name in ("cluttered-reach", "wrap-pole"):
+        scene = load_scene(f"scenes/{name}.yaml")
+        goal = np.array(scene.start, float)
+        goal[-1, 1] += 3.0  # bend the last section: a motion that sweeps near things
+        path = straight_line(scene.start, goal, 6)
+        worlds = Worlds.of(scene)
+        for _ in range(2):  # the worlds keep no state between calls
+            a, b = verify(scene, path, worlds=worlds), verify(scene, path)
+            assert a.accepted == b.accepted and a.message == b.message
+            assert a.min_clearance == b.min_clearance
+        other = load_scene(f"scenes/{name}.yaml")
+        with pytest.raises(ValueError, match="another scene"):
+            verify(other, path, worlds=worlds)
