@@ -29,6 +29,7 @@ import numpy as np
 
 from planner.ik import solve_ik
 from planner.nlp import PlannerWorkspace, Scaling
+from planner.polyline import along, even_along
 from planner.scene import ReachGoal, Scene
 
 logger = logging.getLogger(__name__)
@@ -51,14 +52,10 @@ def leader_targets(scene: Scene, q_goal: np.ndarray
     ``(n_sections, 3)`` at each fraction of :data:`FRACTIONS` of its arc length."""
     pts, tangents = scene.robot.backbone(np.asarray(q_goal, float), SAMPLES)
     pts, tangents = np.asarray(pts).reshape(-1, 3), np.asarray(tangents).reshape(-1, 3)
-    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
-    out = []
-    for f in FRACTIONS:
-        at = f * arc[-1]
-        p = np.array([np.interp(at, arc, pts[:, k]) for k in range(3)])
-        d = np.array([np.interp(at, arc, tangents[:, k]) for k in range(3)])
-        out.append((p, d / np.linalg.norm(d)))
-    return out
+    points = along(pts, np.asarray(FRACTIONS))
+    directions = along(pts, np.asarray(FRACTIONS), tangents)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return list(zip(points, directions, strict=True))
 
 
 def resample(scene: Scene, configs: list[np.ndarray], waypoints: int) -> np.ndarray:
@@ -66,10 +63,7 @@ def resample(scene: Scene, configs: list[np.ndarray], waypoints: int) -> np.ndar
     3)``) in normalised coordinates, sampled evenly by its length; ends kept exactly."""
     scaling = Scaling.of(scene.robot)
     Z = np.array([scaling.to_z(q) for q in configs])
-    flat = Z.reshape(len(Z), -1)
-    length = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(flat, axis=0), axis=1))]
-    u = np.linspace(0.0, length[-1], waypoints)
-    G = np.stack([np.interp(u, length, flat[:, j]) for j in range(flat.shape[1])], axis=1)
+    G = even_along(Z.reshape(len(Z), -1), waypoints)
     path = scaling.to_q(G.reshape(waypoints, *Z.shape[1:]))
     path[0], path[-1] = configs[0], configs[-1]
     return path

@@ -98,6 +98,7 @@ from kinematics.robot import Robot
 from planner.arm_capsules import DEFAULT_TOLERANCE, arm_capsules
 from planner.collision import ArmObjects, CollisionWorld
 from planner.motion import displacement_bound
+from planner.polyline import even_along
 from planner.scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -548,6 +549,4 @@ def _resample(u: np.ndarray, count: int) -> np.ndarray:
         return np.vstack(points)
     logger.warning("the OMPL path has %d corners for %d waypoints: resampling cuts corners",
                    edges - 1, count)
-    arc = np.concatenate([[0.0], np.cumsum(lengths)])
-    targets = np.linspace(0.0, arc[-1], count)
-    return np.array([np.interp(targets, arc, u[:, j]) for j in range(u.shape[1])]).T
+    return even_along(u, count)

@@ -176,9 +176,9 @@ def path_cost(scene: Scene, path: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
 
 
-def tunnels(scene: Scene, path: np.ndarray, v: Verification, world: CollisionWorld
+def tunnels(scene: Scene, path: np.ndarray, v: Verification, worlds: Worlds
             ) -> str | None:
-    """Does the motion ``path`` ``(K, n, 3)`` penetrate an obstacle of ``world`` on the
+    """Does the motion ``path`` ``(K, n, 3)`` penetrate an obstacle of ``worlds`` on the
     segment of ``v``'s first clearance or collision violation (probed at
     :data:`TUNNEL_PROBES` configurations)? Says where (``"through <obstacle> (<depth> m
     deep) between waypoints i and i + 1"``), or None. A path that jumps through an
@@ -192,10 +192,11 @@ def tunnels(scene: Scene, path: np.ndarray, v: Verification, world: CollisionWor
     i = min(where.waypoint, len(path) - 2)
     for t in np.linspace(0.0, 1.0, TUNNEL_PROBES):
         q = (1.0 - t) * path[i] + t * path[i + 1]
-        c = world.min_distance(scene.robot, q)
-        if c.distance < -2.0 * c.max_inflation:  # the tube itself overlaps
-            return (f"through {c.obstacle} ({c.penetration_depth:.3g} m deep) between "
-                    f"waypoints {i} and {i + 1}")
+        for world in (worlds.main, worlds.wrapped):
+            c = None if world is None else world.min_distance(scene.robot, q)
+            if c is not None and c.distance < -2.0 * c.max_inflation:  # the tube overlaps
+                return (f"through {c.obstacle} ({c.penetration_depth:.3g} m deep) between "
+                        f"waypoints {i} and {i + 1}")
     return None
 
 
@@ -288,15 +289,17 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             clock.charge_build(built.build_seconds)
         return built
 
-    worlds: Worlds | None = None
+    built_worlds: list[Worlds] = []  # the scene's FCL worlds, built on first use
+
+    def worlds() -> Worlds:
+        if not built_worlds:
+            built_worlds.append(Worlds.of(scene))
+        return built_worlds[0]
 
     def judge(path: np.ndarray) -> Verification:
-        nonlocal worlds
         t0 = time.perf_counter()
-        if worlds is None:
-            worlds = Worlds.of(scene)
         v = verify(scene, path, JUDGE, statics=workspace.statics(scene),
-                   deadline=clock.deadline, worlds=worlds)
+                   deadline=clock.deadline, worlds=worlds())
         timings["verify"] += time.perf_counter() - t0
         return v
 
@@ -362,7 +365,6 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                 return ompl_path(scene, q_goal, seed=s, time_limit=budget,
                                  planner_name=ompl_planner, waypoints=K)
             guesses.append((f"nlp:ompl:{ompl_planner}:{i}", make))
-    world: CollisionWorld | None = None  # built for the first clearance rejection
     for label, make_guess in guesses:
         if clock.expired():
             break
@@ -398,16 +400,14 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             deficit = clearance_deficit(scene, v)
             if deficit is None:
                 break
-            if world is None:
-                world = CollisionWorld.from_shapes(scene.obstacles)
-            through = tunnels(scene, path, v, world)
+            through = tunnels(scene, path, v, worlds())
             if through:
                 last = (path, v, won, its, ret, f"the path passes {through}")
                 # More clearance cannot cure a jump through an obstacle. If the guess went
                 # round it there (the same segment clear), again from the guess with half
                 # the step bound (the midpoint samples then lie closer); a guess that
                 # passes through it too is given up.
-                if tunnels(scene, np.asarray(g, float), v, world):
+                if tunnels(scene, np.asarray(g, float), v, worlds()):
                     logger.info("%s: the path passes through an obstacle, as its guess does",
                                 won)
                     break

@@ -220,13 +220,13 @@ def test_an_unknown_ompl_planner_is_refused_before_planning() -> None:
 
 
 def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
-    from planner.collision import CollisionWorld
+    from planner.verification import Worlds
 
     scene, q0, qg = _detour_scene()
     jump = np.stack([q0, qg])  # one segment, sweeping the tip through the ball
     v = verify(scene, jump, VerifyOptions(first_violation=True))
     assert not v.accepted
-    where = tunnels(scene, jump, v, CollisionWorld.from_shapes(scene.obstacles))
+    where = tunnels(scene, jump, v, Worlds.of(scene))
     assert where is not None and where.startswith("through ball (")
     assert where.endswith("between waypoints 0 and 1")
     # the ball moved off the sweep's plane (y) so that the arm passes 2 mm from it
@@ -235,12 +235,12 @@ def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
         scene, obstacles=(dataclasses.replace(
             ball, pose=(*ball.pose[:7], ball.pose[7] + 0.02 + 0.015 + 0.002,
                         *ball.pose[8:])),))
-    world = CollisionWorld.from_shapes(moved.obstacles)
+    worlds = Worlds.of(moved)
     v = verify(moved, jump, VerifyOptions(first_violation=True))
     assert not v.accepted
-    assert 0.0 < world.min_distance(moved.robot, 0.5 * (q0 + qg)).distance < 0.005
+    assert 0.0 < worlds.main.min_distance(moved.robot, 0.5 * (q0 + qg)).distance < 0.005
     assert {x.kind for x in v.violations} == {ViolationKind.CLEARANCE}
-    assert tunnels(moved, jump, v, world) is None
+    assert tunnels(moved, jump, v, worlds) is None
 
 
 def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
