@@ -151,6 +151,18 @@ class ArmCapsules:
         return ArmCapsules(*arrays, self.sagittas, chords=self.chords,
                            tolerance=self.tolerance)
 
+    def section(self, k: int) -> ArmCapsules:
+        """The capsules of 0-based section ``k`` only (views where they are contiguous, as
+        in every chain :func:`arm_capsules` makes)."""
+        idx = np.flatnonzero(self.sections == k)
+        part = (slice(int(idx[0]), int(idx[-1]) + 1)
+                if idx.size and idx[-1] - idx[0] + 1 == idx.size else idx)
+        arrays = [x[part] for x in (self.starts, self.ends, self.radii, self.sections)]
+        for x in arrays:
+            x.flags.writeable = False
+        return ArmCapsules(*arrays, self.sagittas, chords=self.chords,
+                           tolerance=self.tolerance)
+
     @property
     def n_capsules(self) -> int:
         return int(self.radii.shape[0])

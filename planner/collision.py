@@ -265,21 +265,23 @@ class ArmObjects:
     """Reusable FCL objects of the arm's capsule chain, for many queries in a row.
 
     :meth:`load` updates the capsules' sizes and poses in place (and refits the broad
-    phase) when the chain has as many capsules as before, and rebuilds them otherwise. Every
+    phase) of the objects built for that many capsules before, and builds them otherwise
+    (kept for the next chain of that size: the chords of a section vary with its bend). Every
     query answers exactly as with freshly built objects: the pairs FCL reports and their
     distances do not depend on the tree's history (a pair within the pruning bound is
     never pruned). Holds FCL state: one per process, not thread-safe.
     """
 
     def __init__(self) -> None:
-        self._arm: _Arm | None = None
+        self._arms: dict[int, _Arm] = {}
 
     def load(self, caps: ArmCapsules) -> _Arm:
-        if self._arm is None or len(self._arm.geoms) != caps.n_capsules:
-            self._arm = _Arm(caps)
+        arm = self._arms.get(caps.n_capsules)
+        if arm is None:
+            arm = self._arms[caps.n_capsules] = _Arm(caps)
         else:
-            self._arm.update(caps)
-        return self._arm
+            arm.update(caps)
+        return arm
 
 
 def _axis_distance(caps: ArmCapsules, i: int, p: np.ndarray) -> float:

@@ -3,20 +3,24 @@
 :func:`verify` checks a path ``(K, n_sections, 3)`` against its scene with FCL and the
 kinematic model, never with the optimiser's own constraint functions.
 
-Collision-free motion, proven: between two samples ``t_1 < t_2`` of a segment every
-point of the arm body moves at most ``Delta = bound (t_2 - t_1)``
-(:func:`planner.motion.displacement_bound`), so if the capsule chain (which contains the
-arm, :mod:`planner.arm_capsules`) keeps distance ``D_1`` and ``D_2`` at the samples, the
-body keeps at least ``(D_1 + D_2 - Delta) / 2`` throughout; across waypoints the bounds
-of the pieces add up. The collision samples step along the whole path (across waypoints)
-by ``Delta = max(spacing, m)``, where ``m`` is the margin (distance minus what is required
-of it) found at the last sample and ``spacing`` the clearance: far from every obstacle the
-step is long, near one it is the clearance. Where the lower bound falls short
-of the required distance the interval is bisected, up to
+Collision-free motion, proven, section by section: between two samples ``t_1 < t_2`` of a
+segment every point of sections ``1..k`` moves at most ``Delta_k = bound_k (t_2 - t_1)``
+(:func:`planner.motion.section_displacement_bounds`; the base section's bound is a
+fraction of the tip's), so if the capsules of section ``k`` (which contain its body,
+:mod:`planner.arm_capsules`) keep distance ``D_1`` and ``D_2`` at the samples, its body
+keeps at least ``(D_1 + D_2 - Delta_k) / 2`` throughout; across waypoints the bounds of the
+pieces add up. Each sample measures every section on its own (one FCL query per section).
+The collision samples step along the whole path (across waypoints) as far as every
+section's margin (distance minus what is required of it) at the last sample lets it move,
+and at least ``spacing`` (the clearance) of the whole arm's travel: far from every
+obstacle the step is long, and a section that stays near one without moving much (the
+base by a table) does not hold the others back. Where the lower bound falls short of the
+required distance for some section the interval is bisected, up to
 :attr:`VerifyOptions.max_bisections` times. So nothing can slip between samples at all -- a
 fortiori nothing thicker than the clearance -- and a path is accepted only when the bound
 proves ``clearance * (1 - clearance_slack)`` along the whole motion (zero penetration of a
-wrapped object by its wrapping sections).
+wrapped object by its wrapping sections). On cluttered-reach's straight-line plan (the base
+7.5 mm above the table) the sections' own bounds took the samples from 112 to 15.
 
 Limits (material eqs. 2-4, actuator lengths) and statics (efforts in range, cables only
 pull) are checked on a uniform grid of the same resolution, vectorised: each segment
@@ -58,7 +62,7 @@ import numpy as np
 from kinematics import Statics
 from planner.arm_capsules import ArmCapsules, arm_capsules
 from planner.collision import ArmObjects, CollisionWorld, LazyClearance
-from planner.motion import displacement_bound
+from planner.motion import section_displacement_bounds
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
 from planner.wrap import winding_angle
@@ -194,7 +198,7 @@ class _Judge:
                               if isinstance(goal, WrapGoal) else ())
         self.others = tuple(k for k in range(self.scene.robot.n_sections)
                             if k not in self.wrap_sections)
-        self._arms = (ArmObjects(), ArmObjects(), ArmObjects())
+        self._arms: dict[tuple[str, int], ArmObjects] = {}
         robot = self.scene.robot
         self.statics = None
         if all(sec.stiffness is not None for sec in robot.sections):
@@ -206,41 +210,51 @@ class _Judge:
         return self.scene.planner.clearance * (1.0 - self.options.clearance_slack)
 
     def parts(self, caps: ArmCapsules) -> list[_Part]:
-        """The clearance queries of one sample, in the order :func:`_exact_margins` combines
-        them: the main world, then (wrap goals) the wrapped object against the other
-        sections and against the wrapping sections (which may touch, not penetrate)."""
+        """The clearance queries of one sample, one per section, in the order
+        :func:`_exact_margins` combines them: the main world, then (wrap goals) the wrapped
+        object against the other sections and against the wrapping sections (which may
+        touch, not penetrate)."""
         req = self.required
-        out = [_Part(self.main.lazy_clearance(caps, arm=self._arms[0]), True, req)]
+        n = self.scene.robot.n_sections
+        out = [self._part(self.main, "main", caps, k, True, req) for k in range(n)]
         if self.wrapped is not None:
-            if self.others:
-                out.append(_Part(self.wrapped.lazy_clearance(caps.select(self.others),
-                                                             arm=self._arms[1]), True, req))
-            out.append(_Part(self.wrapped.lazy_clearance(caps.select(self.wrap_sections),
-                                                         arm=self._arms[2]), False, 0.0))
+            out += [self._part(self.wrapped, "others", caps, k, True, req)
+                    for k in self.others]
+            out += [self._part(self.wrapped, "wrapping", caps, k, False, 0.0)
+                    for k in self.wrap_sections]
         return out
+
+    def _part(self, world: CollisionWorld, query: str, caps: ArmCapsules, k: int,
+              counts: bool, offset: float) -> _Part:
+        arm = self._arms.setdefault((query, k), ArmObjects())
+        return _Part(world.lazy_clearance(caps.section(k), arm=arm), k, counts, offset)
 
 
 @dataclass(frozen=True)
 class _Part:
-    """One clearance query of a sample: whether it counts toward the reported distance and
-    what is subtracted from it for the margin."""
+    """One clearance query of a sample: the 0-based section it measures, whether it counts
+    toward the reported distance and what is subtracted from it for the margin."""
 
     clearance: LazyClearance
+    section: int
     counts: bool
     offset: float
 
 
-def _exact_margins(parts: list[_Part]) -> tuple[float, float, str]:
-    """``(distance, margin, nearest)`` from the refined clearances (first part first, a
-    later part wins only when strictly smaller)."""
-    distance, margin, nearest = math.inf, math.inf, ""
-    for n, part in enumerate(parts):
-        c = part.clearance.exact()
+def _exact_margins(parts: list[_Part], n: int
+                   ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Per section, ``(distances, margins, nearest)`` ``(n,)`` from the refined clearances
+    of ``parts`` (first part first, a later part of a section wins only when strictly
+    smaller); ``inf`` and ``""`` for a section nothing measures."""
+    distance, margin = np.full(n, math.inf), np.full(n, math.inf)
+    nearest = [""] * n
+    for part in parts:
+        c, k = part.clearance.exact(), part.section
         if part.counts:
-            distance = min(distance, c.distance)
+            distance[k] = min(distance[k], c.distance)
         m = c.distance - part.offset
-        if n == 0 or m < margin:
-            margin, nearest = m, c.obstacle or ""
+        if m < margin[k]:
+            margin[k], nearest[k] = m, c.obstacle or ""
     return distance, margin, nearest
 
 
@@ -249,30 +263,44 @@ class _Stop(Exception):
 
 
 class _Sample:
-    """One checked configuration: collision margins with lazily refined distances.
+    """One checked configuration: per-section collision margins, lazily refined.
 
-    ``d_lo`` / ``m_lo`` bound the exact distance and margin from below (from each part's
-    :attr:`LazyClearance.lower`); :meth:`exact` refines them and makes them exact.
-    ``m_step`` keeps the margin's first lower bound: the next sample's step is taken from it
-    (so the samples do not depend on which distances were refined).
+    ``d_lo`` / ``m_lo`` ``(n_sections,)`` bound each section's exact distance and margin
+    from below (from each part's :attr:`LazyClearance.lower`); :meth:`exact` refines them
+    and makes them exact. ``m_step`` keeps the margins' first lower bounds: the next
+    sample's step is taken from them (so the samples do not depend on which distances were
+    refined).
     """
 
     __slots__ = ("_exact", "d_lo", "i", "m_lo", "m_step", "parts", "q", "seq", "t")
 
-    def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part]) -> None:
+    def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part],
+                 n: int) -> None:
         self.seq, self.i, self.t, self.q, self.parts = seq, i, t, q, parts
-        self._exact: tuple[float, float, str] | None = None
-        self.d_lo = min((p.clearance.lower for p in parts if p.counts), default=math.inf)
-        self.m_lo = min(p.clearance.lower - p.offset for p in parts)
-        self.m_step = self.m_lo
+        self._exact: tuple[np.ndarray, np.ndarray, list[str]] | None = None
+        self.d_lo, self.m_lo = np.full(n, math.inf), np.full(n, math.inf)
+        for p in parts:
+            k, low = p.section, p.clearance.lower
+            if p.counts:
+                self.d_lo[k] = min(self.d_lo[k], low)
+            self.m_lo[k] = min(self.m_lo[k], low - p.offset)
+        self.m_step = self.m_lo.copy()
         if all(p.clearance.resolved for p in parts):
             self.exact()
 
-    def exact(self) -> tuple[float, float, str]:
+    def exact(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Per section ``(distances, margins, nearest obstacle)``, refined."""
         if self._exact is None:
-            self._exact = _exact_margins(self.parts)
+            self._exact = _exact_margins(self.parts, self.d_lo.shape[0])
             self.d_lo, self.m_lo = self._exact[0], self._exact[1]  # the bounds become exact
         return self._exact
+
+    def summary(self) -> tuple[float, float, str]:
+        """``(distance, margin, nearest)`` of the whole arm, refined: the smallest over
+        the sections (the nearest obstacle of the smallest margin)."""
+        distance, margin, nearest = self.exact()
+        k = int(np.argmin(margin))
+        return float(distance.min()), float(margin[k]), nearest[k]
 
 
 def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None, *,
@@ -321,16 +349,15 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         return _finish([v for _, v in keyed], goal, empty)
     judge = _Judge(scene, options, statics, worlds)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
-    K = path.shape[0]
-    bounds = displacement_bound(robot, path[:-1], path[1:])  # (K - 1,), batched
-    grid = _grid(path, bounds, spacing)
+    travel = _Travel(section_displacement_bounds(robot, path[:-1], path[1:]))
+    grid = _grid(path, travel.bounds, spacing)
     keyed += _limits_and_statics(judge, path, grid, options.limit_tolerance)
     if options.first_violation and keyed:
         keyed.sort(key=lambda kv: kv[0])
         return _finish([v for _, v in keyed], goal, empty)
     events = itertools.count()
     samples: list[_Sample] = []
-    leaves: list[tuple[_Sample, _Sample, float]] = []
+    leaves: list[tuple[_Sample, _Sample, np.ndarray]] = []
     failed: list[float] = []
 
     def found(key: tuple[int, float, int, int], violation: Violation) -> None:
@@ -346,10 +373,10 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
             raise _Stop
         q = path[i] if t == 0.0 else path[i] + t * (path[i + 1] - path[i])
         s = _Sample(next(events), i, t, q,
-                    judge.parts(arm_capsules(robot, q, options.capsule_tolerance)))
+                    judge.parts(arm_capsules(robot, q, options.capsule_tolerance)), n)
         samples.append(s)
-        if s.d_lo < 0.0 or s.m_lo < 0.0:  # a violation is possible: decide exactly
-            distance, margin, nearest = s.exact()
+        if s.d_lo.min() < 0.0 or s.m_lo.min() < 0.0:  # a violation is possible: decide
+            distance, margin, nearest = s.summary()
             if distance < 0.0:
                 found((i, t, 2, s.seq), Violation(
                     ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t))
@@ -359,53 +386,43 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
                     f"required {judge.required:.4g} m", i, t))
         return s
 
-    # Collision samples are placed by u [m]: how far the arm may have moved along the path
-    # so far (the segments' bounds added up), so a step may cross waypoints.
-    ends = np.cumsum(bounds)
-    total = float(ends[-1]) if len(bounds) else 0.0
-
-    def at(u: float) -> tuple[int, float]:
-        """``(segment, t)`` of path position ``u`` (``(K - 1, 0)`` at the end)."""
-        if u >= total:
-            return K - 1, 0.0
-        i = int(np.searchsorted(ends, u, side="right"))  # first segment ending beyond u
-        return i, float((u - (ends[i] - bounds[i])) / bounds[i])
-
     def prove(ua: float, ub: float, at_a: _Sample, at_b: _Sample, depth: int) -> None:
-        """Prove the margin along ``[ua, ub]``, bisecting as needed.
+        """Prove every section's margin along ``[ua, ub]``, bisecting as needed.
 
         Decided first on the lower bounds of the margins (proven then for the exact ones
         too), else on the exact margins: the same decisions as with exact values only."""
-        delta = ub - ua
-        if (at_a.m_lo + at_b.m_lo - delta) / 2.0 >= 0.0:
+        delta = travel.sections(ub) - travel.sections(ua)  # (n,) per-section motion bounds
+        if np.all(at_a.m_lo + at_b.m_lo - delta >= 0.0):
             leaves.append((at_a, at_b, delta))
             return
-        m_a, m_b = at_a.exact()[1], at_b.exact()[1]
+        (d_a, m_a, near_a), (d_b, m_b, near_b) = at_a.exact(), at_b.exact()
         lower = (m_a + m_b - delta) / 2.0
-        if lower >= 0.0:
+        if np.all(lower >= 0.0):
             leaves.append((at_a, at_b, delta))
             return
-        if m_a < 0.0 or m_b < 0.0:
+        if m_a.min() < 0.0 or m_b.min() < 0.0:
             return  # already reported at the sample
         if depth == 0:
-            failed.append((at_a.exact()[0] + at_b.exact()[0] - delta) / 2.0)
-            i, t = at((ua + ub) / 2.0)
+            k = int(np.argmin(lower))
+            failed.append(float(np.min((d_a + d_b - delta) / 2.0)))
+            i, t = travel.at((ua + ub) / 2.0)
             found((i, t, 2, next(events)), Violation(
-                ViolationKind.CLEARANCE, f"cannot prove the clearance near "
-                f"{at_a.exact()[2] or at_b.exact()[2]}: lower bound {lower:.4g} m short",
-                i, t))
+                ViolationKind.CLEARANCE, f"cannot prove the clearance of section {k + 1} "
+                f"near {near_a[k] or near_b[k]}: lower bound {lower[k]:.4g} m short", i, t))
             return
         mid = (ua + ub) / 2.0
-        at_mid = sample(*at(mid))
+        at_mid = sample(*travel.at(mid))
         prove(ua, mid, at_a, at_mid, depth - 1)
         prove(mid, ub, at_mid, at_b, depth - 1)
 
+    total = travel.total
     try:
         u, prev = 0.0, sample(0, 0.0)
         while u < total:
-            # step by the margin at the last sample, at least the spacing
-            v = min(total, u + max(spacing, prev.m_step))
-            end = sample(*at(v))
+            # as far as every section's margin at the last sample lets it, at least the
+            # spacing (of the whole arm's travel)
+            v = min(total, max(u + spacing, travel.advance(u, prev.m_step)))
+            end = sample(*travel.at(v))
             prove(u, v, prev, end, options.max_bisections)
             u, prev = v, end
     except _Stop:
@@ -430,24 +447,72 @@ def _grid(path: np.ndarray, bounds: np.ndarray, spacing: float) -> list[tuple[in
 def _min_distance(samples: list[_Sample]) -> float:
     """Smallest exact distance over the samples, refining only those that can hold it."""
     best = math.inf
-    for lo, _, s in sorted((s.d_lo, n, s) for n, s in enumerate(samples)):
+    for lo, _, s in sorted((float(s.d_lo.min()), n, s) for n, s in enumerate(samples)):
         if lo > best:
             break
-        best = min(best, s.exact()[0])
+        best = min(best, float(s.exact()[0].min()))
     return best
 
 
-def _min_proven(leaves: list[tuple[_Sample, _Sample, float]]) -> float:
+def _min_proven(leaves: list[tuple[_Sample, _Sample, np.ndarray]]) -> float:
     """Smallest exact lower bound of the distance over the proven intervals (refining only
-    those that can hold it): ``(D_a + D_b - Delta) / 2``."""
+    those that can hold it): ``min_k (D_a,k + D_b,k - Delta_k) / 2`` over the sections."""
     best = math.inf
-    keyed = sorted(((a.d_lo + b.d_lo - delta) / 2.0, n) for n, (a, b, delta) in enumerate(leaves))
+    keyed = sorted((float(np.min((a.d_lo + b.d_lo - delta) / 2.0)), n)
+                   for n, (a, b, delta) in enumerate(leaves))
     for lo, n in keyed:
         if lo > best:
             break
         a, b, delta = leaves[n]
-        best = min(best, (a.exact()[0] + b.exact()[0] - delta) / 2.0)
+        best = min(best, float(np.min((a.exact()[0] + b.exact()[0] - delta) / 2.0)))
     return best
+
+
+class _Travel:
+    """Where the collision samples go: path position ``u`` [m] is how far the arm may
+    have moved so far (the segments' whole-arm bounds added up), so a step may cross
+    waypoints; :meth:`sections` gives, per section, how far its points may have moved by
+    then (its own bounds added up, piecewise linear in ``u``).
+
+    ``section_bounds``: ``(K - 1, n_sections)``
+    :func:`~planner.motion.section_displacement_bounds` of the path's segments.
+    """
+
+    def __init__(self, section_bounds: np.ndarray) -> None:
+        self.per_section = section_bounds
+        self.bounds = section_bounds[:, -1]  # the whole arm's
+        self.ends = np.concatenate([[0.0], np.cumsum(self.bounds)])  # (K,) u of waypoints
+        self.section_ends = np.concatenate([np.zeros((1, section_bounds.shape[1])),
+                                            np.cumsum(section_bounds, axis=0)])  # (K, n)
+        self.total = float(self.ends[-1])
+
+    def at(self, u: float) -> tuple[int, float]:
+        """``(segment, t)`` of path position ``u`` (``(K - 1, 0)`` at the end)."""
+        if u >= self.total:
+            return len(self.bounds), 0.0
+        i = int(np.searchsorted(self.ends, u, side="right")) - 1  # the segment holding u
+        return i, float((u - self.ends[i]) / self.bounds[i])
+
+    def sections(self, u: float) -> np.ndarray:
+        """``(n_sections,)``: how far each section's points may have moved up to ``u``."""
+        i, t = self.at(u)
+        if i == len(self.bounds):
+            return self.section_ends[-1]
+        return self.section_ends[i] + t * self.per_section[i]
+
+    def advance(self, u: float, margins: np.ndarray) -> float:
+        """The farthest position from ``u`` to which no section ``k`` moves by more than
+        ``max(margins[k], 0)`` [m]."""
+        target = self.sections(u) + np.maximum(margins, 0.0)
+        v = self.total
+        for k, goal in enumerate(target):
+            column = self.section_ends[:, k]
+            if goal >= column[-1]:
+                continue
+            j = int(np.searchsorted(column, goal, side="right")) - 1  # segment reaching it
+            v = min(v, self.ends[j] + (goal - column[j]) / self.per_section[j, k]
+                    * self.bounds[j])
+        return float(v)
 
 
 def _limits_and_statics(judge: _Judge, path: np.ndarray, grid: list[tuple[int, float]],

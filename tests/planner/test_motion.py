@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kinematics import Robot
-from planner.motion import displacement_bound
+from planner.motion import displacement_bound, section_displacement_bounds
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.04,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.012,
@@ -18,9 +18,11 @@ def robot(n: int, base_rpy=(0, 0, 0)) -> Robot:
                             "sections": [SECTION] * n})
 
 
-def body_points(rb: Robot, q: np.ndarray, m: int = 40) -> np.ndarray:
-    """Material points of the body: backbone samples and a ring of 12 surface points
-    around each, placed with the backbone frames built here from the section frames."""
+def body_points(rb: Robot, q: np.ndarray, m: int = 40, sections: int | None = None
+                ) -> np.ndarray:
+    """Material points of the body (of its first ``sections`` sections): backbone samples
+    and a ring of 12 surface points around each, placed with the backbone frames built
+    here from the section frames."""
     from kinematics import arc_transform_xy
 
     frames = rb.section_frames(q)
@@ -28,7 +30,7 @@ def body_points(rb: Robot, q: np.ndarray, m: int = 40) -> np.ndarray:
     ring = np.linspace(0, 2 * np.pi, 12, endpoint=False)
     r = SECTION["diameter"] / 2
     offsets = np.stack([r * np.cos(ring), r * np.sin(ring), np.zeros(12), np.ones(12)])
-    for k in range(rb.n_sections):
+    for k in range(rb.n_sections if sections is None else sections):
         for sg in np.linspace(0, 1, m):
             T = frames[k] @ arc_transform_xy(sg * q[k, 0], q[k, 1], q[k, 2])
             pts.append(T[:3, 3])
@@ -87,3 +89,28 @@ def test_batched_bound_is_the_bound_of_each_pair() -> None:
     # one configuration against many broadcasts
     np.testing.assert_allclose(displacement_bound(rb, qa, qb[0]),
                                [displacement_bound(rb, a, qb[0]) for a in qa], rtol=1e-14)
+
+
+def test_each_section_bound_covers_the_motion_of_the_sections_up_to_it() -> None:
+    rng = np.random.default_rng(7)
+    rb = robot(3, base_rpy=(10, 40, -20))
+    shares = []
+    for _ in range(12):
+        qa, qb = random_config(rng, 3), random_config(rng, 3)
+        bounds = section_displacement_bounds(rb, qa, qb)
+        assert bounds.shape == (3,) and np.all(np.diff(bounds) >= 0.0)
+        assert bounds[-1] == pytest.approx(displacement_bound(rb, qa, qb), rel=1e-14)
+        ts = np.linspace(0, 1, 9)
+        for k in range(3):
+            bodies = [body_points(rb, qa + t * (qb - qa), sections=k + 1) for t in ts]
+            for i in range(len(ts) - 1):
+                moved = np.linalg.norm(bodies[i + 1] - bodies[i], axis=1).max()
+                assert moved <= bounds[k] * (ts[i + 1] - ts[i]) * (1 + 1e-9)
+        shares.append(bounds[0] / bounds[-1])
+    # the base section's bound is well below the whole arm's
+    assert np.median(shares) < 0.5
+    # batched: one bound row per pair
+    qa = np.stack([random_config(rng, 3) for _ in range(4)])
+    qb = np.stack([random_config(rng, 3) for _ in range(4)])
+    each = [section_displacement_bounds(rb, a, b) for a, b in zip(qa, qb, strict=True)]
+    np.testing.assert_allclose(section_displacement_bounds(rb, qa, qb), each, rtol=1e-14)

@@ -100,6 +100,73 @@ def test_the_same_motion_past_a_distant_box_is_accepted():
     assert result.samples < sum(math.ceil(m / 0.001) for m in moves) / 10
 
 
+def _two_sections(obstacles: list[dict], first: np.ndarray, clearance: float = 0.002):
+    """Two sections: the first held at ``first`` ``(3,)``, the second bending from +x to
+    +y on top of it (what moves is the second only). ``(scene, path (2, 2, 3))``."""
+    qa, qb = np.stack([first, A[0]]), np.stack([first, B[0]])
+    robot = Robot.from_dict({"sections": [SECTION, SECTION]})
+    sc = scene_from_dict({
+        "version": 1, "robot": {"sections": [SECTION, SECTION]},
+        "start": [{"length": float(q[0]), "curvature": float(math.hypot(q[1], q[2])),
+                   "direction": float(math.degrees(math.atan2(q[2], q[1])))} for q in qa],
+        "obstacles": obstacles,
+        "goal": {"kind": "reach", "position": robot.tip_transform(qb)[:3, 3].tolist(),
+                 "tolerance": 1e-3},
+        "planner": {"clearance": clearance}})
+    return sc, np.stack([qa, qb])
+
+
+def _body_distance(robot: Robot, path: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray,
+                   steps: int = 201) -> float:
+    """Smallest distance from the arm's surface to an axis-aligned box along the straight
+    motion, on dense backbone points (each section's arc composed onto its base frame)."""
+    best = math.inf
+    for t in np.linspace(0, 1, steps):
+        q = path[0] + t * (path[1] - path[0])
+        frames = robot.section_frames(q)
+        for k in range(robot.n_sections):
+            for f in np.linspace(0, 1, 60):
+                p = (frames[k] @ arc_transform_xy(f * q[k, 0], q[k, 1], q[k, 2]))[:3, 3]
+                best = min(best, float(np.linalg.norm(p - np.clip(p, box_lo, box_hi))))
+    return best - SECTION["diameter"] / 2
+
+
+def test_a_still_section_near_an_obstacle_does_not_slow_the_check_of_the_moving_one():
+    # The first section stands straight 4 mm from a wall (on -x, up to 5 cm below the
+    # section's tip); the second sweeps from +x to +y above it, away from the wall.
+    wall = {"name": "wall", "kind": "box", "size": [0.05, 0.5, 0.3],
+            "position": [-(0.01 + 0.004 + 0.025), 0.0, 0.0]}
+    sc, path = _two_sections([wall], np.array([0.2, 0.0, 0.0]))
+    result = verify(sc, path)
+    assert result.accepted, result.message
+    # The whole arm's bound would need a sample every 2 mm of the tip's travel.
+    whole = displacement_bound(sc.robot, path[0], path[1])
+    assert result.samples < whole / 0.002 / 5
+    lo, hi = np.array([-0.064, -0.25, -0.15]), np.array([-0.014, 0.25, 0.15])
+    true = _body_distance(sc.robot, path, lo, hi)
+    assert true == pytest.approx(0.004, abs=1e-6)  # the straight first section, all along
+    assert 0.9 * 0.002 <= result.proven_clearance <= true + 1e-9
+
+
+def test_a_moving_section_that_clips_a_corner_is_caught_while_the_one_below_stands_still():
+    # The corner of a box 2 mm inside the tip's path halfway through the second section's
+    # sweep: the first section does not move (its bound is 0), the second's is what counts.
+    sc0, path = _two_sections([], np.array([0.2, 0.0, 0.0]))
+    mid_tip = sc0.robot.tip_transform(0.5 * (path[0] + path[1]))[:3, 3]
+    corner = mid_tip - 0.002
+    box = {"name": "corner", "kind": "box", "size": [0.1] * 3,
+           "position": (corner + 0.05).tolist()}
+    sc, path = _two_sections([box], np.array([0.2, 0.0, 0.0]))
+    world = CollisionWorld.from_shapes(sc.obstacles)
+    assert not world.in_collision(sc.robot, path[0]) and not world.in_collision(sc.robot,
+                                                                               path[1])
+    assert _body_distance(sc.robot, path, corner, corner + 0.1) < 0.0
+    result = verify(sc, path)
+    hits = [v for v in result.violations if v.kind is ViolationKind.COLLISION]
+    assert hits and all(v.waypoint == 0 and 0.0 < v.t < 1.0 for v in hits)
+    assert "corner" in hits[0].detail
+
+
 def test_a_check_cut_at_its_deadline_rejects_the_path():
     far = corner_box()
     far["position"] = [0.5, 0.5, 0.5]
