@@ -94,12 +94,19 @@ def _arc_points(s: np.ndarray, kx: float, ky: float) -> np.ndarray:
     return np.stack([s * b * u, s * b * v, s * a], axis=-1)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(K, 3)`` arrays (``np.cross`` without its overhead)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
 def _frame_along(u: np.ndarray) -> np.ndarray:
     """``(K, 3, 3)`` rotations whose z axis is the unit vector ``u`` ``(K, 3)``."""
     helper = np.where(np.abs(u[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    x = np.cross(helper, u)
+    x = _cross(helper, u)
     x /= np.linalg.norm(x, axis=1, keepdims=True)
-    y = np.cross(u, x)
+    y = _cross(u, x)
     return np.stack([x, y, u], axis=-1)
 
 
@@ -235,21 +242,25 @@ def arm_capsules(robot: Robot, q: np.ndarray, tolerance: float = DEFAULT_TOLERAN
     if q.ndim != 2:
         raise ValueError(f"one configuration of shape (n_sections, 3) expected, got {q.shape}")
     frames = robot.section_frames(q)
-    starts, ends, radii, sections, sags, chords = [], [], [], [], [], []
-    for k, sec in enumerate(robot.sections):
-        s, kx, ky = q[k]
-        kappa = math.hypot(kx, ky)
-        n = chords_for_tolerance(s, kappa, tolerance, max_chords)
-        sig = float(sagitta(kappa, s / n))
-        T = frames[k]
-        pts = _arc_points(np.linspace(0.0, 1.0, n + 1) * s, kx, ky) @ T[:3, :3].T + T[:3, 3]
-        starts.append(pts[:-1])
-        ends.append(pts[1:])
-        radii.append(np.full(n, sec.diameter / 2.0 + sig))
-        sections.append(np.full(n, k, dtype=np.int64))
-        sags.append(sig)
-        chords.append(n)
-    arrays = [np.concatenate(a) for a in (starts, ends, radii, sections)] + [np.array(sags)]
+    kappa = np.hypot(q[:, 1], q[:, 2])
+    chords = tuple(chords_for_tolerance(float(s), float(k), tolerance, max_chords)
+                   for s, k in zip(q[:, 0], kappa, strict=True))
+    counts = np.array(chords)
+    sags = sagitta(kappa, q[:, 0] / counts)
+    # Every section's chord points at once: arc lengths 0, s/n, ..., s (n + 1 per section).
+    section = np.repeat(np.arange(len(chords)), counts + 1)
+    first = np.concatenate([[0], np.cumsum(counts + 1)[:-1]])
+    fraction = (np.arange(section.size) - first[section]) / counts[section]
+    local = _arc_points(fraction * q[section, 0], q[section, 1], q[section, 2])
+    T = np.stack([frames[k] for k in range(len(chords))])  # (n, 4, 4) section bases
+    pts = np.einsum("pij,pj->pi", T[section, :3, :3], local) + T[section, :3, 3]
+    last = np.cumsum(counts + 1) - 1  # each section's final point starts no chord
+    is_start = np.ones(section.size, bool)
+    is_start[last] = False
+    diameters = np.array([sec.diameter for sec in robot.sections])
+    caps_section = section[is_start]
+    arrays = [pts[is_start], pts[np.roll(is_start, 1)], diameters[caps_section] / 2.0
+              + sags[caps_section], caps_section.astype(np.int64), np.asarray(sags, float)]
     for a in arrays:
         a.flags.writeable = False
-    return ArmCapsules(*arrays, chords=tuple(chords), tolerance=float(tolerance))
+    return ArmCapsules(*arrays, chords=chords, tolerance=float(tolerance))

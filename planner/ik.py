@@ -360,8 +360,8 @@ def _starts(scene: Scene, rng: np.random.Generator, statics: Statics | None
 
 # ---- solving ----
 def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator, *,
-             starts: int = 8, max_solutions: int = 1, deadline: float = math.inf
-             ) -> IKResult:
+             starts: int = 8, max_solutions: int = 1, deadline: float = math.inf,
+             worlds: Worlds | None = None) -> IKResult:
     """Goal configurations of ``scene`` (see the module docstring).
 
     Args:
@@ -371,6 +371,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         starts: at most this many starts (each one or two IPOPT solves).
         max_solutions: stop after this many verified goal configurations.
         deadline: ``time.perf_counter()`` value [s] after which no new solve starts.
+        worlds: :meth:`Worlds.of` this scene, to judge the candidates in (built when None).
     """
     t0 = time.perf_counter()
     if out_of_reach(scene):
@@ -384,7 +385,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     timed_out = False
 
     fast = "gauss_newton" in built.extra
-    worlds = Worlds.of(scene)  # for every candidate's check
+    worlds = worlds or Worlds.of(scene)  # for every candidate's check
 
     def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool
                  ) -> tuple[np.ndarray, np.ndarray, bool, float]:

@@ -312,7 +312,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     if not out_of_reach(scene):
         build(lambda: workspace.ik(scene))
     t0 = time.perf_counter()
-    ik = solve_ik(scene, workspace, rng, deadline=clock.deadline)
+    ik = solve_ik(scene, workspace, rng, deadline=clock.deadline, worlds=worlds())
     timings["ik"] = time.perf_counter() - t0
     timings["ik_iterations"] = float(ik.iterations)
     if not ik.found:

@@ -42,28 +42,41 @@ def signed_distance(shape: Shape, points: np.ndarray) -> np.ndarray:
     raise TypeError(f"no signed distance for {type(shape).__name__}")
 
 
-@signed_distance.register
-def _(shape: Box, points: np.ndarray) -> np.ndarray:
-    return _box_sdf(to_local(shape, points), 0.5 * np.asarray(shape.size, float))
+@singledispatch
+def _local_sdf(shape: Shape, p: np.ndarray) -> np.ndarray:
+    """Signed distance [m] of points ``p`` ``(N, 3)`` given in the frame of the primitive
+    ``shape``, ``(N,)``."""
+    raise TypeError(f"no local signed distance for {type(shape).__name__}")
 
 
-@signed_distance.register
-def _(shape: Sphere, points: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(to_local(shape, points), axis=-1) - shape.radius
+@_local_sdf.register
+def _(shape: Box, p: np.ndarray) -> np.ndarray:
+    return _box_sdf(p, 0.5 * np.asarray(shape.size, float))
 
 
-@signed_distance.register
-def _(shape: Cylinder, points: np.ndarray) -> np.ndarray:
-    p = to_local(shape, points)
+@_local_sdf.register
+def _(shape: Sphere, p: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(p, axis=-1) - shape.radius
+
+
+@_local_sdf.register
+def _(shape: Cylinder, p: np.ndarray) -> np.ndarray:
     rz = np.stack([np.hypot(p[:, 0], p[:, 1]), p[:, 2]], axis=-1)
     return _box_sdf(rz, np.array([shape.radius, 0.5 * shape.length]))
 
 
-@signed_distance.register
-def _(shape: Capsule, points: np.ndarray) -> np.ndarray:
-    p = to_local(shape, points)
+@_local_sdf.register
+def _(shape: Capsule, p: np.ndarray) -> np.ndarray:
     z = np.clip(p[:, 2], -0.5 * shape.length, 0.5 * shape.length)
     return np.linalg.norm(p - np.stack([0.0 * z, 0.0 * z, z], axis=-1), axis=-1) - shape.radius
+
+
+@signed_distance.register(Box)
+@signed_distance.register(Sphere)
+@signed_distance.register(Cylinder)
+@signed_distance.register(Capsule)
+def _(shape: Shape, points: np.ndarray) -> np.ndarray:
+    return _local_sdf(shape, to_local(shape, points))
 
 
 @signed_distance.register
@@ -233,8 +246,10 @@ def segment_distance(shape: Shape, starts: np.ndarray,
         ``(distance (K,), t (K,))``: [m] and the segment fraction of the nearest point.
     """
     a, b = np.asarray(starts, float).reshape(-1, 3), np.asarray(ends, float).reshape(-1, 3)
-    if not isinstance(shape, Mesh):
-        t, d = golden_min(lambda t: signed_distance(shape, a + t[:, None] * (b - a)),
+    if not isinstance(shape, Mesh):  # in the shape's frame: one transform, not one per step
+        sdf = _local_sdf.dispatch(type(shape))
+        a_loc, b_loc = to_local(shape, a), to_local(shape, b)
+        t, d = golden_min(lambda t: sdf(shape, a_loc + t[:, None] * (b_loc - a_loc)),
                           a.shape[0])
         return d, t
     tri = shape.vertices[shape.faces]

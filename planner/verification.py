@@ -161,11 +161,15 @@ class Worlds:
     goals) the wrapped object apart. Callers that judge many paths of one scene build them
     once (:meth:`of`) and pass them in: the check of one goal configuration, interleaved in
     one run, took 3.7 vs 4.6 ms with and without on cluttered-reach and 2.4 vs 4.6 ms on
-    reach-through-gap (its mesh's BVH). Holds FCL state: one per process, not pickled."""
+    reach-through-gap (its mesh's BVH). They also keep the arm's FCL objects between calls
+    (:class:`planner.collision.ArmObjects`, one set per capsule count). Holds FCL state: one
+    per process, not pickled."""
 
     scene: Scene
     main: CollisionWorld
     wrapped: CollisionWorld | None
+    #: The arm's reusable FCL objects per (query, section), filled by :func:`verify`.
+    arms: dict[tuple[str, int], ArmObjects] = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, scene: Scene) -> Worlds:
@@ -194,11 +198,11 @@ class _Judge:
         goal = self.scene.goal
         worlds = self.worlds or Worlds.of(self.scene)
         self.main, self.wrapped = worlds.main, worlds.wrapped
+        self._arms = worlds.arms
         self.wrap_sections = (tuple(k - 1 for k in goal.sections)
                               if isinstance(goal, WrapGoal) else ())
         self.others = tuple(k for k in range(self.scene.robot.n_sections)
                             if k not in self.wrap_sections)
-        self._arms: dict[tuple[str, int], ArmObjects] = {}
         robot = self.scene.robot
         self.statics = None
         if all(sec.stiffness is not None for sec in robot.sections):
@@ -211,7 +215,7 @@ class _Judge:
 
     def parts(self, caps: ArmCapsules) -> list[_Part]:
         """The clearance queries of one sample, one per section, in the order
-        :func:`_exact_margins` combines them: the main world, then (wrap goals) the wrapped
+        :class:`_Sample` combines them: the main world, then (wrap goals) the wrapped
         object against the other sections and against the wrapping sections (which may
         touch, not penetrate)."""
         req = self.required
@@ -241,23 +245,6 @@ class _Part:
     offset: float
 
 
-def _exact_margins(parts: list[_Part], n: int
-                   ) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Per section, ``(distances, margins, nearest)`` ``(n,)`` from the refined clearances
-    of ``parts`` (first part first, a later part of a section wins only when strictly
-    smaller); ``inf`` and ``""`` for a section nothing measures."""
-    distance, margin = np.full(n, math.inf), np.full(n, math.inf)
-    nearest = [""] * n
-    for part in parts:
-        c, k = part.clearance.exact(), part.section
-        if part.counts:
-            distance[k] = min(distance[k], c.distance)
-        m = c.distance - part.offset
-        if m < margin[k]:
-            margin[k], nearest[k] = m, c.obstacle or ""
-    return distance, margin, nearest
-
-
 class _Stop(Exception):
     """Raised inside :func:`verify` at the first violation when asked to stop there."""
 
@@ -266,34 +253,59 @@ class _Sample:
     """One checked configuration: per-section collision margins, lazily refined.
 
     ``d_lo`` / ``m_lo`` ``(n_sections,)`` bound each section's exact distance and margin
-    from below (from each part's :attr:`LazyClearance.lower`); :meth:`exact` refines them
-    and makes them exact. ``m_step`` keeps the margins' first lower bounds: the next
-    sample's step is taken from them (so the samples do not depend on which distances were
-    refined).
+    from below (from each part's :attr:`LazyClearance.lower`); :meth:`refine` makes a
+    section's exact (it refines only that section's parts). ``m_step`` keeps the margins'
+    first lower bounds: the next sample's step is taken from them (so the samples do not
+    depend on which distances were refined).
     """
 
-    __slots__ = ("_exact", "d_lo", "i", "m_lo", "m_step", "parts", "q", "seq", "t")
+    __slots__ = ("by_section", "d_lo", "i", "m_lo", "m_step", "nearest", "q", "refined",
+                 "seq", "t")
 
     def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part],
                  n: int) -> None:
-        self.seq, self.i, self.t, self.q, self.parts = seq, i, t, q, parts
-        self._exact: tuple[np.ndarray, np.ndarray, list[str]] | None = None
-        self.d_lo, self.m_lo = np.full(n, math.inf), np.full(n, math.inf)
+        self.seq, self.i, self.t, self.q = seq, i, t, q
+        self.by_section: list[list[_Part]] = [[] for _ in range(n)]
         for p in parts:
-            k, low = p.section, p.clearance.lower
-            if p.counts:
-                self.d_lo[k] = min(self.d_lo[k], low)
-            self.m_lo[k] = min(self.m_lo[k], low - p.offset)
+            self.by_section[p.section].append(p)
+        self.d_lo, self.m_lo = np.full(n, math.inf), np.full(n, math.inf)
+        self.nearest = [""] * n
+        self.refined = np.zeros(n, bool)
+        for k, group in enumerate(self.by_section):
+            self._combine(k, [p.clearance.lower for p in group])
+            if all(p.clearance.resolved for p in group):
+                self.refine(k)
         self.m_step = self.m_lo.copy()
-        if all(p.clearance.resolved for p in parts):
-            self.exact()
 
-    def exact(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        """Per section ``(distances, margins, nearest obstacle)``, refined."""
-        if self._exact is None:
-            self._exact = _exact_margins(self.parts, self.d_lo.shape[0])
-            self.d_lo, self.m_lo = self._exact[0], self._exact[1]  # the bounds become exact
-        return self._exact
+    def _combine(self, k: int, distances: list[float]) -> None:
+        """Section ``k``'s distance and margin from its parts' ``distances`` (the first
+        part's obstacle named unless a later one's margin is strictly smaller)."""
+        d = m = math.inf
+        for part, value in zip(self.by_section[k], distances, strict=True):
+            if part.counts:
+                d = min(d, value)
+            m = min(m, value - part.offset)
+        self.d_lo[k], self.m_lo[k] = d, m
+
+    def refine(self, k: int) -> None:
+        """Make section ``k``'s distance and margin exact (once)."""
+        if self.refined[k]:
+            return
+        exact = [p.clearance.exact() for p in self.by_section[k]]
+        self._combine(k, [c.distance for c in exact])
+        margin = math.inf
+        for part, c in zip(self.by_section[k], exact, strict=True):
+            if c.distance - part.offset < margin:
+                margin, self.nearest[k] = c.distance - part.offset, c.obstacle or ""
+        self.refined[k] = True
+
+    def exact(self, sections: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Per section ``(distances, margins, nearest obstacle)``, the ``sections`` (indices
+        or a mask; default all) refined, the others still lower bounds."""
+        for k in np.arange(self.d_lo.shape[0])[slice(None) if sections is None else sections]:
+            self.refine(int(k))
+        return self.d_lo, self.m_lo, self.nearest
 
     def summary(self) -> tuple[float, float, str]:
         """``(distance, margin, nearest)`` of the whole arm, refined: the smallest over
@@ -392,18 +404,20 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         Decided first on the lower bounds of the margins (proven then for the exact ones
         too), else on the exact margins: the same decisions as with exact values only."""
         delta = travel.sections(ub) - travel.sections(ua)  # (n,) per-section motion bounds
-        if np.all(at_a.m_lo + at_b.m_lo - delta >= 0.0):
+        unsettled = at_a.m_lo + at_b.m_lo - delta < 0.0
+        if not unsettled.any():
             leaves.append((at_a, at_b, delta))
             return
-        (d_a, m_a, near_a), (d_b, m_b, near_b) = at_a.exact(), at_b.exact()
+        (_, m_a, near_a), (_, m_b, near_b) = at_a.exact(unsettled), at_b.exact(unsettled)
         lower = (m_a + m_b - delta) / 2.0
         if np.all(lower >= 0.0):
             leaves.append((at_a, at_b, delta))
             return
         if m_a.min() < 0.0 or m_b.min() < 0.0:
-            return  # already reported at the sample
+            return  # already reported at the sample (which refined it)
         if depth == 0:
             k = int(np.argmin(lower))
+            (d_a, _, _), (d_b, _, _) = at_a.exact(), at_b.exact()
             failed.append(float(np.min((d_a + d_b - delta) / 2.0)))
             i, t = travel.at((ua + ub) / 2.0)
             found((i, t, 2, next(events)), Violation(
@@ -445,26 +459,32 @@ def _grid(path: np.ndarray, bounds: np.ndarray, spacing: float) -> list[tuple[in
 
 
 def _min_distance(samples: list[_Sample]) -> float:
-    """Smallest exact distance over the samples, refining only those that can hold it."""
+    """Smallest exact distance over the samples' sections, refining only those that can
+    hold it."""
     best = math.inf
-    for lo, _, s in sorted((float(s.d_lo.min()), n, s) for n, s in enumerate(samples)):
+    keyed = sorted((float(lo), n, k) for n, s in enumerate(samples)
+                   for k, lo in enumerate(s.d_lo))
+    for lo, n, k in keyed:
         if lo > best:
             break
-        best = min(best, float(s.exact()[0].min()))
+        samples[n].refine(k)
+        best = min(best, float(samples[n].d_lo[k]))
     return best
 
 
 def _min_proven(leaves: list[tuple[_Sample, _Sample, np.ndarray]]) -> float:
-    """Smallest exact lower bound of the distance over the proven intervals (refining only
-    those that can hold it): ``min_k (D_a,k + D_b,k - Delta_k) / 2`` over the sections."""
+    """Smallest exact lower bound of the distance over the proven intervals and sections
+    (refining only those that can hold it): ``(D_a,k + D_b,k - Delta_k) / 2``."""
     best = math.inf
-    keyed = sorted((float(np.min((a.d_lo + b.d_lo - delta) / 2.0)), n)
-                   for n, (a, b, delta) in enumerate(leaves))
-    for lo, n in keyed:
+    keyed = sorted((float(lo), n, k) for n, (a, b, delta) in enumerate(leaves)
+                   for k, lo in enumerate((a.d_lo + b.d_lo - delta) / 2.0))
+    for lo, n, k in keyed:
         if lo > best:
             break
         a, b, delta = leaves[n]
-        best = min(best, float(np.min((a.exact()[0] + b.exact()[0] - delta) / 2.0)))
+        a.refine(k)
+        b.refine(k)
+        best = min(best, float((a.d_lo[k] + b.d_lo[k] - delta[k]) / 2.0))
     return best
 
 
