@@ -303,7 +303,7 @@ def refine_window(d: float) -> float:
     return max(1e-3, 0.01 * abs(d))
 
 
-#: Axis sample spacing [m] of the lower bound of a box or cylinder pair
+#: Axis sample spacing [m] of the lower bound of a cylinder pair
 #: (:meth:`CollisionWorld.lazy_clearance`); the bound is within half of it of the exact
 #: distance, usually far closer.
 AXIS_SAMPLE_SPACING = 2e-4
@@ -506,12 +506,12 @@ class CollisionWorld:
         whose near pairs are all exact in FCL are final at once. Otherwise the refined
         answer is computed on the first :meth:`LazyClearance.exact` (it equals
         ``capsule_clearance(caps)``) and ``lower`` bounds it from below: FCL's distances of
-        sphere and capsule pairs (exact), for each near box or cylinder pair the smallest
-        the sampled bound of :func:`_sampled_lower_bound` (rigorous: the signed distance is
-        convex and 1-Lipschitz), and for near mesh pairs
+        sphere and capsule pairs (exact), near box pairs exactly (closed form), for each near
+        cylinder pair the smallest the sampled bound of :func:`_sampled_lower_bound`
+        (rigorous: the signed distance is convex and 1-Lipschitz), and for near mesh pairs
         FCL's distance minus :func:`refine_window` (FCL's capsule-mesh error, ~1e-5 m, is far
         inside it). So ``lower`` is within ``AXIS_SAMPLE_SPACING / 2`` of the exact value
-        when no mesh is near.
+        when no mesh is near, and exact when only boxes, spheres and capsules are.
         """
         if not self.shapes or caps.n_capsules == 0:
             return LazyClearance.final(self._empty(caps))
@@ -529,7 +529,8 @@ class CollisionWorld:
     def _lower_bound(self, caps: ArmCapsules, records: list[_Pair],
                      near: list[tuple[int, int]]) -> float:
         """Lower bound on what :meth:`_refine` returns: FCL's exact pairs as they are,
-        sampled bounds for boxes and cylinders, FCL's mesh distances minus the window."""
+        boxes exactly (:func:`planner.sdf.box_segment_distance`), sampled bounds for
+        cylinders, FCL's mesh distances minus the window."""
         lows = [r[0] for r in records if isinstance(self.shapes[r[2]], _EXACT_IN_FCL)]
         best = min(r[0] for r in records)
         fcl_d = {(i, j): d for d, i, j, _, _ in records}
@@ -538,7 +539,11 @@ class CollisionWorld:
             by_shape.setdefault(j, []).append(i)
         for j, idx in by_shape.items():
             shape = self.shapes[j]
-            if isinstance(shape, Box | Cylinder):
+            if isinstance(shape, Box):  # exact, in closed form: as cheap as a bound
+                ix = np.array(idx)
+                lows.append(float((segment_distance(shape, caps.starts[ix], caps.ends[ix])[0]
+                                   - caps.radii[ix]).min()))
+            elif isinstance(shape, Cylinder):
                 ix = np.array(idx)
                 lows.append(_sampled_lower_bound(shape, caps.starts[ix], caps.ends[ix],
                                                  caps.radii[ix]))

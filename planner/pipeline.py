@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.collision import CollisionWorld
 from planner.ik import IKStatus, out_of_reach, solve_ik
 from planner.leader import leader_guess
 from planner.nlp import (
@@ -86,16 +85,19 @@ def straight_line(q_a: np.ndarray, q_b: np.ndarray, waypoints: int) -> np.ndarra
     return (1.0 - t) * np.asarray(q_a, float)[None] + t * np.asarray(q_b, float)[None]
 
 
-def check_start(scene: Scene, workspace: PlannerWorkspace) -> str | None:
-    """Why the start is invalid (limits, collision, statics), or None when it is fine."""
+def check_start(scene: Scene, workspace: PlannerWorkspace, worlds: Worlds | None = None
+                ) -> str | None:
+    """Why the start is invalid (limits, collision, statics), or None when it is fine.
+    ``worlds``: :meth:`Worlds.of` this scene, to reuse (built when None)."""
     robot, q = scene.robot, scene.start
     problems = robot.limit_violations(q)
     if problems:
         return "; ".join(problems)
-    world = CollisionWorld.from_shapes(scene.obstacles)
-    hit = world.in_collision(robot, q)
+    worlds = worlds or Worlds.of(scene)
+    hit = sorted({name for world in (worlds.main, worlds.wrapped) if world is not None
+                  for name in world.in_collision(robot, q).obstacles})
     if hit:
-        return f"the start overlaps {', '.join(hit.obstacles)}"
+        return f"the start overlaps {', '.join(hit)}"
     statics = workspace.statics(scene)
     if statics is not None:
         res = statics.min_efforts(q)
@@ -304,7 +306,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         return v
 
     # ---- start ----
-    why = check_start(scene, workspace)
+    why = check_start(scene, workspace, worlds())
     if why is not None:
         return done(PlanStatus.INVALID_START, message=f"{PlanStatus.INVALID_START.message}: "
                     f"{why}")

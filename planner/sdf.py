@@ -230,12 +230,57 @@ def _(shape: Mesh, points: np.ndarray) -> np.ndarray:
     return _to_world(shape, c)
 
 
+def box_segment_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact distance from segments to an axis-aligned box outside them, in closed form.
+
+    The squared distance from ``p(t) = a + t (b - a)`` to the box ``|x_i| <= half_i`` is
+    ``g(t) = sum_i max(|p_i(t)| - half_i, 0)^2``: convex and quadratic between the (at
+    most six) parameters where ``p_i(t) = +-half_i``. On each piece between those
+    breakpoints (and ``t = 0, 1``) its minimum is at an end or at the stationary point
+    of that piece's quadratic; the smallest of these candidates is ``min_t g``.
+
+    Args:
+        a, b: ``(K, 3)`` segment ends in the box's frame [m]. half: ``(3,)`` half sizes [m].
+
+    Returns:
+        ``(distance (K,), t (K,))``: [m] (``0`` where a segment meets the box, whose signed
+        distance inside this does not give) and the segment fraction of the nearest point.
+    """
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cuts = np.concatenate([(half - a) / d, (-half - a) / d], axis=1)  # (K, 6)
+    cuts = np.where(np.isfinite(cuts), np.clip(cuts, 0.0, 1.0), 0.0)
+    knots = np.sort(np.concatenate([np.zeros((a.shape[0], 1)), cuts,
+                                    np.ones((a.shape[0], 1))], axis=1), axis=1)  # (K, 8)
+    mid = 0.5 * (knots[:, 1:] + knots[:, :-1])  # (K, 7): one point inside each piece
+    p_mid = a[:, None, :] + mid[..., None] * d[:, None, :]
+    # On a piece, axis i contributes (s (a_i + t d_i) - half_i)^2 where |p_i| > half_i
+    # (s = its sign there) and nothing otherwise.
+    sign = np.sign(p_mid)
+    active = np.abs(p_mid) > half
+    c0 = np.where(active, sign * a[:, None, :] - half, 0.0)  # value at t = 0 of s p_i - h_i
+    c1 = np.where(active, sign * d[:, None, :], 0.0)  # its slope
+    alpha, beta = (c1 * c1).sum(axis=-1), (c0 * c1).sum(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stationary = np.where(alpha > 0.0, -beta / alpha, mid)
+    stationary = np.clip(stationary, knots[:, :-1], knots[:, 1:])
+    cand = np.concatenate([knots, stationary], axis=1)  # (K, 15)
+    p = a[:, None, :] + cand[..., None] * d[:, None, :]
+    g = (np.maximum(np.abs(p) - half, 0.0) ** 2).sum(axis=-1)
+    j = g.argmin(axis=1)
+    rows = np.arange(a.shape[0])
+    return np.sqrt(g[rows, j]), cand[rows, j]
+
+
 def segment_distance(shape: Shape, starts: np.ndarray,
                      ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Smallest signed distance from each segment to ``shape`` and where it occurs.
 
     For a primitive (convex), ``t -> signed_distance(shape, a + t (b - a))`` is convex and
-    golden-section search finds its minimum to ~1e-15 of the segment. For a mesh the
+    golden-section search finds its minimum to ~1e-15 of the segment; a box's minimum
+    outside it is found in closed form (:func:`box_segment_distance`), golden-section
+    search only for segments that enter it. For a mesh the
     distance to each triangle is convex along the segment; the minimum over the triangles
     is the exact unsigned distance, valid for segments that neither cross nor lie inside it.
 
@@ -249,8 +294,17 @@ def segment_distance(shape: Shape, starts: np.ndarray,
     if not isinstance(shape, Mesh):  # in the shape's frame: one transform, not one per step
         sdf = _local_sdf.dispatch(type(shape))
         a_loc, b_loc = to_local(shape, a), to_local(shape, b)
-        t, d = golden_min(lambda t: sdf(shape, a_loc + t[:, None] * (b_loc - a_loc)),
-                          a.shape[0])
+        if isinstance(shape, Box):  # closed form outside; search where a segment enters
+            d, t = box_segment_distance(a_loc, b_loc, 0.5 * np.asarray(shape.size, float))
+            inside = np.flatnonzero(d <= 0.0)
+            if inside.size == 0:
+                return d, t
+            a_loc, b_loc = a_loc[inside], b_loc[inside]
+        t_in, d_in = golden_min(lambda t: sdf(shape, a_loc + t[:, None] * (b_loc - a_loc)),
+                                a_loc.shape[0])
+        if not isinstance(shape, Box):
+            return d_in, t_in
+        d[inside], t[inside] = d_in, t_in
         return d, t
     tri = shape.vertices[shape.faces]
     lo_t, hi_t = tri.min(axis=1), tri.max(axis=1)

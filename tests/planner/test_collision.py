@@ -479,6 +479,34 @@ def test_segment_distance_against_sphere_closed_form():
     np.testing.assert_allclose(d, expect, atol=1e-12)
 
 
+def test_segment_distance_to_a_box_against_dense_samples_of_the_segment():
+    # Outside: the closed form; entering the box: the search on the signed distance.
+    # Reference: the point-box distance (clip to the box in its frame) at 20001 points of
+    # each segment, whose minimum is within |b - a| / 20000 / 2 above the true one.
+    rng = np.random.default_rng(21)
+    T = rigid(rng)
+    size = np.array([0.2, 0.1, 0.4])
+    box = Box("b", tuple(size), pose_tuple(T))
+    a = rng.uniform(-0.4, 0.4, (60, 3))
+    b = a + rng.normal(0.0, 0.15, (60, 3))
+    b[:3] = a[:3]  # points
+    b[3:6, 1:] = a[3:6, 1:]  # parallel to an edge
+    d, t = segment_distance(box, apply(T, a), apply(T, b))
+    ts = np.linspace(0.0, 1.0, 20001)
+    for i in range(60):
+        p = a[i] + ts[:, None] * (b[i] - a[i])
+        outside = np.linalg.norm(p - np.clip(p, -size / 2, size / 2), axis=1)
+        inside = np.minimum((np.abs(p) - size / 2).max(axis=1), 0.0)
+        ref = (outside + inside).min()
+        slack = np.linalg.norm(b[i] - a[i]) / 20000 / 2 + 1e-12
+        assert ref - slack <= d[i] <= ref + 1e-12, i
+        q = a[i] + t[i] * (b[i] - a[i])  # the reported nearest point has that distance
+        got = np.linalg.norm(q - np.clip(q, -size / 2, size / 2)) + min(
+            (np.abs(q) - size / 2).max(), 0.0)
+        assert got == pytest.approx(d[i], abs=1e-9)
+    assert (d > 0).any() and (d < 0).any()
+
+
 # ---- arm capsules: sagitta and covering bound ----
 
 def test_sagitta_is_the_chord_to_arc_gap():
