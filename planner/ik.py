@@ -78,7 +78,9 @@ class IKResult:
     """``solutions``: goal configurations ``(n_sections, 3)`` [m, 1/m], best (lowest cost)
     first; ``margin_scales``: the sample-margin scale each was found with (the trajectory
     NLP needs no more margin than that, or its goal is out of its reach);
-    ``iterations`` and ``seconds`` summed over all starts; ``solves`` IPOPT runs."""
+    ``iterations`` and ``seconds`` summed over all starts; ``solves`` IPOPT runs;
+    ``closest``: when none was found, why the judge rejected the best (lowest cost)
+    candidate the solves converged to (None when no solve converged)."""
 
     status: IKStatus
     solutions: tuple[np.ndarray, ...] = ()
@@ -88,6 +90,7 @@ class IKResult:
     solves: int = 0
     seconds: float = 0.0
     returns: tuple[str, ...] = field(default=(), repr=False)
+    closest: str | None = None
 
     @property
     def found(self) -> bool:
@@ -107,12 +110,15 @@ def out_of_reach(scene: Scene) -> bool:
     return distance > longest
 
 
-def accepts_goal(scene: Scene, q: np.ndarray, statics: Statics | None = None,
-                 worlds: Worlds | None = None) -> bool:
-    """Does :func:`verify` accept ``q`` as a one-waypoint path (start aside)? ``statics``,
-    ``worlds``: the scene's, to reuse (see :func:`verify`)."""
+def goal_problems(scene: Scene, q: np.ndarray, statics: Statics | None = None,
+                  worlds: Worlds | None = None) -> str | None:
+    """Why :func:`verify` rejects ``q`` as a one-waypoint path (the start aside), or None
+    when it accepts it. ``statics``, ``worlds``: the scene's, to reuse (see
+    :func:`verify`)."""
     v = verify(scene, np.asarray(q)[None], statics=statics, worlds=worlds)
-    return all(x.kind is ViolationKind.START for x in v.violations)
+    problems = [f"{x.kind.name.lower()}: {x.detail}" for x in v.violations
+                if x.kind is not ViolationKind.START]
+    return "; ".join(problems) or None
 
 
 # ---- starts ----
@@ -381,6 +387,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     ctx = built.extra["ctx"]
     n = scene.robot.n_sections
     found: list[tuple[float, np.ndarray, float]] = []
+    rejected: list[tuple[float, str]] = []  # (cost, why) of the judged candidates
     iterations, solves, returns = 0, 0, []
     timed_out = False
 
@@ -414,10 +421,13 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
-        if accepts_goal(scene, q, statics, worlds):
+        problems = goal_problems(scene, q, statics, worlds)
+        if problems is None:
             found.append((cost, q, mu))
             logger.debug("IK start %s: accepted", label)
             return True
+        logger.debug("IK start %s: rejected (%s)", label, problems)
+        rejected.append((cost, problems))
         return False
 
     lo = np.tile([0.0, -0.99, -0.99], (n, 1))
@@ -463,6 +473,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         status = IKStatus.FOUND
     else:
         status = IKStatus.TIME_LIMIT if timed_out else IKStatus.ALL_STARTS_FAILED
+    closest = None if found or not rejected else min(rejected, key=lambda r: r[0])[1]
     return IKResult(status, tuple(q for _, q, _ in found), tuple(c for c, _, _ in found),
                     tuple(mu for _, _, mu in found), iterations, solves, seconds,
-                    tuple(returns))
+                    tuple(returns), closest)

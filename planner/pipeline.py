@@ -323,7 +323,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         status = {IKStatus.TIME_LIMIT: PlanStatus.TIME_LIMIT,
                   IKStatus.OUT_OF_REACH: PlanStatus.UNREACHABLE_GOAL}.get(
                       ik.status, PlanStatus.SOLVER_FAILED)
-        return done(status, message=f"{status.message}: {ik.status.value}")
+        closest = f"; the closest candidate was rejected: {ik.closest}" if ik.closest else ""
+        return done(status, message=f"{status.message}: {ik.status.value}{closest}")
     q_goal, margin_scale = ik.solutions[0], ik.margin_scales[0]
     # ---- straight line ----
     guess = straight_line(scene.start, q_goal, K)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -181,6 +182,11 @@ def test_goal_within_reach_distance_but_not_found_is_a_solver_failure() -> None:
     assert result.status is PlanStatus.SOLVER_FAILED
     assert "no start led to a goal configuration" in result.message
     assert not result.success and result.path.shape == (0, 1, 3)
+    # ... and it says how near the best candidate came: at least 9.8 - 5 cm off
+    found = re.search(r"closest candidate was rejected: goal: tip ([0-9.e-]+) m from the goal",
+                      result.message)
+    assert found, result.message
+    assert float(found.group(1)) >= 0.098 - 0.05
 
 
 def test_keep_best_returns_the_shortest_verified_candidate() -> None:
