@@ -1,6 +1,8 @@
 """Planner benchmark: IK latency, full-plan latency (median, p98), iterations and success
 per example scene, with and without OMPL seeds. Run: ``python benchmarks/plan_bench.py
-[--runs N] [scene ...]``; prints a table (one shared workspace: solvers built once)."""
+[--runs N] [--compile] [scene ...]``; prints a table (one shared workspace: solvers built
+once; ``--compile``: the trajectory NLP's derivative blocks compiled, see
+:mod:`planner.compiled`)."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.ik import solve_ik
-from planner.nlp import PlannerWorkspace
+from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.pipeline import plan
 from planner.scene import load_scene
 
@@ -53,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("scenes", nargs="*", default=list(SCENES))
     parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--compile", action="store_true",
+                        help="compile the trajectory NLP's derivative blocks (cached)")
     parser.add_argument("--folder", default=str(Path(__file__).resolve().parent.parent
                                                 / "scenes"))
     args = parser.parse_args(argv)
@@ -60,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     out = sys.stdout
     out.write(f"{'scene':20s} {'ompl':5s} {'IK med':>8s} {'IK p98':>8s} {'IK ok':>6s} "
               f"{'plan med':>9s} {'plan p98':>9s} {'ok':>5s} {'iters':>6s}  outcomes\n")
-    ws = PlannerWorkspace()
+    ws = PlannerWorkspace(SolverOptions(compile_derivatives=args.compile))
     for name in args.scenes:
         for use_ompl in (False, True):
             try:

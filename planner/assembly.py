@@ -169,6 +169,27 @@ class TrajectoryLayout:
 
 
 @dataclass(frozen=True)
+class DerivativeBlocks:
+    """The per-configuration derivative blocks (:func:`block_jacobian`,
+    :func:`block_hessian`) of the inner configurations' rows and of the final one's, in
+    this order; built once per NLP and mapped over the configurations (and compiled when
+    asked, :mod:`planner.compiled`: same inputs, outputs and values)."""
+
+    jac_inner: ca.Function
+    jac_last: ca.Function
+    hess_inner: ca.Function
+    hess_last: ca.Function
+
+    @classmethod
+    def of(cls, inner: ca.Function, last: ca.Function) -> DerivativeBlocks:
+        return cls(block_jacobian(inner), block_jacobian(last), block_hessian(inner),
+                   block_hessian(last))
+
+    def functions(self) -> tuple[ca.Function, ...]:
+        return (self.jac_inner, self.jac_last, self.hess_inner, self.hess_last)
+
+
+@dataclass(frozen=True)
 class TrajectoryParts:
     """The Functions and symbols the trajectory NLP's derivatives are assembled from.
 
@@ -181,7 +202,8 @@ class TrajectoryParts:
     configuration. ``jac_data``, ``hess_data`` (both or neither): ``v -> (d_1, ..,
     d_k)``, inputs of ``inner`` and ``last`` after ``params`` that depend on the
     configuration (such as local models of costly terms, differentiated in place of
-    them), evaluated at every configuration for the Jacobian / the Hessian."""
+    them), evaluated at every configuration for the Jacobian / the Hessian. ``blocks``:
+    the derivative blocks of ``inner`` and ``last`` (built from them when None)."""
 
     layout: TrajectoryLayout
     inner: ca.Function
@@ -194,6 +216,11 @@ class TrajectoryParts:
     params: list[Any]
     jac_data: ca.Function | None = None
     hess_data: ca.Function | None = None
+    blocks: DerivativeBlocks | None = None
+
+    @property
+    def derivative_blocks(self) -> DerivativeBlocks:
+        return self.blocks or DerivativeBlocks.of(self.inner, self.last)
 
     def _data(self, fn: ca.Function | None) -> tuple[list[Any], list[Any]]:
         """``fn`` at the inner configurations (one column each) and at the last one."""
@@ -219,7 +246,8 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
     L = parts.layout
     K, m, count = L.K, 3 * L.n, L.n_inner_configs
     acc = Scatter(L.n_rows, L.n_vars)
-    jac_in = block_jacobian(parts.inner)
+    blocks = parts.derivative_blocks
+    jac_in = blocks.jac_inner
     block = jac_in.sparsity_out(0)
 
     def place_inner(c: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
@@ -233,7 +261,7 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
     data_in, data_last = parts._data(parts.jac_data)
     acc.add_blocks(jac_in.map(count)(parts._inner_args(), *parts.params, *data_in), block,
                    count, place_inner)
-    jac_last = block_jacobian(parts.last)
+    jac_last = blocks.jac_last
     row0, cols = count * L.inner, np.r_[L.z(K - 1), L.e_way(K - 1)]
     acc.add_blocks(jac_last(parts._last_arg(), *parts.params, *data_last),
                    jac_last.sparsity_out(0), 1,
@@ -254,7 +282,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
     L = parts.layout
     K, m, count = L.K, 3 * L.n, L.n_inner_configs
     acc = Scatter(L.n_vars, L.n_vars, upper=True)
-    hess_in = block_hessian(parts.inner)
+    blocks = parts.derivative_blocks
+    hess_in = blocks.hess_inner
 
     def place_inner(c: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
         keep = r <= col  # each symmetric pair once (reflected into the upper triangle)
@@ -277,7 +306,7 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
     data_in, data_last = parts._data(parts.hess_data)
     acc.add_blocks(hess_in.map(count)(parts._inner_args(), *parts.params, *data_in, lam_in),
                    hess_in.sparsity_out(0), count, place_inner)
-    hess_last = block_hessian(parts.last)
+    hess_last = blocks.hess_last
     lam_last = lam_g[count * L.inner:count * L.inner + L.last]
     cols = np.r_[L.z(K - 1), L.e_way(K - 1)]
 

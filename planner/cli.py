@@ -207,6 +207,10 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--keep-best", action="store_true",
                    help="try every initial guess within the time limit and keep the verified "
                    "path whose tip travels least (default: the first verified path)")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the trajectory NLP's derivatives with the C compiler (gcc), "
+                   "cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: ~15-40 s once "
+                   "per problem structure, then faster iterations")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -296,12 +300,20 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             print(f"tentacle plan: -o {problem}", file=err)
             return EXIT_INVALID_INPUT
 
+    from planner.compiled import CompileError
+    from planner.nlp import PlannerWorkspace, SolverOptions
     from planner.pipeline import plan
 
     began = time.perf_counter()
-    with _stdout_to_stderr():
-        result = plan(scene, seed=args.seed, time_limit=args.time_limit,
-                      keep_best=args.keep_best, ompl_planner=args.ompl_planner)
+    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=args.compile))
+    try:
+        with _stdout_to_stderr():
+            result = plan(scene, seed=args.seed, time_limit=args.time_limit,
+                          keep_best=args.keep_best, ompl_planner=args.ompl_planner,
+                          workspace=workspace)
+    except CompileError as exc:
+        print(f"tentacle plan: --compile: {exc}", file=err)
+        return EXIT_INTERNAL
     seconds = result.timings.get("total", time.perf_counter() - began)
 
     if args.output is not None:

@@ -42,11 +42,13 @@ import numpy as np
 
 from kinematics import Robot, Statics
 from planner.assembly import (
+    DerivativeBlocks,
     TrajectoryLayout,
     TrajectoryParts,
     trajectory_hessian,
     trajectory_jacobian,
 )
+from planner.compiled import compile_functions
 from planner.distance_expr import (
     DEFAULT_EPS,
     N_SHAPE_PARAMS,
@@ -116,6 +118,13 @@ class SolverOptions:
     gauss_newton_ik: bool = True
     #: iterations of the Gauss-Newton SQP, at most
     gauss_newton_iter: int = 40
+    #: the assembled derivative blocks compiled with the C compiler and cached on disk
+    #: (:mod:`planner.compiled`): several times faster per iteration, ~15-40 s of compile
+    #: on the first build of a problem structure (off by default: a library does not
+    #: start compilers unasked)
+    compile_derivatives: bool = False
+    #: where compiled blocks are kept; None: :func:`planner.compiled.cache_dir`
+    cache_dir: str | None = None
 
     def ipopt(self) -> dict[str, Any]:
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -661,13 +670,17 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     if options.assembled_derivatives:
         layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0))
         modelled = ctx.has_mesh
+        inner_rows = _flat_rows(ctx, _config_function(ctx, final=False, modelled=modelled)[0])
+        last_rows = _flat_rows(ctx, _config_function(ctx, final=True, modelled=modelled)[0])
+        blocks = DerivativeBlocks.of(inner_rows, last_rows)
+        if options.compile_derivatives:
+            blocks = DerivativeBlocks(*compile_functions(blocks.functions(),
+                                                         options.cache_dir))
         parts = TrajectoryParts(
-            layout, _flat_rows(ctx, _config_function(ctx, final=False, modelled=modelled)[0]),
-            _flat_rows(ctx, _config_function(ctx, final=True, modelled=modelled)[0]),
-            segment, _constant_hessian(layout, weights), flat, E_way,
-            E_mid, [clearance, obstacle_p, goal_p, margin],
+            layout, inner_rows, last_rows, segment, _constant_hessian(layout, weights), flat,
+            E_way, E_mid, [clearance, obstacle_p, goal_p, margin],
             _mesh_data(ctx, False) if modelled else None,
-            _mesh_data(ctx, True) if modelled else None)
+            _mesh_data(ctx, True) if modelled else None, blocks)
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", g.numel())
         derivatives["jac_g"] = ca.Function("jac_g", [x, p], [g, trajectory_jacobian(parts)],
                                            ["x", "p"], ["g", "jac_g_x"])

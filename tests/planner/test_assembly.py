@@ -29,11 +29,16 @@ def _two_section_scene(with_mesh: bool) -> dict:
     return doc
 
 
-@pytest.mark.parametrize("with_mesh", [False, True])
-def test_assembled_derivatives_match_casadi(with_mesh):
+@pytest.mark.parametrize(("with_mesh", "compiled"), [(False, False), (True, False),
+                                                     (False, True)])
+def test_assembled_derivatives_match_casadi(with_mesh, compiled, tmp_path):
+    """... and so do they compiled (:mod:`planner.compiled`)."""
     scene = scene_from_dict(_two_section_scene(with_mesh), base_dir=MESHES)
     K = scene.planner.waypoints
-    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True)).trajectory(scene, K)
+    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True,
+                                          compile_derivatives=compiled,
+                                          cache_dir=str(tmp_path))).trajectory(scene, K)
+    assert len(list(tmp_path.glob("*.so"))) == (4 if compiled else 0)
     auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False)).trajectory(scene, K)
     h_mine = mine.solver.get_function("nlp_hess_l")
     h_auto = auto.solver.get_function("nlp_hess_l")

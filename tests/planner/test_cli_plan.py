@@ -57,12 +57,14 @@ class FakePlanner:
     def __init__(self, status: PlanStatus = PlanStatus.SOLVED, raises: BaseException | None = None):
         self.status, self.raises, self.calls = status, raises, []
         self.planners: list[str] = []
+        self.workspaces: list[Any] = []
 
     def __call__(self, scene: Scene, *, seed: int | None = None,
                  time_limit: float | None = None, keep_best: bool = False,
-                 ompl_planner: str = "RRTConnect") -> PlanResult:
+                 ompl_planner: str = "RRTConnect", workspace: Any = None) -> PlanResult:
         self.calls.append({"seed": seed, "time_limit": time_limit, "keep_best": keep_best})
         self.planners.append(ompl_planner)
+        self.workspaces.append(workspace)
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
         if self.raises is not None:
@@ -133,6 +135,22 @@ def test_the_ompl_planner_is_passed_on(monkeypatch, capfd, scene_file):
     code, _, err = run(capfd, "plan", str(scene_file), "--ompl-planner", "BITstar", "-q")
     assert code == 0, err
     assert fake.planners == ["BITstar"]
+
+
+def test_compile_asks_for_compiled_derivatives(monkeypatch, capfd, scene_file):
+    fake = install(monkeypatch, FakePlanner())
+    assert run(capfd, "plan", str(scene_file), "-q")[0] == 0
+    assert run(capfd, "plan", str(scene_file), "--compile", "-q")[0] == 0
+    assert [w.options.compile_derivatives for w in fake.workspaces] == [False, True]
+
+
+def test_a_missing_compiler_exits_4_with_the_reason(monkeypatch, capfd, scene_file):
+    from planner.compiled import CompileError
+
+    install(monkeypatch, FakePlanner(raises=CompileError("C compiler 'gcc' not found on PATH")))
+    code, out, err = run(capfd, "plan", str(scene_file), "--compile")
+    assert (code, out) == (cli.EXIT_INTERNAL, "")
+    assert "--compile: C compiler 'gcc' not found on PATH" in err and "Traceback" not in err
 
 
 def test_quiet_prints_no_summary(monkeypatch, capfd, scene_file):
