@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from planner.cli_args import int_at_least, seconds
 
@@ -57,6 +57,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--grace", type=seconds(positive=False), default=None, metavar="S",
                    help="seconds beyond the time limit before a run's worker is killed "
                    "(default 60)")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the trajectory NLP's derivatives with the C compiler "
+                   "(cached; see tentacle plan --compile); compile time counts as build time")
     p.add_argument("--generate-only", action="store_true",
                    help="write the problems and stop")
     p.add_argument("--report-only", action="store_true",
@@ -175,11 +178,20 @@ def _run(args: argparse.Namespace, todo: list, sink: Callable, grace: float,
     if args.backend == "ray":
         from planner.bench.ray_backend import run_ray
 
-        run_ray(todo, sink, jobs=args.jobs, grace=grace, address=args.ray_address)
+        run_ray(todo, sink, jobs=args.jobs, grace=grace, address=args.ray_address,
+                options=_options(args))
     else:
         from planner.bench.runner import run_local
 
-        run_local(todo, sink, jobs=args.jobs, grace=grace, log_dir=_logs(outdir))
+        run_local(todo, sink, jobs=args.jobs, grace=grace, log_dir=_logs(outdir),
+                  options=_options(args))
+
+
+def _options(args: argparse.Namespace) -> Any:
+    """The workers' solver options: the defaults, derivatives compiled with --compile."""
+    from planner.nlp import SolverOptions
+
+    return SolverOptions(compile_derivatives=args.compile)
 
 
 def _logs(outdir: Path) -> Path:

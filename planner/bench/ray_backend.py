@@ -42,10 +42,10 @@ class BenchActor:
     """The state of one Ray worker: a workspace (solvers kept warm) and the scene of the
     task being run."""
 
-    def __init__(self) -> None:
+    def __init__(self, options: Any = None) -> None:
         from planner.nlp import PlannerWorkspace
 
-        self.workspace = PlannerWorkspace()
+        self.workspace = PlannerWorkspace(options)
         self.scene: Any = None
         self.build = 0.0
         self.error: dict | None = None
@@ -86,12 +86,14 @@ class _Slot:
 
 def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: int = 1,
             grace: float = DEFAULT_GRACE, warm_timeout: float = DEFAULT_WARM_TIMEOUT,
-            address: str | None = None, init_kwargs: dict[str, Any] | None = None) -> None:
+            address: str | None = None, init_kwargs: dict[str, Any] | None = None,
+            options: Any = None) -> None:
     """Run ``tasks`` on ``jobs`` Ray actors; ``sink`` gets each record as it finishes.
 
     Uses the Ray session already initialised in this process if there is one; otherwise
     joins ``address`` (e.g. ``"ray://host:10001"`` or ``"auto"``) or starts a local cluster
-    (``init_kwargs`` go to ``ray.init``), and shuts it down at the end.
+    (``init_kwargs`` go to ``ray.init``), and shuts it down at the end. ``options``: the
+    actors' :class:`~planner.nlp.SolverOptions` (None: the defaults).
     """
     import ray
     from ray.exceptions import GetTimeoutError, RayActorError, RayError
@@ -107,7 +109,7 @@ def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: i
         kw.update(init_kwargs or {})
         ray.init(address=address, **kw)
     remote = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(BenchActor)
-    slots = [_Slot(remote.remote()) for _ in range(min(jobs, len(pending)))]
+    slots = [_Slot(remote.remote(options)) for _ in range(min(jobs, len(pending)))]
 
     def fail(slot: _Slot, status: BenchStatus, message: str) -> None:
         task = slot.task
@@ -119,7 +121,7 @@ def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: i
             ray.kill(slot.actor, no_restart=True)
         except RayError:
             pass
-        slot.actor, slot.task, slot.ref = remote.remote(), None, None
+        slot.actor, slot.task, slot.ref = remote.remote(options), None, None
 
     try:
         while pending or any(s.task is not None for s in slots):

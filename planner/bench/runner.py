@@ -154,15 +154,16 @@ def execute(task: Task, workspace: Any, started: Callable[[float], None] | None 
         return error_record(task, exc, time.perf_counter() - t0)
 
 
-def _worker_main(conn: Any, log_path: str | None) -> None:
+def _worker_main(conn: Any, log_path: str | None, options: Any = None) -> None:
     """Entry point of a worker process: tasks in, ``("started", s)`` and ``("done",
-    record)`` out, until it receives None."""
+    record)`` out, until it receives None. ``options``: the workspace's
+    :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
     from planner.nlp import PlannerWorkspace
 
     root = logging.getLogger()
     root.handlers[:] = [logging.FileHandler(log_path) if log_path else logging.NullHandler()]
     root.setLevel(logging.INFO if log_path else logging.WARNING)
-    workspace = PlannerWorkspace()
+    workspace = PlannerWorkspace(options)
     while True:
         try:
             msg = conn.recv()
@@ -176,9 +177,11 @@ def _worker_main(conn: Any, log_path: str | None) -> None:
 
 
 class _Worker:
-    def __init__(self, ctx: Any, log_path: str | None) -> None:
+    def __init__(self, ctx: Any, log_path: str | None, options: Any = None) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_worker_main, args=(child, log_path), daemon=False)
+        self.proc = ctx.Process(target=_worker_main, args=(child, log_path, options),
+                                daemon=False)
+        self.options = options
         self.proc.start()
         child.close()
         self.task: Task | None = None
@@ -207,16 +210,17 @@ class _Worker:
 
 def run_local(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: int = 1,
               grace: float = DEFAULT_GRACE, warm_timeout: float = DEFAULT_WARM_TIMEOUT,
-              log_dir: str | Path | None = None) -> None:
+              log_dir: str | Path | None = None, options: Any = None) -> None:
     """Run ``tasks`` on ``jobs`` long-lived worker processes; ``sink`` gets each record as
-    it finishes (in completion order). See the module docstring for timeouts."""
+    it finishes (in completion order). See the module docstring for timeouts. ``options``:
+    the workers' :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
     ctx = mp.get_context("spawn")
     pending = deque(tasks)
     if not pending:
         return
     logs = [None if log_dir is None else str(Path(log_dir) / f"worker-{i}.log")
             for i in range(jobs)]
-    workers = [_Worker(ctx, logs[i]) for i in range(min(jobs, len(pending)))]
+    workers = [_Worker(ctx, logs[i], options) for i in range(min(jobs, len(pending)))]
     try:
         while pending or any(w.task is not None for w in workers):
             for w in workers:
@@ -273,7 +277,7 @@ def _replace(workers: list[_Worker], w: _Worker, ctx: Any, logs: list[str | None
     i = workers.index(w)
     w.task = None
     w.stop(kill=kill)
-    workers[i] = _Worker(ctx, logs[i])
+    workers[i] = _Worker(ctx, logs[i], w.options)
 
 
 # ---- progress ----

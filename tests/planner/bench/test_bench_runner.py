@@ -55,6 +55,12 @@ def fake_raise(scene, *, seed, time_limit, workspace):
     raise RuntimeError("boom")
 
 
+def fake_options(scene, *, seed, time_limit, workspace):
+    """Fails, saying whether its workspace compiles derivatives."""
+    return Attempt(BenchStatus.SOLVER_FAILED,
+                   message=f"compile={workspace.options.compile_derivatives}")
+
+
 def _task(problem: str, planner: str, seed: int = 1) -> Task:
     return Task(problem, "fam", SCENE, f"test_bench_runner:{planner}", seed, 0.5)
 
@@ -74,6 +80,19 @@ def test_hangs_crashes_and_errors_are_recorded_and_the_batch_goes_on():
     assert by["p2"].status == "crash" and "exit code 3" in by["p2"].message
     assert by["p3"].status == "error" and "boom" in by["p3"].message
     assert by["p4"].status == "solved" and by["p4"].seed == 5
+
+
+def test_the_workers_solver_options_survive_a_worker_restart():
+    from planner.nlp import SolverOptions
+
+    tasks = [_task("p0", "fake_options"), _task("p1", "fake_crash"),
+             _task("p2", "fake_options")]
+    got: list[RunRecord] = []
+    run_local(tasks, got.append, jobs=1, grace=1.0,
+              options=SolverOptions(compile_derivatives=True))
+    by = {r.problem: r for r in got}
+    assert by["p1"].status == "crash"
+    assert "compile=True" in by["p0"].message and "compile=True" in by["p2"].message
 
 
 def test_results_file_ignores_a_torn_line_and_appends_after_it(tmp_path):
