@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,16 +146,6 @@ class ArmCapsules:
             x.flags.writeable = False
         return cls(*arrays, chords=tuple(int(np.sum(sec == k)) for k in range(n_sec)),
                    tolerance=DEFAULT_TOLERANCE)
-
-    def select(self, sections: Iterable[int]) -> ArmCapsules:
-        """The capsules of the given 0-based sections only (same inflation bound)."""
-        mask = np.isin(self.sections, list(sections))
-        arrays = [np.ascontiguousarray(x[mask]) for x in (self.starts, self.ends, self.radii,
-                                                          self.sections)]
-        for x in arrays:
-            x.flags.writeable = False
-        return ArmCapsules(*arrays, self.sagittas, chords=self.chords,
-                           tolerance=self.tolerance)
 
     def section(self, k: int) -> ArmCapsules:
         """The capsules of 0-based section ``k`` only (views where they are contiguous, as
