@@ -19,6 +19,10 @@
 # cuts through the ring's rim: a plan has to thread it; statics and limits hold along it).
 # Its straight start (0.25 + 0.25 m, 1 cm below rest) is inside the limits and 11 cm or
 # more from every mesh.
+# Time limit: 60 s, not the default 10 s. On a 2-core machine a plan takes ~25-35 s
+# (builds aside): the NLP from the straight line jumps the ring's rim between its samples,
+# and it is the follow-the-leader guess, solved again with half the step bound, that
+# threads the ring (33 s in all on 449c492, 18 s of it in three trajectory solves).
 version: 1
 name: mesh-obstacles
 robot:
@@ -44,3 +48,5 @@ goal:
   tolerance: 0.005
   direction: [1, 0, 0]
   direction_tolerance: 15
+planner:
+  time_limit: 60
