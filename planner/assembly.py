@@ -193,21 +193,19 @@ class DerivativeBlocks:
 class TrajectoryParts:
     """The Functions and symbols the trajectory NLP's derivatives are assembled from.
 
-    ``inner``, ``last``: ``(v, *params) -> rows`` of an inner / the final configuration,
-    ``v = (z row-major (3n,), e (nx,))``; ``segment``: ``(z_i, z_{i+1}) (6n,) -> cost`` of
-    the terms coupling neighbouring waypoints (weights included); ``constant``: ``(n_vars,
-    n_vars)`` Hessian of the cost's constant quadratic terms; ``flat``: the ``K`` flat
-    configurations (the start, a parameter, first); ``e_way``, ``e_mid``: the effort
-    variables; ``params``: the further inputs of ``inner`` and ``last`` shared by every
-    configuration. ``jac_data``, ``hess_data`` (both or neither): ``v -> (d_1, ..,
-    d_k)``, inputs of ``inner`` and ``last`` after ``params`` that depend on the
-    configuration (such as local models of costly terms, differentiated in place of
-    them), evaluated at every configuration for the Jacobian / the Hessian. ``blocks``:
-    the derivative blocks of ``inner`` and ``last`` (built from them when None)."""
+    ``blocks``: the derivative blocks of the rows ``(v, *params, *data) -> rows`` of an
+    inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
+    ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
+    included); ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
+    terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
+    ``e_way``, ``e_mid``: the effort variables; ``params``: the further inputs of the rows
+    shared by every configuration. ``jac_data``, ``hess_data`` (both or neither): ``v ->
+    (d_1, .., d_k)``, inputs of the rows after ``params`` that depend on the configuration
+    (such as local models of costly terms, differentiated in place of them), evaluated at
+    every configuration for the Jacobian / the Hessian."""
 
     layout: TrajectoryLayout
-    inner: ca.Function
-    last: ca.Function
+    blocks: DerivativeBlocks
     segment: ca.Function
     constant: np.ndarray
     flat: list[Any]
@@ -216,11 +214,6 @@ class TrajectoryParts:
     params: list[Any]
     jac_data: ca.Function | None = None
     hess_data: ca.Function | None = None
-    blocks: DerivativeBlocks | None = None
-
-    @property
-    def derivative_blocks(self) -> DerivativeBlocks:
-        return self.blocks or DerivativeBlocks.of(self.inner, self.last)
 
     def _data(self, fn: ca.Function | None) -> tuple[list[Any], list[Any]]:
         """``fn`` at the inner configurations (one column each) and at the last one."""
@@ -246,7 +239,7 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
     L = parts.layout
     K, m, count = L.K, 3 * L.n, L.n_inner_configs
     acc = Scatter(L.n_rows, L.n_vars)
-    blocks = parts.derivative_blocks
+    blocks = parts.blocks
     jac_in = blocks.jac_inner
     block = jac_in.sparsity_out(0)
 
@@ -282,7 +275,7 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
     L = parts.layout
     K, m, count = L.K, 3 * L.n, L.n_inner_configs
     acc = Scatter(L.n_vars, L.n_vars, upper=True)
-    blocks = parts.derivative_blocks
+    blocks = parts.blocks
     hess_in = blocks.hess_inner
 
     def place_inner(c: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:

@@ -52,8 +52,8 @@ def leader_targets(scene: Scene, q_goal: np.ndarray
     ``(n_sections, 3)`` at each fraction of :data:`FRACTIONS` of its arc length."""
     pts, tangents = scene.robot.backbone(np.asarray(q_goal, float), SAMPLES)
     pts, tangents = np.asarray(pts).reshape(-1, 3), np.asarray(tangents).reshape(-1, 3)
-    points = along(pts, np.asarray(FRACTIONS))
-    directions = along(pts, np.asarray(FRACTIONS), tangents)
+    both = along(pts, np.asarray(FRACTIONS), np.hstack([pts, tangents]))
+    points, directions = both[:, :3], both[:, 3:]
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     return list(zip(points, directions, strict=True))
 

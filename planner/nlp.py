@@ -177,11 +177,16 @@ def goal_signature(scene: Scene) -> tuple:
             tuple(goal.axis_direction))
 
 
+def _field_key(mesh: Mesh) -> str:
+    """What a mesh's distance field (baked into a solver) depends on: its data and pose."""
+    return mesh.digest + repr(mesh.pose)
+
+
 def problem_key(scene: Scene, waypoints: int) -> ProblemKey:
     obstacles = ordered_obstacles(scene)
     return ProblemKey(
         robot=scene.robot, kinds=tuple(kind_of(o) for o in obstacles),
-        meshes=tuple(o.digest + repr(o.pose) for o in obstacles if isinstance(o, Mesh)),
+        meshes=tuple(_field_key(o) for o in obstacles if isinstance(o, Mesh)),
         waypoints=waypoints, goal=goal_signature(scene),
         gravity=None if scene.gravity is None else tuple(float(v) for v in scene.gravity),
         payload_mass=float(scene.payload_mass),
@@ -311,7 +316,7 @@ class _Context:
             fields = {} if fields is None else fields
             for o in self.obstacles:
                 if isinstance(o, Mesh):
-                    name = o.digest + repr(o.pose)  # what the field depends on
+                    name = _field_key(o)
                     if name not in fields:
                         fields[name] = mesh_distance_function(o)
                     self.mesh_fns.append(fields[name])
@@ -669,18 +674,18 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     derivatives: dict[str, ca.Function] = {}
     if options.assembled_derivatives:
         layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0))
-        modelled = ctx.has_mesh
-        inner_rows = _flat_rows(ctx, _config_function(ctx, final=False, modelled=modelled)[0])
-        last_rows = _flat_rows(ctx, _config_function(ctx, final=True, modelled=modelled)[0])
-        blocks = DerivativeBlocks.of(inner_rows, last_rows)
+        modelled = ctx.has_mesh  # the rows' mesh fields replaced by local models
+        row_fns = ([_config_function(ctx, final=final, modelled=True)[0]
+                    for final in (False, True)] if modelled else [inner, last])
+        blocks = DerivativeBlocks.of(*(_flat_rows(ctx, fn) for fn in row_fns))
         if options.compile_derivatives:
             blocks = DerivativeBlocks(*compile_functions(blocks.functions(),
                                                          options.cache_dir))
         parts = TrajectoryParts(
-            layout, inner_rows, last_rows, segment, _constant_hessian(layout, weights), flat,
+            layout, blocks, segment, _constant_hessian(layout, weights), flat,
             E_way, E_mid, [clearance, obstacle_p, goal_p, margin],
             _mesh_data(ctx, False) if modelled else None,
-            _mesh_data(ctx, True) if modelled else None, blocks)
+            _mesh_data(ctx, True) if modelled else None)
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", g.numel())
         derivatives["jac_g"] = ca.Function("jac_g", [x, p], [g, trajectory_jacobian(parts)],
                                            ["x", "p"], ["g", "jac_g_x"])

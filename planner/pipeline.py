@@ -291,22 +291,17 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             clock.charge_build(built.build_seconds)
         return built
 
-    built_worlds: list[Worlds] = []  # the scene's FCL worlds, built on first use
-
-    def worlds() -> Worlds:
-        if not built_worlds:
-            built_worlds.append(Worlds.of(scene))
-        return built_worlds[0]
+    worlds = Worlds.of(scene)  # the scene's FCL worlds, for every check of this plan
 
     def judge(path: np.ndarray) -> Verification:
         t0 = time.perf_counter()
         v = verify(scene, path, JUDGE, statics=workspace.statics(scene),
-                   deadline=clock.deadline, worlds=worlds())
+                   deadline=clock.deadline, worlds=worlds)
         timings["verify"] += time.perf_counter() - t0
         return v
 
     # ---- start ----
-    why = check_start(scene, workspace, worlds())
+    why = check_start(scene, workspace, worlds)
     if why is not None:
         return done(PlanStatus.INVALID_START, message=f"{PlanStatus.INVALID_START.message}: "
                     f"{why}")
@@ -314,7 +309,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     if not out_of_reach(scene):
         build(lambda: workspace.ik(scene))
     t0 = time.perf_counter()
-    ik = solve_ik(scene, workspace, rng, deadline=clock.deadline, worlds=worlds())
+    ik = solve_ik(scene, workspace, rng, deadline=clock.deadline, worlds=worlds)
     timings["ik"] = time.perf_counter() - t0
     timings["ik_iterations"] = float(ik.iterations)
     if not ik.found:
@@ -403,14 +398,14 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             deficit = clearance_deficit(scene, v)
             if deficit is None:
                 break
-            through = tunnels(scene, path, v, worlds())
+            through = tunnels(scene, path, v, worlds)
             if through:
                 last = (path, v, won, its, ret, f"the path passes {through}")
                 # More clearance cannot cure a jump through an obstacle. If the guess went
                 # round it there (the same segment clear), again from the guess with half
                 # the step bound (the midpoint samples then lie closer); a guess that
                 # passes through it too is given up.
-                if tunnels(scene, np.asarray(g, float), v, worlds()):
+                if tunnels(scene, np.asarray(g, float), v, worlds):
                     logger.info("%s: the path passes through an obstacle, as its guess does",
                                 won)
                     break
