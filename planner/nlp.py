@@ -118,6 +118,11 @@ class SolverOptions:
     gauss_newton_ik: bool = True
     #: iterations of the Gauss-Newton SQP, at most
     gauss_newton_iter: int = 40
+    #: the SQP's dual-infeasibility tolerance (``sqpmethod``'s ``tol_du``; its objective is
+    #: in units of the goal tolerance squared, so 1e-3 still asks the tip to converge to
+    #: nanometres; every goal is judged by ``verify`` anyway). 1e-6 cost 22.5 instead of
+    #: 16.5 iterations (medians over 40 cluttered-reach problems, the same 40 found)
+    gauss_newton_tol: float = 1e-3
     #: the assembled derivative blocks compiled with the C compiler and cached on disk
     #: (:mod:`planner.compiled`): several times faster per iteration, ~15-40 s of compile
     #: on the first build of a problem structure (off by default: a library does not
@@ -565,7 +570,8 @@ def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
                        [2.0 * lam_f * ca.mtimes(J.T, J)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     opts = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
-            "max_iter": options.gauss_newton_iter, "tol_pr": 1e-8, "tol_du": 1e-6,
+            "max_iter": options.gauss_newton_iter, "tol_pr": 1e-8,
+            "tol_du": options.gauss_newton_tol,
             "hessian_approximation": "exact", "hess_lag": hess,
             "print_header": False, "print_iteration": False, "print_time": False,
             "print_status": False, "error_on_fail": False, "calc_lam_p": False}
@@ -783,9 +789,11 @@ def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndar
 
 class PlannerWorkspace:
     """Per-process cache of built solvers (never stored in a Scene), keyed by
-    ``(kind, ProblemKey)``, and of the mesh distance fields they share (keyed by the mesh's
-    digest and pose: the IK and the trajectory NLP of a scene sample each mesh once). Not
-    thread-safe; make one per process."""
+    ``(kind, ProblemKey)``, of the mesh distance fields they share (keyed by the mesh's
+    digest and pose: the IK and the trajectory NLP of a scene sample each mesh once), and
+    of the arm's FCL objects that judging builds (``arm_objects``, the pool of
+    :meth:`planner.verification.Worlds.of`: a plan that made its own spent ~5 ms of 50 on
+    building them on cluttered-reach). Not thread-safe; make one per process."""
 
     def __init__(self, options: SolverOptions | None = None,
                  weights: CostWeights | None = None) -> None:
@@ -794,6 +802,8 @@ class PlannerWorkspace:
         self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
         self._statics: dict[tuple, Statics] = {}
         self._fields: dict[str, ca.Function] = {}  # mesh distance fields, shared
+        #: (query, section) -> planner.collision.ArmObjects, for Worlds.of
+        self.arm_objects: dict[tuple[str, int], Any] = {}
 
     def ik(self, scene: Scene) -> BuiltProblem:
         key = problem_key(scene, 1)

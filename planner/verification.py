@@ -162,8 +162,9 @@ class Worlds:
     once (:meth:`of`) and pass them in: the check of one goal configuration, interleaved in
     one run, took 3.7 vs 4.6 ms with and without on cluttered-reach and 2.4 vs 4.6 ms on
     reach-through-gap (its mesh's BVH). They also keep the arm's FCL objects between calls
-    (:class:`planner.collision.ArmObjects`, one set per capsule count). Holds FCL state: one
-    per process, not pickled."""
+    (:class:`planner.collision.ArmObjects`, one set per capsule count), in a pool that
+    the worlds of several scenes may share (the arm's objects do not depend on the world).
+    Holds FCL state: one per process, not pickled."""
 
     scene: Scene
     main: CollisionWorld
@@ -172,13 +173,16 @@ class Worlds:
     arms: dict[tuple[str, int], ArmObjects] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, scene: Scene) -> Worlds:
+    def of(cls, scene: Scene, arms: dict[tuple[str, int], ArmObjects] | None = None
+           ) -> Worlds:
+        """The worlds of ``scene``; ``arms``: a pool of arm objects to use and fill (a
+        :class:`planner.nlp.PlannerWorkspace`'s, kept across plans; a new one when None)."""
         goal = scene.goal
         wrap_name = goal.object if isinstance(goal, WrapGoal) else None
         main = CollisionWorld.from_shapes([o for o in scene.obstacles if o.name != wrap_name])
         wrapped = (CollisionWorld.from_shapes([scene.obstacle(wrap_name)])
                    if wrap_name else None)
-        return cls(scene, main, wrapped)
+        return cls(scene, main, wrapped, {} if arms is None else arms)
 
 
 @dataclass

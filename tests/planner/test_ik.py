@@ -219,6 +219,22 @@ def test_gauss_newton_first_ipopt_where_it_fails(monkeypatch, capfd) -> None:
     assert res.found and not any(r.startswith("gn:") for r in res.returns)
 
 
+def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
+    """A tighter dual tolerance costs the SQP more iterations from the same starts, and
+    every goal it returns is still one verify accepts."""
+    from planner.nlp import SolverOptions
+
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    iterations = []
+    for tol in (1e-1, 1e-7):
+        res = solve_ik(scene, PlannerWorkspace(SolverOptions(gauss_newton_tol=tol)),
+                       np.random.default_rng(0))
+        assert res.found and accepted_goal(scene, res.solutions[0])
+        assert res.returns[0] == "gn:Solve_Succeeded"
+        iterations.append(res.iterations)
+    assert iterations[0] < iterations[1]
+
+
 def accepted_goal(scene, q: np.ndarray) -> bool:
     v = verify(scene, q[None])
     return [x.kind for x in v.violations] == [ViolationKind.START]

@@ -375,3 +375,21 @@ def test_reused_worlds_give_the_same_verdict_and_belong_to_their_scene() -> None
         other = load_scene(f"scenes/{name}.yaml")
         with pytest.raises(ValueError, match="another scene"):
             verify(other, path, worlds=worlds)
+
+
+def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict() -> None:
+    from planner.pipeline import straight_line
+    from planner.verification import Worlds
+
+    pool: dict = {}
+    for name in ("cluttered-reach", "octarm", "cluttered-reach"):
+        scene = load_scene(f"scenes/{name}.yaml")
+        goal = np.array(scene.start, float)
+        goal[-1, 1] += 3.0
+        path = straight_line(scene.start, goal, 6)
+        shared = verify(scene, path, worlds=Worlds.of(scene, pool))
+        fresh = verify(scene, path)
+        assert shared.accepted == fresh.accepted and shared.message == fresh.message
+        assert shared.min_clearance == fresh.min_clearance
+        assert shared.samples == fresh.samples
+    assert pool  # verify filled the pool it was given
