@@ -1,7 +1,7 @@
 """Planner benchmark: IK latency, full-plan latency (median, p98), iterations and success
 per example scene, with and without OMPL seeds. Run: ``python benchmarks/plan_bench.py
 [--runs N] [--compile] [scene ...]``; prints a table (one shared workspace: solvers built
-once; ``--compile``: the trajectory NLP's derivative blocks compiled, see
+once; ``--compile``: the IK's SQP and the trajectory NLP's derivative blocks compiled, see
 :mod:`planner.compiled`)."""
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("scenes", nargs="*", default=list(SCENES))
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--compile", action="store_true",
-                        help="compile the trajectory NLP's derivative blocks (cached)")
+                        help="compile the IK's and the trajectory NLP's derivatives (cached)")
     parser.add_argument("--folder", default=str(Path(__file__).resolve().parent.parent
                                                 / "scenes"))
     args = parser.parse_args(argv)

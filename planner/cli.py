@@ -208,9 +208,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    help="try every initial guess within the time limit and keep the verified "
                    "path whose tip travels least (default: the first verified path)")
     p.add_argument("--compile", action="store_true",
-                   help="compile the trajectory NLP's derivatives with the C compiler (gcc), "
-                   "cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: ~15-40 s once "
-                   "per problem structure, then faster iterations")
+                   help="compile the IK's and the trajectory NLP's derivatives with the C "
+                   "compiler (gcc), cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: "
+                   "~15-200 s once per problem structure, then faster iterations")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",

@@ -48,7 +48,7 @@ from planner.assembly import (
     trajectory_hessian,
     trajectory_jacobian,
 )
-from planner.compiled import compile_functions
+from planner.compiled import compile_functions, compile_library
 from planner.distance_expr import (
     DEFAULT_EPS,
     N_SHAPE_PARAMS,
@@ -123,10 +123,10 @@ class SolverOptions:
     #: nanometres; every goal is judged by ``verify`` anyway). 1e-6 cost 22.5 instead of
     #: 16.5 iterations (medians over 40 cluttered-reach problems, the same 40 found)
     gauss_newton_tol: float = 1e-3
-    #: the assembled derivative blocks compiled with the C compiler and cached on disk
-    #: (:mod:`planner.compiled`): several times faster per iteration, ~15-40 s of compile
-    #: on the first build of a problem structure (off by default: a library does not
-    #: start compilers unasked)
+    #: the assembled derivative blocks of the trajectory NLP and the Gauss-Newton SQP's
+    #: functions compiled with the C compiler and cached on disk (:mod:`planner.compiled`):
+    #: several times faster per evaluation, ~15-200 s of compile on the first build of a
+    #: problem structure (off by default: a library does not start compilers unasked)
     compile_derivatives: bool = False
     #: where compiled blocks are kept; None: :func:`planner.compiled.cache_dir`
     cache_dir: str | None = None
@@ -541,6 +541,12 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     p = ca.vertcat(start_flat, clearance, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
     solver, stop = _nlpsol("ik", x, p, cost, g, options)
+    # Not with a tip direction: the optimum then often sits on the direction cone, where
+    # the hinge's Gauss-Newton model jumps and the SQP cycles (air-octor, reach-through-gap:
+    # every solve ran out of iterations).
+    gauss_newton = None
+    if residuals is not None and options.gauss_newton_ik and not ctx.reach_direction:
+        gauss_newton = _gauss_newton_sqp("ik_gn", x, p, residuals, g, options)
     zlo, zhi = z_bounds(ctx.robot)
     elo, ehi = _effort_bounds(ctx)
     built = BuiltProblem(key, "ik", solver, 1, ctx.nx,
@@ -550,11 +556,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     built.extra["ctx"] = ctx
     built.extra["ub_fn"] = ca.Function("ik_ubg", [p], [ca.vertcat(*rows.ub)])
     built.extra["lb_fn"] = ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)])
-    # Not with a tip direction: the optimum then often sits on the direction cone, where
-    # the hinge's Gauss-Newton model jumps and the SQP cycles (air-octor, reach-through-gap:
-    # every solve ran out of iterations).
-    if residuals is not None and options.gauss_newton_ik and not ctx.reach_direction:
-        built.extra["gauss_newton"] = _gauss_newton_sqp("ik_gn", x, p, residuals, g, options)
+    if gauss_newton is not None:
+        built.extra["gauss_newton"] = gauss_newton
     return built
 
 
@@ -575,8 +578,19 @@ def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
             "hessian_approximation": "exact", "hess_lag": hess,
             "print_header": False, "print_iteration": False, "print_time": False,
             "print_status": False, "error_on_fail": False, "calc_lam_p": False}
-    return ca.nlpsol(name, "sqpmethod", {"x": x, "p": p, "f": ca.sumsqr(residuals), "g": g},
-                     opts)
+    solver = ca.nlpsol(name, "sqpmethod",
+                       {"x": x, "p": p, "f": ca.sumsqr(residuals), "g": g}, opts)
+    if not options.compile_derivatives:
+        return solver
+    # The oracle and the functions sqpmethod evaluates it through, as one library (the
+    # Gauss-Newton Hessian, ~2 % of the instructions, stays an option in the VM).
+    fns = [solver.oracle()] + [solver.get_function(n) for n in _SQP_FUNCTIONS]
+    library = compile_library(name, fns, options.cache_dir, cse=True)
+    return ca.nlpsol(name, "sqpmethod", str(library), opts)
+
+
+#: The oracle functions ``sqpmethod`` builds and evaluates (CasADi 3.8).
+_SQP_FUNCTIONS = ("nlp_fg", "nlp_grad", "nlp_jac_fg")
 
 
 def _config_function(ctx: _Context, *, final: bool, modelled: bool = False

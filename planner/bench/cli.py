@@ -58,7 +58,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="seconds beyond the time limit before a run's worker is killed "
                    "(default 60)")
     p.add_argument("--compile", action="store_true",
-                   help="compile the trajectory NLP's derivatives with the C compiler "
+                   help="compile the IK's and the trajectory NLP's derivatives with the C compiler "
                    "(cached; see tentacle plan --compile); compile time counts as build time")
     p.add_argument("--generate-only", action="store_true",
                    help="write the problems and stop")

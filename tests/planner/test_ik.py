@@ -235,6 +235,37 @@ def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
     assert iterations[0] < iterations[1]
 
 
+def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
+    """The SQP compiled (``compile_derivatives``: one cached library of its oracle and
+    derivative functions) takes the same iterations to the same goals as in the VM, each
+    accepted by verify; a second build loads the library instead of compiling again."""
+    from plan_scenes import one_section
+
+    from planner.nlp import SolverOptions
+
+    scene = scene_from_dict(one_section([0.012, 0.006, 0.138], obstacles=[
+        {"name": "ball", "kind": "sphere", "radius": 0.02, "position": [0.1, 0.05, 0.12]},
+        {"name": "slab", "kind": "box", "size": [0.05, 0.05, 0.02],
+         "position": [-0.05, -0.05, 0.1], "rpy": [10, 20, 30]}]))
+    options = SolverOptions(compile_derivatives=True, cache_dir=str(tmp_path))
+    compiled = PlannerWorkspace(options)
+    assert "External" in str(compiled.ik(scene).extra["gauss_newton"].get_function("nlp_jac_fg"))
+    libraries = list(tmp_path.glob("ik_gn-*.so"))
+    assert len(libraries) == 1
+    stamp = libraries[0].stat().st_mtime_ns
+    vm = PlannerWorkspace()
+    for seed in range(3):
+        a = solve_ik(scene, compiled, np.random.default_rng(seed))
+        b = solve_ik(scene, vm, np.random.default_rng(seed))
+        assert a.found and b.found and a.returns == b.returns
+        assert a.returns[0] == "gn:Solve_Succeeded"
+        assert a.iterations == b.iterations
+        np.testing.assert_allclose(a.solutions[0], b.solutions[0], rtol=1e-9, atol=1e-12)
+        assert accepted_goal(scene, a.solutions[0])
+    PlannerWorkspace(options).ik(scene)  # from the cache
+    assert [lib.stat().st_mtime_ns for lib in tmp_path.glob("ik_gn-*.so")] == [stamp]
+
+
 def accepted_goal(scene, q: np.ndarray) -> bool:
     v = verify(scene, q[None])
     return [x.kind for x in v.violations] == [ViolationKind.START]
