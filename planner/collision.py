@@ -1,8 +1,13 @@
 """The collision world: FCL objects built from immutable obstacle descriptions.
 
 :class:`CollisionWorld` is a per-process workspace made from :mod:`planner.geometry`
-shapes (never stored in them): one FCL object per obstacle, posed by its ``pose``, held in
-a ``fcl.DynamicAABBTreeCollisionManager``. The arm is the capsule chain of
+shapes (never stored in them): one FCL object per obstacle, posed by its ``pose``. The
+broad phase is NumPy, over every (capsule, obstacle) pair at once: a capsule's distance to
+the obstacle's posed bounding box bounds the pair's distance from below, and FCL's narrow
+phase runs only on the pairs these bounds cannot rule out, nearest bound first. (FCL's own
+AABB tree, one Python callback per pair, visited ~21 pairs per section query on
+cluttered-reach: its straight-line check made 961 distance and 487 collision calls, now 76
+and 0.) The arm is the capsule chain of
 :mod:`planner.arm_capsules` (it contains the true tube; distances to it are at most
 ``distance_slack = 2 * max_inflation`` smaller than the tube's, never larger).
 
@@ -237,39 +242,44 @@ _Pair = tuple[float, int, int, np.ndarray, np.ndarray]
 
 
 class _Arm:
-    """FCL capsules of one chain, their broad-phase manager and geometry-id -> index."""
+    """FCL capsules of one chain, posed on demand: :meth:`load` takes a chain of as many
+    capsules, :meth:`object` sizes and poses a capsule the first time a query needs it."""
 
     def __init__(self, caps: ArmCapsules) -> None:
-        self.geoms = [fcl.Capsule(float(r), float(lz)) for r, lz in zip(caps.radii, caps.lengths,
-                                                                     strict=True)]
-        self.objects = [fcl.CollisionObject(g, fcl.Transform(R, c)) for g, R, c
-                        in zip(self.geoms, caps.rotations, caps.centers, strict=True)]
-        self.index = {id(g): i for i, g in enumerate(self.geoms)}
-        self.manager = fcl.DynamicAABBTreeCollisionManager()
-        self.manager.registerObjects(self.objects)
-        self.manager.setup()
+        self.geoms = [fcl.Capsule(1.0, 1.0) for _ in range(caps.n_capsules)]
+        self.objects = [fcl.CollisionObject(g, fcl.Transform()) for g in self.geoms]
+        self.load(caps)
 
-    def update(self, caps: ArmCapsules) -> None:
-        """Move and resize the capsules in place to ``caps`` (same number of capsules):
-        geometry, local and world AABBs, then the broad-phase tree are refitted."""
-        for g, o, r, lz, R, c in zip(self.geoms, self.objects, caps.radii, caps.lengths,
-                                     caps.rotations, caps.centers, strict=True):
-            g.radius = float(r)
-            g.lz = float(lz)
+    def load(self, caps: ArmCapsules) -> None:
+        """Take ``caps`` (the same number of capsules); no FCL object is touched yet."""
+        self._caps = caps
+        self._posed = np.zeros(caps.n_capsules, bool)
+        self._frames: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def object(self, i: int) -> fcl.CollisionObject:
+        """Capsule ``i``'s FCL object, sized and posed to the loaded chain."""
+        if not self._posed[i]:
+            if self._frames is None:  # every capsule's at once, on the first call
+                caps = self._caps
+                self._frames = (caps.lengths, caps.rotations, caps.centers)
+            lengths, rotations, centers = self._frames
+            g = self.geoms[i]
+            g.radius = float(self._caps.radii[i])
+            g.lz = float(lengths[i])
             g.computeLocalAABB()
-            o.setTransform(fcl.Transform(R, c))  # recomputes the world AABB
-        self.manager.update()
+            self.objects[i].setTransform(fcl.Transform(rotations[i], centers[i]))
+            self._posed[i] = True
+        return self.objects[i]
 
 
 class ArmObjects:
     """Reusable FCL objects of the arm's capsule chain, for many queries in a row.
 
-    :meth:`load` updates the capsules' sizes and poses in place (and refits the broad
-    phase) of the objects built for that many capsules before, and builds them otherwise
-    (kept for the next chain of that size: the chords of a section vary with its bend). Every
-    query answers exactly as with freshly built objects: the pairs FCL reports and their
-    distances do not depend on the tree's history (a pair within the pruning bound is
-    never pruned). Holds FCL state: one per process, not thread-safe.
+    :meth:`load` hands the chain to the objects built for that many capsules before, and
+    builds them otherwise (kept for the next chain of that size: the chords of a section
+    vary with its bend); a query sizes and poses only the capsules it hands to FCL. Every
+    query answers exactly as with freshly built objects. Holds FCL state: one per process,
+    not thread-safe.
     """
 
     def __init__(self) -> None:
@@ -280,7 +290,7 @@ class ArmObjects:
         if arm is None:
             arm = self._arms[caps.n_capsules] = _Arm(caps)
         else:
-            arm.update(caps)
+            arm.load(caps)
         return arm
 
 
@@ -291,6 +301,12 @@ def _axis_distance(caps: ArmCapsules, i: int, p: np.ndarray) -> float:
     dd = float(d @ d)
     t = 0.0 if dd == 0.0 else min(1.0, max(0.0, float((p - a) @ d) / dd))
     return float(np.linalg.norm(p - (a + t * d)))
+
+
+def _pair_order(pair: _Pair) -> tuple[float, int, int]:
+    """Sort key of pair results: distance, then (capsule, obstacle), so that the nearest
+    pair does not depend on the order in which the pairs were visited."""
+    return pair[0], pair[1], pair[2]
 
 
 #: FCL is exact for these obstacle types (capsule pairs): never re-evaluated.
@@ -390,6 +406,46 @@ def _sampled_lower_bound(shape: Shape, a: np.ndarray, b: np.ndarray, r: np.ndarr
 
 # ---- the world ----
 
+@singledispatch
+def _bounding_box(shape: Shape) -> tuple[np.ndarray, np.ndarray]:
+    """A box holding ``shape``, in the shape's local frame: ``(centre (3,), half sizes
+    (3,))`` [m] (the broad phase's bound)."""
+    raise TypeError(f"no bounding box for {type(shape).__name__}")
+
+
+@_bounding_box.register
+def _(shape: Box) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(3), 0.5 * np.asarray(shape.size, float)
+
+
+@_bounding_box.register
+def _(shape: Sphere) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(3), np.full(3, float(shape.radius))
+
+
+@_bounding_box.register
+def _(shape: Cylinder) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(3), np.array([shape.radius, shape.radius, 0.5 * shape.length], float)
+
+
+@_bounding_box.register
+def _(shape: Capsule) -> tuple[np.ndarray, np.ndarray]:
+    r = float(shape.radius)
+    return np.zeros(3), np.array([r, r, 0.5 * shape.length + r])
+
+
+@_bounding_box.register
+def _(shape: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+#: Subtracted from the broad phase's bounds against rounding [m].
+_BOUND_GUARD = 1e-9
+#: Points per capsule axis of the broad phase's bound (:meth:`CollisionWorld._bounds`).
+_BOUND_POINTS = 4
+
+
 class CollisionWorld:
     """FCL objects of a scene's obstacles and the arm-vs-world queries.
 
@@ -404,11 +460,19 @@ class CollisionWorld:
         self._geoms = [fcl_geometry(s) for s in self.shapes]
         self._objects = [fcl.CollisionObject(g, fcl_transform(s.pose))
                          for g, s in zip(self._geoms, self.shapes, strict=True)]
-        self._index = {id(g): j for j, g in enumerate(self._geoms)}
         self._by_name = {s.name: j for j, s in enumerate(self.shapes)}
-        self._manager = fcl.DynamicAABBTreeCollisionManager()
-        self._manager.registerObjects(self._objects)
-        self._manager.setup()
+        # The broad phase: every obstacle inside a posed box (world rotation, centre, half
+        # sizes), so that a capsule's distance to the box bounds its distance to the
+        # obstacle from below.
+        rot, centre, half = [np.zeros((0, 3, 3))], [np.zeros((0, 3))], [np.zeros((0, 3))]
+        for shape in self.shapes:
+            T = pose_matrix(shape.pose)
+            c, h = _bounding_box(shape)
+            rot.append(T[None, :3, :3])
+            centre.append((T[:3, :3] @ c + T[:3, 3])[None])
+            half.append(h[None])
+        self._box_rot, self._box_centre, self._box_half = (
+            np.concatenate(rot), np.concatenate(centre), np.concatenate(half))
         # Per mesh: local triangles (F, 3, 3) and the world AABB of its vertices.
         self._meshes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         for j, s in enumerate(self.shapes):
@@ -452,10 +516,30 @@ class CollisionWorld:
     def capsule_collisions(self, caps: ArmCapsules) -> CollisionCheck:
         """Every overlapping (capsule, obstacle) pair: FCL's narrow phase, plus the
         winding-number containment test for meshes."""
-        return self._collisions(caps, _Arm(caps))
+        return self._collisions(caps, _Arm(caps), self._bounds(caps))
 
-    def _collisions(self, caps: ArmCapsules, arm: _Arm) -> CollisionCheck:
-        pairs = self._surface_pairs(arm)
+    def _bounds(self, caps: ArmCapsules) -> np.ndarray:
+        """``(n_capsules, n_obstacles)`` lower bounds [m] on each pair's distance, from
+        the obstacle's bounding box: a capsule's axis ``a + t (b - a)`` lies within
+        ``|b - a| / (2 m)`` of one of the ``m`` points ``t = (2 k + 1) / (2 m)``, so its
+        distance to the box is at least theirs minus that (minus the capsule's radius)."""
+        n_caps, n_obs = caps.n_capsules, len(self.shapes)
+        if n_caps == 0 or n_obs == 0:
+            return np.zeros((n_caps, n_obs))
+        m = _BOUND_POINTS
+        t = (2.0 * np.arange(m) + 1.0) / (2.0 * m)
+        d = caps.ends - caps.starts
+        pts = caps.starts[:, None, :] + t[None, :, None] * d[:, None, :]  # (I, m, 3)
+        rel = pts.reshape(1, -1, 3) - self._box_centre[:, None, :]
+        local = np.einsum("jkl,jik->jil", self._box_rot, rel)  # (J, I m, 3)
+        outside = np.maximum(np.abs(local) - self._box_half[:, None, :], 0.0)
+        to_box = np.sqrt((outside * outside).sum(axis=-1)).reshape(n_obs, n_caps, m).min(axis=2)
+        slack = np.sqrt((d * d).sum(axis=1)) / (2.0 * m) + caps.radii + _BOUND_GUARD
+        return to_box.T - slack[:, None]
+
+    def _collisions(self, caps: ArmCapsules, arm: _Arm, bounds: np.ndarray
+                    ) -> CollisionCheck:
+        pairs = self._surface_pairs(arm, bounds)
         overlaps = [(i, j, OverlapKind.SURFACE) for i, j in sorted(pairs)]
         overlaps += [(i, j, OverlapKind.CONTAINED) for i, j in self._contained(caps, pairs)]
         overlaps.sort(key=lambda o: (o[0], o[1]))
@@ -486,7 +570,8 @@ class CollisionWorld:
             if not self.shapes or caps.n_capsules == 0:
                 return self._empty(caps)
             fcl_arm = _Arm(caps) if arm is None else arm.load(caps)
-            check = self._collisions(caps, fcl_arm)
+            bounds = self._bounds(caps)
+            check = self._collisions(caps, fcl_arm, bounds)
             if check and not depth:
                 hit = check.overlaps[0]
                 nan = np.full(3, np.nan)
@@ -494,7 +579,7 @@ class CollisionWorld:
                                   caps.max_inflation)
             if check:
                 return self._deepest(caps, fcl_arm, check, mesh_depth_spacing)
-            return self._as_clearance(caps, self._separation(caps, fcl_arm, False))
+            return self._as_clearance(caps, self._separation(caps, fcl_arm, bounds, False))
         return self.lazy_clearance(caps, mesh_depth_spacing=mesh_depth_spacing,
                                    arm=arm).exact()
 
@@ -502,8 +587,9 @@ class CollisionWorld:
                        arm: ArmObjects | None = None) -> LazyClearance:
         """:meth:`capsule_clearance` (refined) with the exact re-evaluation deferred.
 
-        Runs FCL's broad and narrow phase now; overlaps (penetration depth) and worlds
-        whose near pairs are all exact in FCL are final at once. Otherwise the refined
+        Runs the broad phase (:meth:`_bounds`) and FCL's narrow phase now; overlaps
+        (penetration depth) and worlds whose near pairs are all exact in FCL are final at
+        once. Otherwise the refined
         answer is computed on the first :meth:`LazyClearance.exact` (it equals
         ``capsule_clearance(caps)``) and ``lower`` bounds it from below: FCL's distances of
         sphere and capsule pairs (exact), near box pairs exactly (closed form), for each near
@@ -516,10 +602,11 @@ class CollisionWorld:
         if not self.shapes or caps.n_capsules == 0:
             return LazyClearance.final(self._empty(caps))
         fcl_arm = _Arm(caps) if arm is None else arm.load(caps)
-        check = self._collisions(caps, fcl_arm)
+        bounds = self._bounds(caps)
+        check = self._collisions(caps, fcl_arm, bounds)
         if check:
             return LazyClearance.final(self._deepest(caps, fcl_arm, check, mesh_depth_spacing))
-        records = self._distance_records(fcl_arm, True)
+        records = self._distance_records(fcl_arm, bounds, True)
         near = self._near_pairs(records)
         if not near:  # the refinement would keep FCL's (exact) best
             return LazyClearance.final(self._as_clearance(caps, self._refine(caps, records)))
@@ -569,32 +656,16 @@ class CollisionWorld:
         return self._as_clearance(caps, best)
 
     # ---- internals ----
-    def _pair_of(self, g1: object, g2: object, arm: _Arm) -> tuple[int, int]:
-        """(capsule, obstacle) indices of two FCL geometries, in either order."""
-        if id(g1) in arm.index:
-            return arm.index[id(g1)], self._index[id(g2)]
-        return arm.index[id(g2)], self._index[id(g1)]
-
-    def _surface_pairs(self, arm: _Arm) -> set[tuple[int, int]]:
-        """(capsule, obstacle) pairs whose solids or mesh surfaces intersect (FCL)."""
+    def _surface_pairs(self, arm: _Arm, bounds: np.ndarray) -> set[tuple[int, int]]:
+        """(capsule, obstacle) pairs whose solids or mesh surfaces intersect: FCL's narrow
+        phase on every pair whose bounding box the capsule meets."""
         request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
         pairs: set[tuple[int, int]] = set()
-        errors: list[BaseException] = []
-
-        def callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _data: object) -> bool:
-            try:
-                result = fcl.CollisionResult()
-                if fcl.collide(o1, o2, request, result) and result.contacts:
-                    c = result.contacts[0]
-                    pairs.add(self._pair_of(c.o1, c.o2, arm))
-            except BaseException as e:  # FCL's C++ caller would swallow it
-                errors.append(e)
-                return True
-            return False
-
-        self._manager.collide(arm.manager, None, callback)
-        if errors:
-            raise errors[0]
+        for i, j in zip(*np.nonzero(bounds <= 0.0), strict=True):
+            result = fcl.CollisionResult()
+            if fcl.collide(self._objects[j], arm.object(int(i)), request, result) \
+                    and result.contacts:
+                pairs.add((int(i), int(j)))
         return pairs
 
     def _contained(self, caps: ArmCapsules,
@@ -666,42 +737,36 @@ class CollisionWorld:
             return np.asarray(p, float), np.asarray(q, float)
         return np.asarray(q, float), np.asarray(p, float)
 
-    def _separation(self, caps: ArmCapsules, arm: _Arm, refine: bool
+    def _separation(self, caps: ArmCapsules, arm: _Arm, bounds: np.ndarray, refine: bool
                     ) -> _Pair:
-        """Nearest separated pair: FCL broad phase + distances, optionally refined."""
-        records = self._distance_records(arm, refine)
+        """Nearest separated pair: the broad phase + FCL's distances, optionally refined."""
+        records = self._distance_records(arm, bounds, refine)
         if not refine:
-            d, i, j, p, q = min(records, key=lambda r: r[0])
+            d, i, j, p, q = min(records, key=_pair_order)
             return (d, i, j, *self._assign(caps, i, p, q))
         return self._refine(caps, records)
 
-    def _distance_records(self, arm: _Arm, refine: bool) -> list[_Pair]:
-        """Every (capsule, obstacle) pair FCL's broad phase does not prune, with FCL's
-        distance and witnesses; with ``refine`` pruning keeps the near-pair window."""
+    def _distance_records(self, arm: _Arm, bounds: np.ndarray, refine: bool) -> list[_Pair]:
+        """FCL's distance and witnesses of every pair the broad phase cannot rule out.
+
+        The pairs are visited by increasing lower bound (``bounds``, see :meth:`_bounds`);
+        the visit stops at the first bound above the best distance so far (plus the near-
+        pair window with ``refine``): every pair left is farther than that, so the best
+        pair and every pair within the window of it are among the records."""
         request = fcl.DistanceRequest(enable_nearest_points=True)
         records: list[_Pair] = []
-        best = [math.inf]
-        errors: list[BaseException] = []
-
-        def margin(d: float) -> float:
-            return d + refine_window(d) if refine else d
-
-        def callback(o1: fcl.CollisionObject, o2: fcl.CollisionObject,
-                     _data: object) -> tuple[bool, float]:
-            try:
-                result = fcl.DistanceResult()
-                d = float(fcl.distance(o1, o2, request, result))
-                i, j = self._pair_of(result.o1, result.o2, arm)
-                records.append((d, i, j, *result.nearest_points))
-                best[0] = min(best[0], d)
-            except BaseException as e:  # FCL's C++ caller would swallow it
-                errors.append(e)
-                return True, best[0]
-            return False, margin(best[0])
-
-        self._manager.distance(arm.manager, None, callback)
-        if errors:
-            raise errors[0]
+        best = math.inf
+        n_obs = bounds.shape[1]
+        flat = bounds.ravel()
+        for k in np.argsort(flat, kind="stable"):
+            limit = best + refine_window(best) if refine else best
+            if flat[k] > limit:
+                break
+            i, j = divmod(int(k), n_obs)
+            result = fcl.DistanceResult()
+            d = float(fcl.distance(self._objects[j], arm.object(i), request, result))
+            records.append((d, i, j, *result.nearest_points))
+            best = min(best, d)
         return records
 
     def _near_pairs(self, records: list[_Pair]) -> list[tuple[int, int]]:
@@ -723,7 +788,7 @@ class CollisionWorld:
         if fcl_best is not None:
             d, i, j, p, q = fcl_best
             candidates.append((d, i, j, *self._assign(caps, i, p, q)))
-        return min(candidates, key=lambda r: r[0])
+        return min(candidates, key=_pair_order)
 
     def _exact(self, caps: ArmCapsules, idx: np.ndarray, j: int) -> _Pair:
         """Nearest of capsules ``idx`` to obstacle ``j``, exactly (NumPy, see sdf): one

@@ -31,7 +31,8 @@ from planner.collision import (
     CollisionWorld,
     OverlapKind,
     fcl_geometry,
-        fcl_transform,
+    fcl_transform,
+    refine_window,
 )
 from planner.geometry import Box, Capsule, Cylinder, Mesh, Sphere, pose_tuple
 from planner.sdf import closest_surface_points, segment_distance, signed_distance
@@ -746,7 +747,66 @@ def test_reused_arm_objects_give_the_same_distances_as_fresh_ones():
         raw_fresh = world.capsule_clearance(caps, refine=False)
         raw_reused = world.capsule_clearance(caps, refine=False, arm=arm)
         assert raw_reused.distance == raw_fresh.distance
-        assert world.capsule_collisions(caps) == world._collisions(caps, arm.load(caps))
+        assert world.capsule_collisions(caps) == world._collisions(caps, arm.load(caps),
+                                                                   world._bounds(caps))
+
+
+def _world_with_a_mesh() -> CollisionWorld:
+    torus = trimesh.creation.torus(major_radius=0.06, minor_radius=0.015)
+    return CollisionWorld.from_shapes([*_mixed_world().shapes, Mesh.from_arrays(
+        "torus", torus.vertices, torus.faces, _posed((0.05, 0.05, 0.1), (30.0, 60.0, 0.0)))])
+
+
+def test_the_broad_phase_bounds_every_pair_from_below():
+    """Each (capsule, obstacle) bound is at most the pair's exact distance (NumPy, see
+    sdf.segment_distance; 0 for an overlapping pair), and most pairs are ruled out."""
+    robot = robot_of([0.02, 0.016])
+    world = _world_with_a_mesh()
+    rng = np.random.default_rng(5)
+    pruned = total = 0
+    for q in _random_configs(rng, 40):
+        caps = arm_capsules(robot, q, 2e-4)
+        bounds = world._bounds(caps)
+        assert bounds.shape == (caps.n_capsules, len(world))
+        exact = np.column_stack([segment_distance(shape, caps.starts, caps.ends)[0]
+                                 for shape in world.shapes]) - caps.radii[:, None]
+        assert (bounds <= np.maximum(exact, 0.0)).all()
+        best = exact.min()
+        pruned += int((bounds > best + refine_window(best)).sum())
+        total += bounds.size
+    assert pruned > 0.5 * total
+
+
+def test_the_pruned_search_finds_what_every_pair_gives():
+    """Against FCL on every (capsule, obstacle) pair with fresh objects: the same nearest
+    distance (raw) and the same overlapping pairs."""
+    robot = robot_of([0.02, 0.016])
+    world = _world_with_a_mesh()
+    objects = [fcl.CollisionObject(fcl_geometry(s), fcl_transform(s.pose))
+               for s in world.shapes]
+    rng = np.random.default_rng(9)
+    hits = 0
+    for q in _random_configs(rng, 60):
+        caps = arm_capsules(robot, q, 2e-4)
+        arm = [fcl.CollisionObject(fcl.Capsule(float(r), float(lz)), fcl.Transform(R, c))
+               for r, lz, R, c in zip(caps.radii, caps.lengths, caps.rotations, caps.centers,
+                                      strict=True)]
+        surface = set()
+        for i, a in enumerate(arm):
+            for j, o in enumerate(objects):
+                if fcl.collide(o, a, fcl.CollisionRequest(), fcl.CollisionResult()):
+                    surface.add((i, j))
+        check = world.capsule_collisions(caps)
+        got = {(o.capsule, world.names.index(o.obstacle)) for o in check.overlaps
+               if o.kind is OverlapKind.SURFACE}
+        assert got == surface
+        hits += bool(surface)
+        if check:
+            continue
+        brute = min(fcl.distance(o, a, fcl.DistanceRequest(), fcl.DistanceResult())
+                    for a in arm for o in objects)
+        assert world.capsule_clearance(caps, refine=False).distance == brute
+    assert 0 < hits < 60
 
 
 def test_lazy_clearance_is_the_refined_clearance_within_its_slack():
