@@ -241,15 +241,13 @@ def box_segment_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray
     of that piece's quadratic; the smallest of these candidates is ``min_t g``.
 
     Args:
-        a, b: ``(K, 3)`` segment ends in the box's frame [m]. half: ``(3,)`` half sizes
-            [m], or ``(K, 3)``: one box per segment.
+        a, b: ``(K, 3)`` segment ends in the box's frame [m]. half: ``(3,)`` half sizes [m].
 
     Returns:
         ``(distance (K,), t (K,))``: [m] (``0`` where a segment meets the box, whose signed
         distance inside this does not give) and the segment fraction of the nearest point.
     """
     d = b - a
-    half = np.broadcast_to(np.asarray(half, float), a.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         cuts = np.concatenate([(half - a) / d, (-half - a) / d], axis=1)  # (K, 6)
     cuts = np.where(np.isfinite(cuts), np.clip(cuts, 0.0, 1.0), 0.0)
@@ -260,7 +258,6 @@ def box_segment_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray
     # On a piece, axis i contributes (s (a_i + t d_i) - half_i)^2 where |p_i| > half_i
     # (s = its sign there) and nothing otherwise.
     sign = np.sign(p_mid)
-    half = half[:, None, :]
     active = np.abs(p_mid) > half
     c0 = np.where(active, sign * a[:, None, :] - half, 0.0)  # value at t = 0 of s p_i - h_i
     c1 = np.where(active, sign * d[:, None, :], 0.0)  # its slope
