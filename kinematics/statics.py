@@ -293,7 +293,19 @@ class Statics:
         """``[(index, result)]`` for every configuration of ``qs`` ``(N, n_sections, 3)``
         that no efforts in range hold; the same verdicts and messages as
         :meth:`min_efforts`, batched (see :meth:`batch`)."""
-        return [(n, res) for n, res in enumerate(self.batch(qs)) if not res.feasible]
+        qs = np.asarray(qs, dtype=float)
+        verdicts = self._closed_form(qs)
+        if verdicts is None:
+            return [(n, res) for n, res in enumerate(self.batch(qs)) if not res.feasible]
+        x, inside, outside = verdicts
+        # Results only for the configurations not held by the closed form (most are).
+        out = []
+        for n in np.flatnonzero(~inside):
+            res = (self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
+                   else self.min_efforts(qs[n]))
+            if not res.feasible:
+                out.append((int(n), res))
+        return out
 
     def held_efforts(self, qs: Any) -> np.ndarray:
         """``(N, n_efforts)``: the efforts of :meth:`min_efforts` for every configuration of
@@ -313,10 +325,22 @@ class Statics:
         in the guard band between, and whenever ``A`` is not square, the LP decides.
         """
         qs = np.asarray(qs, dtype=float)
+        verdicts = self._closed_form(qs)
+        if verdicts is None:
+            return [self.min_efforts(q) for q in qs]
+        x, inside, outside = verdicts
+        return [self._result(StaticsStatus.FEASIBLE, x[n]) if inside[n]
+                else self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
+                else self.min_efforts(qs[n]) for n in range(qs.shape[0])]
+
+    def _closed_form(self, qs: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(x (N, nx), held (N,), not held (N,))`` of :meth:`batch`'s closed form (neither
+        in the guard band), or None when ``A`` is not square and well conditioned."""
         N = qs.shape[0]
         A = self.A
         if A.shape[0] != A.shape[1] or np.linalg.cond(A) >= 1e10:
-            return [self.min_efforts(q) for q in qs]
+            return None
         b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
         x = np.linalg.solve(A, b).T  # (N, nx)
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
@@ -328,9 +352,7 @@ class Statics:
                 + 10.0 * self.tol * sc)
         inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
         outside = np.any((x < lo - band) | (x > hi + band), axis=1)
-        return [self._result(StaticsStatus.FEASIBLE, x[n]) if inside[n]
-                else self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
-                else self.min_efforts(qs[n]) for n in range(N)]
+        return x, inside, outside
 
     def _closest(self, b: np.ndarray) -> StaticsResult:
         nx = self.A.shape[1]

@@ -591,6 +591,11 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
         if ok:
             defect = free_body_defects(spec, q, x, gravity, payload)
             assert np.abs(defect).max() < 1e-6
+    # unheld: the configurations the LP does not hold, with its messages
+    unheld = statics.unheld(qs)
+    assert [n for n, _ in unheld] == list(np.flatnonzero(~held))
+    for n, res in unheld:
+        assert not res.feasible and res.violations == statics.min_efforts(qs[n]).violations
 
 
 def test_min_tension_reads_cables_only_and_skips_unheld_rows(mixed):
