@@ -35,6 +35,8 @@ logger = logging.getLogger(__name__)
 
 #: The compiler command (the C compiler on ``PATH``) and its flags.
 COMPILER = ("gcc", "-O1", "-shared", "-fPIC")
+#: CasADi's code-generator options (part of every library's key).
+_CODEGEN_OPTIONS = {"with_header": False}
 
 
 class CompileError(RuntimeError):
@@ -53,7 +55,7 @@ def cache_dir() -> Path:
 def _source(name: str, fns: Sequence[ca.Function]) -> str:
     """The C source of a library ``name`` holding ``fns`` (CasADi's code generator, no
     main, no header)."""
-    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    gen = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
     for fn in fns:
         gen.add(fn)
     return gen.dump()
@@ -64,12 +66,13 @@ def library_path(fns: ca.Function | Sequence[ca.Function], directory: Path,
     """Where the compiled library of ``fns`` is kept in ``directory``: named ``name``
     (default: the one function's name) and a hash of the functions (CasADi's
     serialisation: cheaper than generating the source, so a cache hit costs little), the
-    compiler command, the CasADi version and ``cse`` (see :func:`compile_library`)."""
+    compiler command, the CasADi version, the code-generator options and ``cse`` (see
+    :func:`compile_library`)."""
     fns = [fns] if isinstance(fns, ca.Function) else list(fns)
     name = fns[0].name() if name is None else name
     digest = hashlib.sha256()
-    for part in (name, " ".join(COMPILER), ca.__version__, f"cse={cse}",
-                 *(fn.serialize() for fn in fns)):
+    for part in (name, " ".join(COMPILER), ca.__version__, repr(_CODEGEN_OPTIONS),
+                 f"cse={cse}", *(fn.serialize() for fn in fns)):
         digest.update(part.encode())
         digest.update(b"\0")
     return directory / f"{name}-{digest.hexdigest()[:20]}.so"
