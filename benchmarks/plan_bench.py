@@ -73,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
                 out.write(f"{name:20s} {use_ompl!s:5s} unavailable: {exc}\n")
                 continue
             out.write(f"{r['scene']:20s} {use_ompl!s:5s} {r['ik'][0]*1e3:7.1f}m "
-                      f"{r['ik'][1]*1e3:7.1f}m {r['ik_success']:6.0%} {r['plan'][0]:8.2f}s "
-                      f"{r['plan'][1]:8.2f}s {r['success']:5.0%} {r['iterations']:6.0f}  "
+                      f"{r['ik'][1]*1e3:7.1f}m {r['ik_success']:6.0%} {r['plan'][0]:8.3f}s "
+                      f"{r['plan'][1]:8.3f}s {r['success']:5.0%} {r['iterations']:6.0f}  "
                       f"{r['outcomes']}\n")
     return 0
 
