@@ -26,6 +26,7 @@ compares them at random points and multipliers, with and without a mesh obstacle
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -199,10 +200,11 @@ class TrajectoryParts:
     included); ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
     terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
     ``e_way``, ``e_mid``: the effort variables; ``params``: the further inputs of the rows
-    shared by every configuration. ``jac_data``, ``hess_data`` (both or neither): ``v ->
-    (d_1, .., d_k)``, inputs of the rows after ``params`` that depend on the configuration
-    (such as local models of costly terms, differentiated in place of them), evaluated at
-    every configuration for the Jacobian / the Hessian."""
+    shared by every configuration. ``jac_data``, ``hess_data`` (both or neither): ``V (nv,
+    c) -> [d_1 (., c), .., d_k (., c)]``, inputs of the rows after ``params`` that depend
+    on the configuration (such as local models of costly terms, differentiated in place of
+    them), for ``c`` configurations at once (a column each), evaluated at every
+    configuration for the Jacobian / the Hessian."""
 
     layout: TrajectoryLayout
     blocks: DerivativeBlocks
@@ -212,17 +214,14 @@ class TrajectoryParts:
     e_way: list[Any]
     e_mid: list[Any]
     params: list[Any]
-    jac_data: ca.Function | None = None
-    hess_data: ca.Function | None = None
+    jac_data: Callable[[Any], list[Any]] | None = None
+    hess_data: Callable[[Any], list[Any]] | None = None
 
-    def _data(self, fn: ca.Function | None) -> tuple[list[Any], list[Any]]:
+    def _data(self, fn: Callable[[Any], list[Any]] | None) -> tuple[list[Any], list[Any]]:
         """``fn`` at the inner configurations (one column each) and at the last one."""
         if fn is None:
             return [], []
-        inner = fn.map(self.layout.n_inner_configs)(self._inner_args())
-        last = fn(self._last_arg())
-        wrap = (lambda v: [v]) if fn.n_out() == 1 else list
-        return wrap(inner), wrap(last)
+        return fn(self._inner_args()), fn(self._last_arg())
 
     def _inner_args(self) -> Any:
         L, flat = self.layout, self.flat

@@ -34,8 +34,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -62,7 +63,13 @@ from planner.geometry import Mesh, Shape
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.wrap import winding_angle
 
+if TYPE_CHECKING:
+    from planner.mesh_field import MeshField
+
 logger = logging.getLogger(__name__)
+
+#: Mesh distance fields by :func:`_field_key`: the sampled field and its Function.
+Fields = dict[str, tuple["MeshField", ca.Function]]
 
 #: Parameters of a reach goal: position (3), tolerance (1), direction (3), cos of the
 #: direction tolerance (1).
@@ -289,7 +296,7 @@ class _Context:
     """Everything the per-configuration rows need, built once per key."""
 
     def __init__(self, scene: Scene, key: ProblemKey,
-                 fields: dict[str, ca.Function] | None = None) -> None:
+                 fields: Fields | None = None) -> None:
         robot = scene.robot
         self.robot = robot
         self.key = key
@@ -315,16 +322,23 @@ class _Context:
         self.len_rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
         self.len_lo, self.len_hi = lo[self.len_rows], hi[self.len_rows]
         self.mesh_fns: list[ca.Function] = []
+        self.mesh_fields: list[MeshField] = []
+        #: NumPy derivatives of the fields and their Callbacks by point count (kept alive
+        #: here for the Functions built from them), made by :func:`_mesh_data`
+        self.field_derivatives: list[Any] | None = None
+        self.field_callbacks: dict[int, list[Any]] = {}
         if self.has_mesh:
-            from planner.mesh_field import mesh_distance_function  # lazy: optional stage
+            from planner.mesh_field import build_mesh_field  # lazy: optional stage
 
             fields = {} if fields is None else fields
             for o in self.obstacles:
                 if isinstance(o, Mesh):
                     name = _field_key(o)
                     if name not in fields:
-                        fields[name] = mesh_distance_function(o)
-                    self.mesh_fns.append(fields[name])
+                        fld = build_mesh_field(o)
+                        fields[name] = (fld, fld.function())
+                    self.mesh_fields.append(fields[name][0])
+                    self.mesh_fns.append(fields[name][1])
         goal = scene.goal
         self.wrap = isinstance(goal, WrapGoal)
         if self.wrap:
@@ -502,7 +516,7 @@ def _effort_bounds(ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
-             fields: dict[str, ca.Function] | None = None) -> BuiltProblem:
+             fields: Fields | None = None) -> BuiltProblem:
     """Goal-only IK: one configuration and its efforts under every constraint (``fields``:
     see :func:`build_trajectory`).
 
@@ -637,7 +651,7 @@ def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
 
 def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
                      weights: CostWeights = CostWeights(),
-                     fields: dict[str, ca.Function] | None = None) -> BuiltProblem:
+                     fields: Fields | None = None) -> BuiltProblem:
     """The trajectory NLP over ``key.waypoints`` waypoints (the first fixed to the start):
     variables ``z_1 .. z_{K-1}`` and efforts at every waypoint and segment midpoint.
     ``fields``: mesh distance fields already built (see :class:`PlannerWorkspace`), filled
@@ -728,33 +742,52 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     return built
 
 
-def _mesh_data(ctx: _Context, second_order: bool) -> ca.Function:
-    """``v = (z row-major (3n,), e (nx,)) -> (p0, grad, hess)`` of :class:`MeshModel` at
-    the configuration's backbone samples: the points (SX), then every mesh field's
-    gradient and, when ``second_order``, Hessian (zeros otherwise: a Jacobian needs none)
-    at all of them in one mapped call per mesh."""
+def _mesh_data(ctx: _Context, second_order: bool) -> Callable[[Any], list[Any]]:
+    """``V (nv, c) -> [p0 (3M, c), grad (3M n_mesh, c), hess (9M n_mesh, c)]``: for each
+    column ``v = (z row-major (3n,), e (nx,))`` of ``V`` (one configuration), the
+    :class:`MeshModel` data at its backbone samples -- the points, then every mesh field's
+    gradient and, when ``second_order``, Hessian (zeros otherwise: a Jacobian needs none).
+
+    For the Hessians the points of all ``c`` configurations go to each field in one NumPy
+    call (:class:`planner.mesh_field.FieldDerivatives` behind a Callback, kept on
+    ``ctx``): CasADi's B-spline Hessians cost ~37 us a point (810 points: 30 vs 7.3-8 ms;
+    reach-through-gap's Hessian evaluations 1.26-1.33 -> 0.89-0.90 s per plan). The
+    gradients alone stay CasADi's. ``V`` may be MX or numeric."""
+    from planner.mesh_field import FieldDerivatives, FieldDerivativesCallback
+
     n, M = ctx.robot.n_sections, ctx.robot.n_sections * ctx.m
     v = ca.SX.sym("v", 3 * n + ctx.nx)
     pts, _ = ctx.robot.backbone(ctx.scaling.to_q(ca.reshape(v[:3 * n], 3, n).T), ctx.m)
     points = ca.Function("backbone_points", [v], [ca.vec(pts.T)])
-    vm = ca.MX.sym("v", v.numel())
-    p0 = points(vm)
-    grads, hessians = [], []
+    if ctx.field_derivatives is None:
+        ctx.field_derivatives = [FieldDerivatives(f) for f in ctx.mesh_fields]
+    derivatives, callbacks = ctx.field_derivatives, ctx.field_callbacks
+    n_mesh = len(derivatives)
+    gradients = []
     for fn in ctx.mesh_fns:
         x = ca.MX.sym("x", 3)
-        d = fn(x)
-        if second_order:
-            H, grad = ca.hessian(d, x)
-            derivs = ca.Function(f"{fn.name()}_derivs", [x], [grad, ca.vec(H)])
-            grad_m, hess_m = derivs.map(M)(ca.reshape(p0, 3, M))
-            hessians.append(ca.vec(hess_m))
-        else:
-            derivs = ca.Function(f"{fn.name()}_grad", [x], [ca.gradient(d, x)])
-            grad_m = derivs.map(M)(ca.reshape(p0, 3, M))
-        grads.append(ca.vec(grad_m))
-    hess = ca.vertcat(*hessians) if second_order else ca.MX.zeros(9 * M * len(ctx.mesh_fns))
-    return ca.Function("mesh_data_2" if second_order else "mesh_data_1", [vm],
-                       [p0, ca.vertcat(*grads), hess])
+        gradients.append(ca.Function(f"{fn.name()}_grad", [x], [ca.gradient(fn(x), x)]))
+
+    def data(V: Any) -> list[Any]:
+        V = V if isinstance(V, (ca.MX, ca.SX, ca.DM)) else ca.DM(np.asarray(V, float))
+        c = V.size2()
+        p0 = points.map(c)(V)  # (3M, c)
+        P = ca.reshape(p0, 3, M * c)  # every point, configuration-major
+        if not second_order:  # gradients alone are cheap in CasADi (~6 us a point)
+            grads = [ca.reshape(fn.map(M * c)(P), 3 * M, c) for fn in gradients]
+            return [p0, ca.vertcat(*grads), ca.DM.zeros(9 * M * n_mesh, c)]
+        if c * M not in callbacks:
+            callbacks[c * M] = [FieldDerivativesCallback(f"mesh_derivatives_{k}_{c * M}",
+                                                         d, c * M)
+                                for k, d in enumerate(derivatives)]
+        grads, hessians = [], []
+        for cb in callbacks[c * M]:
+            g, h = cb(P)
+            grads.append(ca.reshape(g, 3 * M, c))
+            hessians.append(ca.reshape(h, 9 * M, c))
+        return [p0, ca.vertcat(*grads), ca.vertcat(*hessians)]
+
+    return data
 
 
 def _flat_rows(ctx: _Context, fn: ca.Function) -> ca.Function:
@@ -815,7 +848,7 @@ class PlannerWorkspace:
         self.weights = weights or CostWeights()
         self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
         self._statics: dict[tuple, Statics] = {}
-        self._fields: dict[str, ca.Function] = {}  # mesh distance fields, shared
+        self._fields: Fields = {}  # mesh distance fields, shared
         #: (query, section) -> planner.collision.ArmObjects, for Worlds.of
         self.arm_objects: dict[tuple[str, int], Any] = {}
 

@@ -214,3 +214,31 @@ def test_pair_distance_kernel_against_reference() -> None:
     cells = np.floor((pts - pts.min(axis=0)) / h).astype(int)
     got = _unsigned_distance(tri, pts, cells)
     assert np.max(np.abs(got - closest_points_on_triangles(tri, pts)[0])) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["rock", "ring"])
+def test_numpy_derivatives_equal_casadis_inside_and_outside_the_grid(
+        name: str, fields: dict[str, MeshField]) -> None:
+    """FieldDerivatives (and its Callback) against CasADi's own derivatives of the field's
+    Function, at points inside the grid box and beyond it (the outer formula)."""
+    from planner.mesh_field import FieldDerivatives, FieldDerivativesCallback
+
+    fld = fields[name]
+    x = ca.MX.sym("x", 3)
+    H, g = ca.hessian(fld.function()(x), x)
+    rng = np.random.default_rng(4)
+    lo, hi = fld.origin - 0.05, fld.upper + 0.05
+    local = lo + rng.uniform(0.0, 1.0, (400, 3)) * (hi - lo)
+    outside = np.any((local < fld.origin) | (local > fld.upper), axis=1)
+    assert 50 < outside.sum() < 350
+    T = pose_matrix(fld.pose)
+    pts = local @ T[:3, :3].T + T[:3, 3]
+    ref = ca.Function("ref", [x], [g, ca.vec(H)]).map(400)(pts.T)
+    g_ref, h_ref = np.array(ref[0]).T, np.array(ref[1]).T.reshape(-1, 3, 3)
+    grad, hess = FieldDerivatives(fld)(pts)
+    np.testing.assert_allclose(grad, g_ref, atol=1e-12)
+    np.testing.assert_allclose(hess, h_ref, atol=1e-9 * np.abs(h_ref).max())
+    cb = FieldDerivativesCallback("d", FieldDerivatives(fld), 400)
+    g_cb, h_cb = (np.array(a) for a in cb(pts.T))
+    np.testing.assert_array_equal(g_cb, grad.T)
+    np.testing.assert_array_equal(h_cb.T.reshape(-1, 3, 3), hess)
