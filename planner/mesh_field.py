@@ -6,6 +6,9 @@ generalised winding number) on a regular grid over the mesh's bounding box plus 
 in the mesh's own frame, and fits a tensor-product cubic B-spline through the samples
 (not-a-knot, interpolating: ``C2`` inside the grid box). :func:`mesh_distance_function`
 wraps it as a ``casadi.Function`` of a world point with exact first and second derivatives.
+:class:`FieldDerivatives` computes the same gradients and Hessians in NumPy for many points
+at once (810 points: 7.3-8 ms against 30 ms through CasADi's B-spline), for the trajectory
+NLP's Hessian (:func:`planner.nlp._mesh_data`).
 
 Defaults: spacing ``h`` = largest extent / :data:`CELLS_PER_EXTENT` (40), margin
 ``max(MARGIN_CELLS h, MIN_MARGIN)`` = ``max(4 h, 4 cm)`` so that the planner's clearance

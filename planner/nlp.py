@@ -751,7 +751,7 @@ def _mesh_data(ctx: _Context, second_order: bool) -> Callable[[Any], list[Any]]:
     For the Hessians the points of all ``c`` configurations go to each field in one NumPy
     call (:class:`planner.mesh_field.FieldDerivatives` behind a Callback, kept on
     ``ctx``): CasADi's B-spline Hessians cost ~37 us a point (810 points: 30 vs 7.3-8 ms;
-    reach-through-gap's Hessian evaluations 1.26-1.33 -> 0.89-0.90 s per plan). The
+    reach-through-gap's Hessian evaluations 1.20-1.38 -> 0.89-0.94 s per plan). The
     gradients alone stay CasADi's. ``V`` may be MX or numeric."""
     from planner.mesh_field import FieldDerivatives, FieldDerivativesCallback
 
