@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -109,6 +110,11 @@ def _frame_along(u: np.ndarray) -> np.ndarray:
     return np.stack([x, y, u], axis=-1)
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True)
 class ArmCapsules:
     """The capsule chain of one configuration, world frame, capsules proximal first.
@@ -177,23 +183,25 @@ class ArmCapsules:
         can be (the conservatism of every distance reported from these capsules)."""
         return 2.0 * self.max_inflation
 
-    @property
+    # Derived arrays, computed once per chain on first use (FCL poses its capsules from
+    # them one at a time), read-only like the fields.
+    @cached_property
     def centers(self) -> np.ndarray:
         """``(K, 3)`` capsule centres [m] (chord midpoints)."""
-        return 0.5 * (self.starts + self.ends)
+        return _frozen(0.5 * (self.starts + self.ends))
 
-    @property
+    @cached_property
     def lengths(self) -> np.ndarray:
         """``(K,)`` chord lengths [m] (FCL's capsule ``lz``)."""
-        return np.linalg.norm(self.ends - self.starts, axis=1)
+        return _frozen(np.linalg.norm(self.ends - self.starts, axis=1))
 
-    @property
+    @cached_property
     def rotations(self) -> np.ndarray:
         """``(K, 3, 3)`` capsule orientations, local z along the chord."""
         d = self.ends - self.starts
         n = np.linalg.norm(d, axis=1, keepdims=True)
         u = np.divide(d, n, out=np.tile([0.0, 0.0, 1.0], (d.shape[0], 1)), where=n > 1e-15)
-        return _frame_along(u)
+        return _frozen(_frame_along(u))
 
     def aabbs(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)``, ``(K, 3)`` each: world axis-aligned boxes of the capsules [m]."""

@@ -254,20 +254,15 @@ class _Arm:
         """Take ``caps`` (the same number of capsules); no FCL object is touched yet."""
         self._caps = caps
         self._posed = np.zeros(caps.n_capsules, bool)
-        self._frames: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def object(self, i: int) -> fcl.CollisionObject:
         """Capsule ``i``'s FCL object, sized and posed to the loaded chain."""
         if not self._posed[i]:
-            if self._frames is None:  # every capsule's at once, on the first call
-                caps = self._caps
-                self._frames = (caps.lengths, caps.rotations, caps.centers)
-            lengths, rotations, centers = self._frames
-            g = self.geoms[i]
-            g.radius = float(self._caps.radii[i])
-            g.lz = float(lengths[i])
+            caps, g = self._caps, self.geoms[i]
+            g.radius = float(caps.radii[i])
+            g.lz = float(caps.lengths[i])
             g.computeLocalAABB()
-            self.objects[i].setTransform(fcl.Transform(rotations[i], centers[i]))
+            self.objects[i].setTransform(fcl.Transform(caps.rotations[i], caps.centers[i]))
             self._posed[i] = True
         return self.objects[i]
 

@@ -481,6 +481,15 @@ class FieldDerivatives:
         self._R, self._t = T[:3, :3], T[:3, 3]
         self._margin = float(np.min(fld.margin))
         self._delta = 1e-6 * fld.spacing
+        self._functions: dict[int, FieldDerivativesCallback] = {}
+
+    def function(self, n_points: int) -> ca.Function:
+        """These derivatives as a CasADi Function of ``n_points`` points (a
+        :class:`FieldDerivativesCallback`, made once per count and kept alive here)."""
+        if n_points not in self._functions:
+            self._functions[n_points] = FieldDerivativesCallback(
+                f"derivatives_{_identifier(self._field.name)}_{n_points}", self, n_points)
+        return self._functions[n_points]
 
     def _spline(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The spline's value ``(N,)``, gradient ``(N, 3)`` and Hessian ``(N, 3, 3)`` at
@@ -553,7 +562,7 @@ class FieldDerivativesCallback(ca.Callback):
     """:class:`FieldDerivatives` as a CasADi Function of a fixed number of points: ``(3,
     n) world points -> (3, n) gradients, (9, n) Hessians`` (each 3 x 3, column-major).
     Not differentiable (its outputs are data to derivative blocks). Keep a reference while
-    any Function built from it is in use."""
+    any Function built from it is in use (:meth:`FieldDerivatives.function` does)."""
 
     def __init__(self, name: str, derivatives: FieldDerivatives, n_points: int) -> None:
         ca.Callback.__init__(self)

@@ -64,12 +64,13 @@ from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.wrap import winding_angle
 
 if TYPE_CHECKING:
-    from planner.mesh_field import MeshField
+    from planner.mesh_field import FieldDerivatives
 
 logger = logging.getLogger(__name__)
 
-#: Mesh distance fields by :func:`_field_key`: the sampled field and its Function.
-Fields = dict[str, tuple["MeshField", ca.Function]]
+#: Mesh distance fields by :func:`_field_key`: the field's Function and its NumPy
+#: derivatives.
+Fields = dict[str, tuple[ca.Function, "FieldDerivatives"]]
 
 #: Parameters of a reach goal: position (3), tolerance (1), direction (3), cos of the
 #: direction tolerance (1).
@@ -322,13 +323,9 @@ class _Context:
         self.len_rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
         self.len_lo, self.len_hi = lo[self.len_rows], hi[self.len_rows]
         self.mesh_fns: list[ca.Function] = []
-        self.mesh_fields: list[MeshField] = []
-        #: NumPy derivatives of the fields and their Callbacks by point count (kept alive
-        #: here for the Functions built from them), made by :func:`_mesh_data`
-        self.field_derivatives: list[Any] | None = None
-        self.field_callbacks: dict[int, list[Any]] = {}
+        self.field_derivatives: list[FieldDerivatives] = []
         if self.has_mesh:
-            from planner.mesh_field import build_mesh_field  # lazy: optional stage
+            from planner.mesh_field import FieldDerivatives, build_mesh_field  # lazy
 
             fields = {} if fields is None else fields
             for o in self.obstacles:
@@ -336,9 +333,10 @@ class _Context:
                     name = _field_key(o)
                     if name not in fields:
                         fld = build_mesh_field(o)
-                        fields[name] = (fld, fld.function())
-                    self.mesh_fields.append(fields[name][0])
-                    self.mesh_fns.append(fields[name][1])
+                        fields[name] = (fld.function(), FieldDerivatives(fld))
+                    fn, derivatives = fields[name]
+                    self.mesh_fns.append(fn)
+                    self.field_derivatives.append(derivatives)
         goal = scene.goal
         self.wrap = isinstance(goal, WrapGoal)
         if self.wrap:
@@ -749,40 +747,31 @@ def _mesh_data(ctx: _Context, second_order: bool) -> Callable[[Any], list[Any]]:
     gradient and, when ``second_order``, Hessian (zeros otherwise: a Jacobian needs none).
 
     For the Hessians the points of all ``c`` configurations go to each field in one NumPy
-    call (:class:`planner.mesh_field.FieldDerivatives` behind a Callback, kept on
-    ``ctx``): CasADi's B-spline Hessians cost ~37 us a point (810 points: 30 vs 7.3-8 ms;
-    reach-through-gap's Hessian evaluations 1.20-1.38 -> 0.89-0.94 s per plan). The
-    gradients alone stay CasADi's. ``V`` may be MX or numeric."""
-    from planner.mesh_field import FieldDerivatives, FieldDerivativesCallback
-
+    call (:class:`planner.mesh_field.FieldDerivatives` behind a Callback): CasADi's
+    B-spline Hessians cost ~37 us a point (810 points: 30 vs 7.3-8 ms; reach-through-gap's
+    Hessian evaluations 1.20-1.38 -> 0.89-0.94 s per plan). The gradients alone stay
+    CasADi's (~6 us a point). ``V`` may be MX or numeric."""
     n, M = ctx.robot.n_sections, ctx.robot.n_sections * ctx.m
     v = ca.SX.sym("v", 3 * n + ctx.nx)
     pts, _ = ctx.robot.backbone(ctx.scaling.to_q(ca.reshape(v[:3 * n], 3, n).T), ctx.m)
     points = ca.Function("backbone_points", [v], [ca.vec(pts.T)])
-    if ctx.field_derivatives is None:
-        ctx.field_derivatives = [FieldDerivatives(f) for f in ctx.mesh_fields]
-    derivatives, callbacks = ctx.field_derivatives, ctx.field_callbacks
-    n_mesh = len(derivatives)
     gradients = []
-    for fn in ctx.mesh_fns:
-        x = ca.MX.sym("x", 3)
-        gradients.append(ca.Function(f"{fn.name()}_grad", [x], [ca.gradient(fn(x), x)]))
+    if not second_order:
+        for fn in ctx.mesh_fns:
+            x = ca.MX.sym("x", 3)
+            gradients.append(ca.Function(f"{fn.name()}_grad", [x], [ca.gradient(fn(x), x)]))
 
     def data(V: Any) -> list[Any]:
         V = V if isinstance(V, (ca.MX, ca.SX, ca.DM)) else ca.DM(np.asarray(V, float))
         c = V.size2()
         p0 = points.map(c)(V)  # (3M, c)
         P = ca.reshape(p0, 3, M * c)  # every point, configuration-major
-        if not second_order:  # gradients alone are cheap in CasADi (~6 us a point)
+        if not second_order:
             grads = [ca.reshape(fn.map(M * c)(P), 3 * M, c) for fn in gradients]
-            return [p0, ca.vertcat(*grads), ca.DM.zeros(9 * M * n_mesh, c)]
-        if c * M not in callbacks:
-            callbacks[c * M] = [FieldDerivativesCallback(f"mesh_derivatives_{k}_{c * M}",
-                                                         d, c * M)
-                                for k, d in enumerate(derivatives)]
+            return [p0, ca.vertcat(*grads), ca.DM.zeros(9 * M * len(gradients), c)]
         grads, hessians = [], []
-        for cb in callbacks[c * M]:
-            g, h = cb(P)
+        for derivatives in ctx.field_derivatives:
+            g, h = derivatives.function(M * c)(P)
             grads.append(ca.reshape(g, 3 * M, c))
             hessians.append(ca.reshape(h, 9 * M, c))
         return [p0, ca.vertcat(*grads), ca.vertcat(*hessians)]

@@ -294,17 +294,18 @@ def segment_distance(shape: Shape, starts: np.ndarray,
     if not isinstance(shape, Mesh):  # in the shape's frame: one transform, not one per step
         sdf = _local_sdf.dispatch(type(shape))
         a_loc, b_loc = to_local(shape, a), to_local(shape, b)
-        if isinstance(shape, Box):  # closed form outside; search where a segment enters
-            d, t = box_segment_distance(a_loc, b_loc, 0.5 * np.asarray(shape.size, float))
-            inside = np.flatnonzero(d <= 0.0)
-            if inside.size == 0:
-                return d, t
-            a_loc, b_loc = a_loc[inside], b_loc[inside]
-        t_in, d_in = golden_min(lambda t: sdf(shape, a_loc + t[:, None] * (b_loc - a_loc)),
-                                a_loc.shape[0])
+
+        def search(a_: np.ndarray, b_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            t, d = golden_min(lambda t: sdf(shape, a_ + t[:, None] * (b_ - a_)), a_.shape[0])
+            return d, t
+
         if not isinstance(shape, Box):
-            return d_in, t_in
-        d[inside], t[inside] = d_in, t_in
+            return search(a_loc, b_loc)
+        # a box: closed form outside, the search only where a segment enters it
+        d, t = box_segment_distance(a_loc, b_loc, 0.5 * np.asarray(shape.size, float))
+        inside = np.flatnonzero(d <= 0.0)
+        if inside.size:
+            d[inside], t[inside] = search(a_loc[inside], b_loc[inside])
         return d, t
     tri = shape.vertices[shape.faces]
     lo_t, hi_t = tri.min(axis=1), tri.max(axis=1)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.polyline import even_along
 from planner.show_drawing import COLORS, Curve, Drawing, Role
 from planner.show_geometry import fan_triangles, sphere_polygons, tube_polygons
 
@@ -72,9 +73,7 @@ def _curve_polygons(curve: Curve, radius: float, dash: float) -> list[np.ndarray
     arc = np.concatenate([[0.0], np.cumsum(seg)])
     if arc[-1] <= 0:
         return []
-    n = max(2, math.ceil(arc[-1] / (dash / 4)))
-    s = np.linspace(0.0, arc[-1], n + 1)
-    pts = np.stack([np.interp(s, arc, p[:, i]) for i in range(3)], axis=1)
+    pts = even_along(p, max(2, math.ceil(arc[-1] / (dash / 4))) + 1)
     pieces = [pts] if not curve.dashed else [
         pts[i:i + 5] for i in range(0, len(pts) - 1, 8)]
     out: list[np.ndarray] = []
