@@ -838,8 +838,8 @@ class PlannerWorkspace:
         self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
         self._statics: dict[tuple, Statics] = {}
         self._fields: Fields = {}  # mesh distance fields, shared
-        #: (query, section) -> planner.collision.ArmObjects, for Worlds.of
-        self.arm_objects: dict[tuple[str, int], Any] = {}
+        #: query -> planner.collision.ArmObjects, for Worlds.of
+        self.arm_objects: dict[str, Any] = {}
 
     def ik(self, scene: Scene) -> BuiltProblem:
         key = problem_key(scene, 1)

@@ -9,7 +9,8 @@ segment every point of sections ``1..k`` moves at most ``Delta_k = bound_k (t_2 
 fraction of the tip's), so if the capsules of section ``k`` (which contain its body,
 :mod:`planner.arm_capsules`) keep distance ``D_1`` and ``D_2`` at the samples, its body
 keeps at least ``(D_1 + D_2 - Delta_k) / 2`` throughout; across waypoints the bounds of the
-pieces add up. Each sample measures every section on its own (one FCL query per section).
+pieces add up. Each sample measures every section on its own (one batched query of the
+chain, :meth:`planner.collision.CollisionWorld.section_clearances`).
 The collision samples step along the whole path (across waypoints) as far as every
 section's margin (distance minus what is required of it) at the last sample lets it move,
 and at least ``spacing`` (the clearance) of the whole arm's travel: far from every
@@ -55,6 +56,7 @@ import itertools
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -169,11 +171,11 @@ class Worlds:
     scene: Scene
     main: CollisionWorld
     wrapped: CollisionWorld | None
-    #: The arm's reusable FCL objects per (query, section), filled by :func:`verify`.
-    arms: dict[tuple[str, int], ArmObjects] = field(default_factory=dict, repr=False)
+    #: The arm's reusable FCL objects per query, filled by :func:`verify`.
+    arms: dict[str, ArmObjects] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, scene: Scene, arms: dict[tuple[str, int], ArmObjects] | None = None
+    def of(cls, scene: Scene, arms: dict[str, ArmObjects] | None = None
            ) -> Worlds:
         """The worlds of ``scene``; ``arms``: a pool of arm objects to use and fill (a
         :class:`planner.nlp.PlannerWorkspace`'s, kept across plans; a new one when None)."""
@@ -221,21 +223,23 @@ class _Judge:
         """The clearance queries of one sample, one per section, in the order
         :class:`_Sample` combines them: the main world, then (wrap goals) the wrapped
         object against the other sections and against the wrapping sections (which may
-        touch, not penetrate)."""
+        touch, not penetrate). One batched query per world and kind
+        (:meth:`planner.collision.CollisionWorld.section_clearances`)."""
         req = self.required
-        n = self.scene.robot.n_sections
-        out = [self._part(self.main, "main", caps, k, True, req) for k in range(n)]
+        out = self._query(self.main, "main", caps, range(self.scene.robot.n_sections),
+                          True, req)
         if self.wrapped is not None:
-            out += [self._part(self.wrapped, "others", caps, k, True, req)
-                    for k in self.others]
-            out += [self._part(self.wrapped, "wrapping", caps, k, False, 0.0)
-                    for k in self.wrap_sections]
+            out += self._query(self.wrapped, "others", caps, self.others, True, req)
+            out += self._query(self.wrapped, "wrapping", caps, self.wrap_sections, False, 0.0)
         return out
 
-    def _part(self, world: CollisionWorld, query: str, caps: ArmCapsules, k: int,
-              counts: bool, offset: float) -> _Part:
-        arm = self._arms.setdefault((query, k), ArmObjects())
-        return _Part(world.lazy_clearance(caps.section(k), arm=arm), k, counts, offset)
+    def _query(self, world: CollisionWorld, query: str, caps: ArmCapsules,
+               sections: Sequence[int], counts: bool, offset: float) -> list[_Part]:
+        if not sections:
+            return []
+        arm = self._arms.setdefault(query, ArmObjects())
+        found = world.section_clearances(caps, sections, arm=arm)
+        return [_Part(c, k, counts, offset) for c, k in zip(found, sections, strict=True)]
 
 
 @dataclass(frozen=True)

@@ -831,6 +831,38 @@ def test_lazy_clearance_is_the_refined_clearance_within_its_slack():
     assert np.median(gaps) < 1e-5  # the secant bounds make it tight
 
 
+def test_section_clearances_are_each_sections_own_lazy_clearance():
+    """The batched per-section query against one query per section on its own capsules
+    (fresh FCL objects): the same lower bound, the same exact clearance; the capsule index
+    counts in the whole chain. Overlaps (a mesh's containment too) and sections asked
+    alone are included."""
+    robot = robot_of([0.02, 0.016])
+    primitives, with_mesh = _mixed_world(), _world_with_a_mesh()
+    arm = ArmObjects()
+    rng = np.random.default_rng(12)
+    kinds = {"deferred": 0, "overlap": 0}
+    for n, q in enumerate(_random_configs(rng, 40)):
+        world = with_mesh if n % 5 == 0 else primitives  # a mesh's depth is slow to find
+        caps = arm_capsules(robot, q, 2e-4)
+        for sections in ((0, 1), (1,), (0,)):
+            batched = world.section_clearances(caps, sections, arm=arm,
+                                               mesh_depth_spacing=2e-3)
+            assert len(batched) == len(sections)
+            for k, got in zip(sections, batched, strict=True):
+                part = caps.section(k)
+                alone = world.lazy_clearance(part, mesh_depth_spacing=2e-3)
+                assert got.resolved == alone.resolved
+                assert got.lower == alone.lower
+                kinds["deferred"] += not got.resolved
+                a, b = got.exact(), alone.exact()
+                kinds["overlap"] += a.distance < 0.0
+                assert (a.distance, a.obstacle, a.section) == (b.distance, b.obstacle, k)
+                assert a.capsule == b.capsule + int(np.flatnonzero(caps.sections == k)[0])
+                np.testing.assert_array_equal(a.point_arm, b.point_arm)
+                np.testing.assert_array_equal(a.point_obstacle, b.point_obstacle)
+    assert kinds["deferred"] > 0 and kinds["overlap"] > 0
+
+
 @pytest.mark.parametrize("shape", [
     Box("box", (0.06, 0.1, 0.04), _posed((0.0, 0.0, 0.0), (10.0, 20.0, 30.0))),
     Cylinder("cyl", 0.03, 0.12, _posed((0.0, 0.0, 0.0), (40.0, 0.0, 10.0))),
