@@ -392,7 +392,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     timed_out = False
 
     fast = "gauss_newton" in built.extra
-    worlds = worlds or Worlds.of(scene, workspace.arm_objects)  # for every candidate
+    worlds = worlds or Worlds.of(scene, workspace.judging)  # for every candidate
 
     def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool
                  ) -> tuple[np.ndarray, np.ndarray, bool, float]:

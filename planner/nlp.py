@@ -61,6 +61,7 @@ from planner.distance_expr import (
 )
 from planner.geometry import Mesh, Shape
 from planner.scene import ReachGoal, Scene, WrapGoal
+from planner.verification import JudgePool
 from planner.wrap import winding_angle
 
 if TYPE_CHECKING:
@@ -827,9 +828,10 @@ class PlannerWorkspace:
     """Per-process cache of built solvers (never stored in a Scene), keyed by
     ``(kind, ProblemKey)``, of the mesh distance fields they share (keyed by the mesh's
     digest and pose: the IK and the trajectory NLP of a scene sample each mesh once), and
-    of the arm's FCL objects that judging builds (``arm_objects``, the pool of
-    :meth:`planner.verification.Worlds.of`: a plan that made its own spent ~5 ms of 50 on
-    building them on cluttered-reach). Not thread-safe; make one per process."""
+    of the FCL state that judging builds (``judging``, the
+    :class:`planner.verification.JudgePool` of :meth:`planner.verification.Worlds.of`:
+    a plan that made its own arm objects spent ~5 ms of 50 on building them on
+    cluttered-reach). Not thread-safe; make one per process."""
 
     def __init__(self, options: SolverOptions | None = None,
                  weights: CostWeights | None = None) -> None:
@@ -838,8 +840,8 @@ class PlannerWorkspace:
         self._built: dict[tuple[str, ProblemKey], BuiltProblem] = {}
         self._statics: dict[tuple, Statics] = {}
         self._fields: Fields = {}  # mesh distance fields, shared
-        #: query -> planner.collision.ArmObjects, for Worlds.of
-        self.arm_objects: dict[str, Any] = {}
+        #: collision worlds and arm objects, for Worlds.of
+        self.judging = JudgePool()
 
     def ik(self, scene: Scene) -> BuiltProblem:
         key = problem_key(scene, 1)

@@ -93,7 +93,7 @@ def check_start(scene: Scene, workspace: PlannerWorkspace, worlds: Worlds | None
     problems = robot.limit_violations(q)
     if problems:
         return "; ".join(problems)
-    worlds = worlds or Worlds.of(scene, workspace.arm_objects)
+    worlds = worlds or Worlds.of(scene, workspace.judging)
     hit = sorted({name for world in (worlds.main, worlds.wrapped) if world is not None
                   for name in world.in_collision(robot, q).obstacles})
     if hit:
@@ -291,7 +291,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             clock.charge_build(built.build_seconds)
         return built
 
-    worlds = Worlds.of(scene, workspace.arm_objects)  # for every check of this plan
+    worlds = Worlds.of(scene, workspace.judging)  # for every check of this plan
 
     def judge(path: np.ndarray) -> Verification:
         t0 = time.perf_counter()

@@ -56,7 +56,8 @@ import itertools
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,6 +65,7 @@ import numpy as np
 from kinematics import Statics
 from planner.arm_capsules import ArmCapsules, arm_capsules
 from planner.collision import ArmObjects, CollisionWorld, LazyClearance
+from planner.geometry import Shape
 from planner.motion import section_displacement_bounds
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
@@ -157,6 +159,36 @@ class Verification:
         return "rejected: " + "; ".join(f"{v.kind.name.lower()}: {v}" for v in self.violations)
 
 
+#: Most collision worlds a :class:`JudgePool` keeps (the least recently used goes first).
+POOL_WORLDS = 8
+
+
+@dataclass(eq=False)
+class JudgePool:
+    """FCL state that judging keeps between calls in one process, for :meth:`Worlds.of`:
+    the collision world of each set of obstacles (queries never change a world; the
+    :data:`POOL_WORLDS` most recently used are kept) and the arm's reusable FCL objects
+    per query (:class:`planner.collision.ArmObjects`, one set per capsule count; they do
+    not depend on the world). A :class:`planner.nlp.PlannerWorkspace` holds one: building
+    cluttered-reach's 12 obstacles took ~1.5 ms of each plan. Not pickled, not thread-safe.
+    """
+
+    worlds: OrderedDict[tuple[Shape, ...], CollisionWorld] = field(
+        default_factory=OrderedDict, repr=False)
+    arms: dict[str, ArmObjects] = field(default_factory=dict, repr=False)
+
+    def world(self, shapes: Iterable[Shape]) -> CollisionWorld:
+        """The collision world of ``shapes`` (equal shapes, equal key), built once."""
+        key = tuple(shapes)
+        world = self.worlds.get(key)
+        if world is None:
+            world = self.worlds[key] = CollisionWorld.from_shapes(key)
+            while len(self.worlds) > POOL_WORLDS:
+                self.worlds.popitem(last=False)
+        self.worlds.move_to_end(key)
+        return world
+
+
 @dataclass(frozen=True, eq=False)
 class Worlds:
     """The FCL worlds :func:`verify` judges a scene's paths in: the obstacles, and (wrap
@@ -164,9 +196,8 @@ class Worlds:
     once (:meth:`of`) and pass them in: the check of one goal configuration, interleaved in
     one run, took 3.7 vs 4.6 ms with and without on cluttered-reach and 2.4 vs 4.6 ms on
     reach-through-gap (its mesh's BVH). They also keep the arm's FCL objects between calls
-    (:class:`planner.collision.ArmObjects`, one set per capsule count), in a pool that
-    the worlds of several scenes may share (the arm's objects do not depend on the world).
-    Holds FCL state: one per process, not pickled."""
+    (:class:`planner.collision.ArmObjects`). Both may come from a :class:`JudgePool`
+    shared by the worlds of several scenes. Holds FCL state: one per process, not pickled."""
 
     scene: Scene
     main: CollisionWorld
@@ -175,16 +206,15 @@ class Worlds:
     arms: dict[str, ArmObjects] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, scene: Scene, arms: dict[str, ArmObjects] | None = None
-           ) -> Worlds:
-        """The worlds of ``scene``; ``arms``: a pool of arm objects to use and fill (a
-        :class:`planner.nlp.PlannerWorkspace`'s, kept across plans; a new one when None)."""
+    def of(cls, scene: Scene, pool: JudgePool | None = None) -> Worlds:
+        """The worlds of ``scene``, from ``pool`` (its worlds and arm objects, used and
+        filled; a new pool when None)."""
+        pool = JudgePool() if pool is None else pool
         goal = scene.goal
         wrap_name = goal.object if isinstance(goal, WrapGoal) else None
-        main = CollisionWorld.from_shapes([o for o in scene.obstacles if o.name != wrap_name])
-        wrapped = (CollisionWorld.from_shapes([scene.obstacle(wrap_name)])
-                   if wrap_name else None)
-        return cls(scene, main, wrapped, {} if arms is None else arms)
+        main = pool.world(o for o in scene.obstacles if o.name != wrap_name)
+        wrapped = pool.world([scene.obstacle(wrap_name)]) if wrap_name else None
+        return cls(scene, main, wrapped, pool.arms)
 
 
 @dataclass

@@ -379,9 +379,9 @@ def test_reused_worlds_give_the_same_verdict_and_belong_to_their_scene() -> None
 
 def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict() -> None:
     from planner.pipeline import straight_line
-    from planner.verification import Worlds
+    from planner.verification import JudgePool, Worlds
 
-    pool: dict = {}
+    pool = JudgePool()
     for name in ("cluttered-reach", "octarm", "cluttered-reach"):
         scene = load_scene(f"scenes/{name}.yaml")
         goal = np.array(scene.start, float)
@@ -392,4 +392,20 @@ def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict()
         assert shared.accepted == fresh.accepted and shared.message == fresh.message
         assert shared.min_clearance == fresh.min_clearance
         assert shared.samples == fresh.samples
-    assert pool  # verify filled the pool it was given
+    assert pool.arms and len(pool.worlds) == 2  # verify filled the pool it was given
+
+
+def test_a_judge_pool_builds_each_world_once_and_keeps_the_latest() -> None:
+    from planner.geometry import Sphere
+    from planner.verification import POOL_WORLDS, JudgePool
+
+    pool = JudgePool()
+    balls = [(Sphere(f"ball-{n}", 0.01 * (n + 1)),) for n in range(POOL_WORLDS + 1)]
+    first = pool.world(balls[0])
+    assert pool.world(list(balls[0])) is first  # equal shapes, the same world
+    assert pool.world((Sphere("ball-0", 0.5),)) is not first
+    assert first.shapes == balls[0]
+    for shapes in balls[1:]:
+        pool.world(shapes)
+    assert len(pool.worlds) == POOL_WORLDS
+    assert balls[0] not in pool.worlds and balls[-1] in pool.worlds  # oldest out first
