@@ -12,8 +12,9 @@ keeps at least ``(D_1 + D_2 - Delta_k) / 2`` throughout; across waypoints the bo
 pieces add up. Each sample measures every section on its own (one batched query of the
 chain, :meth:`planner.collision.CollisionWorld.section_clearances`).
 The collision samples step along the whole path (across waypoints) as far as every
-section's margin (distance minus what is required of it) at the last sample lets it move,
-and at least ``spacing`` (the clearance) of the whole arm's travel: far from every
+section's margin (distance minus what is required of it) at the last sample, times
+:attr:`VerifyOptions.step_factor` (1.5), lets it move, and at least ``spacing`` (the
+clearance) of the whole arm's travel: far from every
 obstacle the step is long, and a section that stays near one without moving much (the
 base by a table) does not hold the others back. Where the lower bound falls short of the
 required distance for some section the interval is bisected, up to
@@ -21,7 +22,12 @@ required distance for some section the interval is bisected, up to
 fortiori nothing thicker than the clearance -- and a path is accepted only when the bound
 proves ``clearance * (1 - clearance_slack)`` along the whole motion (zero penetration of a
 wrapped object by its wrapping sections). On cluttered-reach's straight-line plan (the base
-7.5 mm above the table) the sections' own bounds took the samples from 112 to 15.
+7.5 mm above the table) the sections' own bounds took the samples from 112 to 15, and
+the step factor to 12. (A step of ``f m_a`` is proven at once when the margin at its end is
+at least ``(f - 1) m_a``: a factor of 1 never needs a bisection, 1.5 only where the margin
+halves within a step. On 40 paths of the six example scenes, planned and straight, the
+factors 1, 1.25, 1.5, 1.75 and 2 gave the same verdicts with 1600, 1380, 1276, 1186 and
+1378 samples in all.)
 
 Limits (material eqs. 2-4, actuator lengths) and statics (efforts in range, cables only
 pull) are checked on a uniform grid of the same resolution, vectorised: each segment
@@ -114,6 +120,9 @@ class VerifyOptions:
         clearance_slack: fraction of the scene's clearance forgiven along the motion
             (the optimiser enforces the clearance at samples of its own).
         max_bisections: how often a segment's sub-step may be halved to prove clearance.
+        step_factor: a collision sample's step lets each section move this many times its
+            margin at the last sample (positive; at most 1 never bisects a step, larger
+            factors take fewer samples where the margins change slowly).
         limit_tolerance: tolerance on material and actuator-length limits [m].
         sample_spacing: largest displacement bound between the grid points of limits and
             statics, and the shortest step between collision samples [m]; None uses the
@@ -127,9 +136,14 @@ class VerifyOptions:
     capsule_tolerance: float = 2e-4
     clearance_slack: float = 0.1
     max_bisections: int = 10
+    step_factor: float = 1.5
     limit_tolerance: float = 1e-7
     sample_spacing: float | None = None
     first_violation: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.step_factor > 0.0:
+            raise ValueError(f"step_factor must be positive, got {self.step_factor}")
 
 
 @dataclass(frozen=True)
@@ -471,9 +485,10 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     try:
         u, prev = 0.0, sample(0, 0.0)
         while u < total:
-            # as far as every section's margin at the last sample lets it, at least the
-            # spacing (of the whole arm's travel)
-            v = min(total, max(u + spacing, travel.advance(u, prev.m_step)))
+            # as far as every section's margin at the last sample (times the step factor)
+            # lets it, at least the spacing (of the whole arm's travel)
+            v = min(total, max(u + spacing,
+                               travel.advance(u, options.step_factor * prev.m_step)))
             end = sample(*travel.at(v))
             prove(u, v, prev, end, options.max_bisections)
             u, prev = v, end

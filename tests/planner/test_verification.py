@@ -167,6 +167,35 @@ def test_a_moving_section_that_clips_a_corner_is_caught_while_the_one_below_stan
     assert "corner" in hits[0].detail
 
 
+@pytest.mark.parametrize("offset", [-0.03, -0.012, -0.0075, -0.007, -0.0066, -0.0062, -0.003])
+def test_the_step_factor_moves_the_samples_not_the_verdict(offset: float) -> None:
+    """The corner of a box near the tip's sweep, from 42 mm clear to 4.8 mm inside: against
+    the true distance of the body (dense backbone points), every step factor rejects a
+    motion closer than the required clearance and accepts one clear of it by the capsules'
+    slack; a larger factor takes no more samples when nothing is near."""
+    sc = scene([corner_box(offset)], clearance=0.002)
+    path = np.stack([A, B])
+    corner = tip(0.5 * (A + B)) - offset
+    true = _body_distance(sc.robot, path, corner, corner + 0.1, steps=401)
+    required = 0.9 * 0.002
+    verdicts, samples = set(), {}
+    for factor in (1.0, 1.5, 3.0):
+        result = verify(sc, path, VerifyOptions(step_factor=factor))
+        verdicts.add(result.accepted)
+        samples[factor] = result.samples
+        if result.accepted:
+            assert result.proven_clearance <= true + 1e-9
+    assert len(verdicts) == 1
+    if true < required:
+        assert verdicts == {False}
+    elif true > required + 1e-3:
+        assert verdicts == {True}
+    if true > 0.01:
+        assert samples[1.5] <= samples[1.0]
+    with pytest.raises(ValueError, match="step_factor"):
+        VerifyOptions(step_factor=0.0)
+
+
 def test_a_check_cut_at_its_deadline_rejects_the_path():
     far = corner_box()
     far["position"] = [0.5, 0.5, 0.5]
