@@ -237,6 +237,11 @@ class Statics:
         self.A = statics_matrix(robot)
         self.tol = tol
         nx = self.A.shape[1]
+        # The closed form's inverse (None unless A is square and well conditioned) and
+        # its row-sum norm, once.
+        square = self.A.shape[0] == nx and np.linalg.cond(self.A) < 1e10
+        self._inverse = np.linalg.inv(self.A) if square else None
+        self._inv_norm = float(np.abs(self._inverse).sum(axis=1).max()) if square else 0.0
         # Scale every unknown by its range so the LPs are well conditioned.
         width = self.layout.upper - self.layout.lower
         self._scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
@@ -338,13 +343,12 @@ class Statics:
         """``(x (N, nx), held (N,), not held (N,))`` of :meth:`batch`'s closed form (neither
         in the guard band), or None when ``A`` is not square and well conditioned."""
         N = qs.shape[0]
-        A = self.A
-        if A.shape[0] != A.shape[1] or np.linalg.cond(A) >= 1e10:
+        if self._inverse is None:
             return None
         b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
-        x = np.linalg.solve(A, b).T  # (N, nx)
+        x = np.linalg.solve(self.A, b).T  # (N, nx)
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
-        inv_norm = np.abs(np.linalg.inv(A)).sum(axis=1).max()
+        inv_norm = self._inv_norm
         # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
         # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus
         # the violation slack of the report.

@@ -411,7 +411,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         ``judge = (label, mu)``, when verify rejects its goal). ``(z, e, converged, cost,
         accepted)``; ``accepted`` is False without ``judge``."""
         if e0 is None:
-            e0 = initial_efforts(statics, ctx, built.scaling.to_q(z0))
+            e0 = initial_efforts(statics, ctx, built.scaling.to_q(z0)[None])[0]
         if fast:
             z, e, ok, cost = run_once(z0, e0, p, True)
             if ok and (judge is None or consider(z, cost, *judge)):

@@ -886,11 +886,13 @@ def parameters(scene: Scene, built: BuiltProblem, *, wrap_sign: float = 1.0,
                            [step, margin_scale]])
 
 
-def initial_efforts(statics: Statics | None, ctx: _Context, q: np.ndarray) -> np.ndarray:
-    """Scaled efforts ``(nx,)`` holding ``q`` (least-force LP; clipped into range)."""
+def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> np.ndarray:
+    """Scaled efforts ``(N, nx)`` holding each configuration of ``qs`` ``(N, n_sections,
+    3)`` (:meth:`kinematics.Statics.batch`: the least-force LP's, in closed form when the
+    statics matrix is square; clipped into range)."""
     if statics is None:
-        return np.zeros(0)
-    x = statics.min_efforts(q).efforts
+        return np.zeros((len(qs), 0))
+    x = np.array([res.efforts for res in statics.batch(qs)])
     e = (x - ctx.e_lo) / ctx.e_w
     return np.clip(np.where(np.isfinite(e), e, 0.5), 0.0, 1.0)
 

@@ -100,7 +100,7 @@ def check_start(scene: Scene, workspace: PlannerWorkspace, worlds: Worlds | None
         return f"the start overlaps {', '.join(hit)}"
     statics = workspace.statics(scene)
     if statics is not None:
-        res = statics.min_efforts(q)
+        res = statics.batch(np.asarray(q, float)[None])[0]  # min_efforts' verdict
         if not res.feasible:
             return "; ".join(res.violations)
     return None
@@ -127,9 +127,8 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     Z = built.scaling.to_z(guess)
     K = guess.shape[0]
     mids = 0.5 * (guess[:-1] + guess[1:])
-    efforts = [initial_efforts(statics, ctx, q) for q in guess[1:]]
-    efforts += [initial_efforts(statics, ctx, q) for q in mids]
-    x0 = np.concatenate([Z[1:].ravel(), *efforts])
+    efforts = initial_efforts(statics, ctx, np.concatenate([guess[1:], mids]))
+    x0 = np.concatenate([Z[1:].ravel(), efforts.ravel()])
     p = parameters(scene, built, wrap_sign=wrap_sign, step=step, clearance=clearance,
                    margin_scale=margin_scale, goal_q=guess[-1])
     x, stats, _ = solve(built, p, x0, deadline)

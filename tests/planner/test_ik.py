@@ -180,7 +180,7 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
     p = parameters(scene, built)
     z0 = built.scaling.to_z(scene.start)
     x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.extra["ctx"],
-                                                     scene.start)])
+                                                     np.array(scene.start)[None])[0]])
     x_gn, st_gn, f_gn = solve(built, p, x0, float("inf"), gauss_newton=True)
     _, st_ip, f_ip = solve(built, p, x0, float("inf"))
     assert st_gn["success"] and st_ip["success"]

@@ -151,3 +151,28 @@ def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
     doc["obstacles"][0]["position"] = [0.2, 0.1, 0.0]
     moved = scene_from_dict(doc, base_dir=MESHES)
     assert ws.ik(moved).extra["ctx"].mesh_fns[0] is not ik.extra["ctx"].mesh_fns[0]
+
+
+@pytest.mark.parametrize("name", ["cluttered-reach", "octarm"])
+def test_initial_efforts_are_the_least_force_lps_scaled_into_range(name: str) -> None:
+    """Batched (closed form where the statics matrix is square) against the LP of each
+    configuration on its own, mapped to [0, 1] by hand from the effort ranges."""
+    from planner import load_scene
+    from planner.nlp import PlannerWorkspace, initial_efforts
+
+    scene = load_scene(Path(__file__).parents[2] / "scenes" / f"{name}.yaml")
+    ws = PlannerWorkspace()
+    statics, ctx = ws.statics(scene), ws.ik(scene).extra["ctx"]
+    rng = np.random.default_rng(4)
+    start = np.array(scene.start, float)
+    qs = start[None] + rng.normal(0.0, 1.0, (12, *start.shape)) * [0.005, 0.4, 0.4]
+    got = initial_efforts(statics, ctx, qs)
+    assert got.shape == (12, statics.A.shape[1])
+    lay = statics.layout
+    held = 0
+    for q, row in zip(qs, got, strict=True):
+        res = statics.min_efforts(q)
+        held += res.feasible
+        want = np.clip((res.efforts - lay.lower) / (lay.upper - lay.lower), 0.0, 1.0)
+        np.testing.assert_allclose(row, want, atol=1e-6)
+    assert 0 < held < 12
