@@ -74,7 +74,7 @@ def chords_for_tolerance(s: float, kappa: float, tolerance: float,
     h_max = min(h_sag, MAX_SUBARC_ANGLE / kappa)
     n = max(1, math.ceil(s / h_max))
     # Guard the ceil against rounding: step until both conditions hold.
-    while n < max_chords and (float(sagitta(kappa, s / n)) > tolerance
+    while n < max_chords and (2.0 * math.sin(kappa * (s / n) / 4.0) ** 2 / kappa > tolerance
                               or kappa * s / n > MAX_SUBARC_ANGLE):
         n += 1
     if n >= max_chords:

@@ -128,10 +128,19 @@ class SolverOptions:
     #: iterations of the Gauss-Newton SQP, at most
     gauss_newton_iter: int = 40
     #: the SQP's dual-infeasibility tolerance (``sqpmethod``'s ``tol_du``; its objective is
-    #: in units of the goal tolerance squared, so 1e-3 still asks the tip to converge to
-    #: nanometres; every goal is judged by ``verify`` anyway). 1e-6 cost 22.5 instead of
-    #: 16.5 iterations (medians over 40 cluttered-reach problems, the same 40 found)
-    gauss_newton_tol: float = 1e-3
+    #: in units of the goal tolerance squared: at 1e-2 the tips of 20 cluttered-reach suite
+    #: goals converged to within 1.1e-8 m, at 1e-3 to 1.1e-9 m; every goal is judged by
+    #: ``verify`` anyway). 1e-6 cost 22.5 instead of 16.5 iterations as 1e-3 (medians over
+    #: 40 cluttered-reach problems, the same 40 found); 1e-2 saves one more (11 -> 10, the
+    #: mean 12.0 -> 10.1, with the line search below; octarm 8 -> 7)
+    gauss_newton_tol: float = 1e-2
+    #: the SQP's line search: at most this many backtracking steps (``max_iter_ls``), each
+    #: shrinking the step by ``gauss_newton_beta``. CasADi's defaults (3, 0.8) often end the
+    #: search unsatisfied far from the goal; on 40 cluttered-reach suite problems, iterations
+    #: median 16 -> 11 and mean 20.4 -> 12.0 (fewer fallbacks to IPOPT), the same 40 goals
+    #: found, 37 instead of 36 of them reachable by the straight line; octarm 8 -> 8
+    gauss_newton_line_search: int = 8
+    gauss_newton_beta: float = 0.6
     #: the assembled derivative blocks of the trajectory NLP and the Gauss-Newton SQP's
     #: functions compiled with the C compiler and cached on disk (:mod:`planner.compiled`):
     #: several times faster per evaluation, ~15-200 s of compile on the first build of a
@@ -588,6 +597,8 @@ def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
     opts = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
             "max_iter": options.gauss_newton_iter, "tol_pr": 1e-8,
             "tol_du": options.gauss_newton_tol,
+            "max_iter_ls": options.gauss_newton_line_search,
+            "beta": options.gauss_newton_beta,
             "hessian_approximation": "exact", "hess_lag": hess,
             "print_header": False, "print_iteration": False, "print_time": False,
             "print_status": False, "error_on_fail": False, "calc_lam_p": False}

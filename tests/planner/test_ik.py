@@ -235,6 +235,24 @@ def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
     assert iterations[0] < iterations[1]
 
 
+def test_gauss_newton_line_search_reaches_the_sqp() -> None:
+    """CasADi's default line search (3 backtracking steps of 0.8) takes more SQP
+    iterations than the planner's (8 of 0.6) from the scene's start on cluttered-reach;
+    both end at goals verify accepts."""
+    from planner.nlp import SolverOptions
+
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    iterations = {}
+    for search, beta in ((3, 0.8), (8, 0.6)):
+        options = SolverOptions(gauss_newton_line_search=search, gauss_newton_beta=beta)
+        res = solve_ik(scene, PlannerWorkspace(options), np.random.default_rng(0))
+        assert res.found and accepted_goal(scene, res.solutions[0])
+        assert res.returns[0] == "gn:Solve_Succeeded"
+        iterations[search] = res.iterations
+    assert iterations[8] < iterations[3]
+    assert SolverOptions().gauss_newton_line_search == 8
+
+
 def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
     """The SQP compiled (``compile_derivatives``: one cached library of its oracle and
     derivative functions) takes the same iterations to the same goals as in the VM, each
