@@ -237,11 +237,11 @@ class Statics:
         self.A = statics_matrix(robot)
         self.tol = tol
         nx = self.A.shape[1]
-        # The closed form's inverse (None unless A is square and well conditioned) and
-        # its row-sum norm, once.
-        square = self.A.shape[0] == nx and np.linalg.cond(self.A) < 1e10
-        self._inverse = np.linalg.inv(self.A) if square else None
-        self._inv_norm = float(np.abs(self._inverse).sum(axis=1).max()) if square else 0.0
+        # Whether the closed form applies (A square and well conditioned) and the row-sum
+        # norm of A's inverse (its guard band), once per A.
+        self._square = bool(self.A.shape[0] == nx and np.linalg.cond(self.A) < 1e10)
+        self._inv_norm = (float(np.abs(np.linalg.inv(self.A)).sum(axis=1).max())
+                          if self._square else 0.0)
         # Scale every unknown by its range so the LPs are well conditioned.
         width = self.layout.upper - self.layout.lower
         self._scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
@@ -343,8 +343,10 @@ class Statics:
         """``(x (N, nx), held (N,), not held (N,))`` of :meth:`batch`'s closed form (neither
         in the guard band), or None when ``A`` is not square and well conditioned."""
         N = qs.shape[0]
-        if self._inverse is None:
+        if not self._square:
             return None
+        if N == 0:
+            return np.zeros((0, self.A.shape[1])), np.zeros(0, bool), np.zeros(0, bool)
         b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
         x = np.linalg.solve(self.A, b).T  # (N, nx)
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale

@@ -532,11 +532,13 @@ class CollisionWorld:
         slack = np.sqrt((d * d).sum(axis=1)) / (2.0 * m) + caps.radii + _BOUND_GUARD
         return to_box.T - slack[:, None]
 
-    def _collisions(self, caps: ArmCapsules, arm: _Arm, bounds: np.ndarray
-                    ) -> CollisionCheck:
+    def _collisions(self, caps: ArmCapsules, arm: _Arm, bounds: np.ndarray,
+                    asked: np.ndarray | None = None) -> CollisionCheck:
+        """Overlaps of the capsules (only those ``asked``, a mask, when given)."""
         pairs = self._surface_pairs(arm, bounds)
         overlaps = [(i, j, OverlapKind.SURFACE) for i, j in sorted(pairs)]
-        overlaps += [(i, j, OverlapKind.CONTAINED) for i, j in self._contained(caps, pairs)]
+        overlaps += [(i, j, OverlapKind.CONTAINED)
+                     for i, j in self._contained(caps, pairs, asked)]
         overlaps.sort(key=lambda o: (o[0], o[1]))
         return CollisionCheck(tuple(Overlap(self.shapes[j].name, int(caps.sections[i]), i, kind)
                                     for i, j, kind in overlaps), caps.max_inflation)
@@ -601,8 +603,9 @@ class CollisionWorld:
                            mesh_depth_spacing: float | None = None,
                            arm: ArmObjects | None = None) -> tuple[LazyClearance, ...]:
         """:meth:`lazy_clearance` of each of the 0-based ``sections`` on its own, in one
-        query: one broad phase and one FCL narrow phase for the chain, the exact box
-        distances of every section's near pairs in one call per box.
+        query: one broad phase and one collision test for the chain, the chain's FCL
+        objects posed once, FCL's distances per section, the exact box distances of every
+        section's near pairs in one call per box.
 
         Each answer is ``lazy_clearance(caps.section(k))``'s (the same lower bound, and the
         same exact clearance) except that its capsule index counts in ``caps``. With it,
@@ -625,7 +628,7 @@ class CollisionWorld:
         for g in groups:
             asked[g] = True
         bounds[~asked] = math.inf  # capsules no group asks about never reach FCL
-        check = self._collisions(caps, fcl_arm, bounds)
+        check = self._collisions(caps, fcl_arm, bounds, asked)
         out: list[LazyClearance | None] = [None] * len(groups)
         pending: list[tuple[int, list[_Pair], list[tuple[int, int]]]] = []
         for n, g in enumerate(groups):
@@ -721,14 +724,17 @@ class CollisionWorld:
                 pairs.add((int(i), int(j)))
         return pairs
 
-    def _contained(self, caps: ArmCapsules,
-                   surface: set[tuple[int, int]]) -> list[tuple[int, int]]:
-        """(capsule, mesh) pairs where the capsule lies wholly inside the mesh: no surface
-        crossing and one axis point inside (winding number)."""
+    def _contained(self, caps: ArmCapsules, surface: set[tuple[int, int]],
+                   asked: np.ndarray | None = None) -> list[tuple[int, int]]:
+        """(capsule, mesh) pairs where the capsule (one of those ``asked``, a mask, when
+        given) lies wholly inside the mesh: no surface crossing and one axis point inside
+        (winding number)."""
         out = []
         lo, hi = caps.aabbs()
         for j, (tri, m_lo, m_hi) in self._meshes.items():
             near = np.all((lo <= m_hi) & (hi >= m_lo), axis=1)
+            if asked is not None:
+                near &= asked
             cand = [i for i in np.flatnonzero(near) if (i, j) not in surface]
             if cand:
                 inside = inside_mesh(tri, to_local(self.shapes[j], caps.starts[cand]))

@@ -68,25 +68,30 @@ class Capsule:
 class Mesh:
     """A closed triangle mesh in the shape's frame: ``vertices`` ``(V, 3)`` float [m]
     (already scaled) and ``faces`` ``(F, 3)`` int, both read-only; ``source`` is the file it
-    came from. Equality and hashing use ``digest`` (SHA-1 of the arrays), not the arrays."""
+    came from. Equality and hashing use ``digest`` (SHA-1 of the arrays as float64 and
+    int64, computed at construction, also by ``dataclasses.replace``), not the arrays."""
 
     name: str
     vertices: np.ndarray = field(compare=False, repr=False)
     faces: np.ndarray = field(compare=False, repr=False)
     pose: Pose = IDENTITY
     source: str = ""
-    digest: str = ""
+    digest: str = field(init=False, default="")
+
+    def __post_init__(self) -> None:
+        v = np.ascontiguousarray(self.vertices, dtype=float)
+        f = np.ascontiguousarray(self.faces, dtype=np.int64)
+        object.__setattr__(self, "digest", hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest())
 
     @classmethod
     def from_arrays(cls, name: str, vertices: np.ndarray, faces: np.ndarray,
                     pose: Pose = IDENTITY, source: str = "") -> Mesh:
-        """Copy the arrays, make them read-only and compute the digest."""
+        """Copy the arrays, make them read-only (and compute the digest)."""
         v = np.array(vertices, dtype=float).reshape(-1, 3)
         f = np.array(faces, dtype=np.int64).reshape(-1, 3)
         v.flags.writeable = False
         f.flags.writeable = False
-        digest = hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()
-        return cls(name, v, f, pose, source, digest)
+        return cls(name, v, f, pose, source)
 
 
 Shape = Box | Sphere | Cylinder | Capsule | Mesh

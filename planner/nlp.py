@@ -903,7 +903,7 @@ def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> n
     statics matrix is square; clipped into range)."""
     if statics is None:
         return np.zeros((len(qs), 0))
-    x = np.array([res.efforts for res in statics.batch(qs)])
+    x = np.array([res.efforts for res in statics.batch(qs)]).reshape(len(qs), ctx.nx)
     e = (x - ctx.e_lo) / ctx.e_w
     return np.clip(np.where(np.isfinite(e), e, 0.5), 0.0, 1.0)
 

@@ -10,7 +10,8 @@ fraction of the tip's), so if the capsules of section ``k`` (which contain its b
 :mod:`planner.arm_capsules`) keep distance ``D_1`` and ``D_2`` at the samples, its body
 keeps at least ``(D_1 + D_2 - Delta_k) / 2`` throughout; across waypoints the bounds of the
 pieces add up. Each sample measures every section on its own (one batched query of the
-chain, :meth:`planner.collision.CollisionWorld.section_clearances`).
+chain per world and kind of query,
+:meth:`planner.collision.CollisionWorld.section_clearances`).
 The collision samples step along the whole path (across waypoints) as far as every
 section's margin (distance minus what is required of it) at the last sample, times
 :attr:`VerifyOptions.step_factor` (1.5), lets it move, and at least ``spacing`` (the
@@ -24,10 +25,10 @@ proves ``clearance * (1 - clearance_slack)`` along the whole motion (zero penetr
 wrapped object by its wrapping sections). On cluttered-reach's straight-line plan (the base
 7.5 mm above the table) the sections' own bounds took the samples from 112 to 15, and
 the step factor to 12. (A step of ``f m_a`` is proven at once when the margin at its end is
-at least ``(f - 1) m_a``: a factor of 1 never needs a bisection, 1.5 only where the margin
-halves within a step. On 40 paths of the six example scenes, planned and straight, the
-factors 1, 1.25, 1.5, 1.75 and 2 gave the same verdicts with 1600, 1380, 1276, 1186 and
-1378 samples in all.)
+at least ``(f - 1) m_a``: a factor of 1 needs a bisection only where the shortest step is
+longer than the margin, 1.5 also where the margin halves within a step. On 40 paths of
+the six example scenes, planned and straight, the factors 1, 1.25, 1.5, 1.75 and 2 gave
+the same verdicts with 1600, 1380, 1276, 1186 and 1378 samples in all.)
 
 Limits (material eqs. 2-4, actuator lengths) and statics (efforts in range, cables only
 pull) are checked on a uniform grid of the same resolution, vectorised: each segment
@@ -121,8 +122,9 @@ class VerifyOptions:
             (the optimiser enforces the clearance at samples of its own).
         max_bisections: how often a segment's sub-step may be halved to prove clearance.
         step_factor: a collision sample's step lets each section move this many times its
-            margin at the last sample (positive; at most 1 never bisects a step, larger
-            factors take fewer samples where the margins change slowly).
+            margin at the last sample (positive; at most 1 bisects a step only where the
+            shortest step, ``sample_spacing``, exceeds that; larger factors take fewer
+            samples where the margins change slowly).
         limit_tolerance: tolerance on material and actuator-length limits [m].
         sample_spacing: largest displacement bound between the grid points of limits and
             statics, and the shortest step between collision samples [m]; None uses the
@@ -192,8 +194,13 @@ class JudgePool:
     arms: dict[str, ArmObjects] = field(default_factory=dict, repr=False)
 
     def world(self, shapes: Iterable[Shape]) -> CollisionWorld:
-        """The collision world of ``shapes`` (equal shapes, equal key), built once."""
+        """The collision world of ``shapes`` (equal shapes, equal key), built once; shapes
+        that cannot be hashed (a list for a size) get a new world every time."""
         key = tuple(shapes)
+        try:
+            hash(key)
+        except TypeError:
+            return CollisionWorld.from_shapes(key)
         world = self.worlds.get(key)
         if world is None:
             world = self.worlds[key] = CollisionWorld.from_shapes(key)

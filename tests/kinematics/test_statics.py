@@ -596,6 +596,9 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
     assert [n for n, _ in unheld] == list(np.flatnonzero(~held))
     for n, res in unheld:
         assert not res.feasible and res.violations == statics.min_efforts(qs[n]).violations
+    # no configurations: empty answers, not a degenerate CasADi map
+    assert statics.batch(qs[:0]) == [] and statics.unheld(qs[:0]) == []
+    assert statics.held_efforts(qs[:0]).shape == (0, statics.A.shape[1])
 
 
 def test_min_tension_reads_cables_only_and_skips_unheld_rows(mixed):

@@ -425,7 +425,7 @@ def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict()
 
 
 def test_a_judge_pool_builds_each_world_once_and_keeps_the_latest() -> None:
-    from planner.geometry import Sphere
+    from planner.geometry import Box, Sphere
     from planner.verification import POOL_WORLDS, JudgePool
 
     pool = JudgePool()
@@ -434,7 +434,34 @@ def test_a_judge_pool_builds_each_world_once_and_keeps_the_latest() -> None:
     assert pool.world(list(balls[0])) is first  # equal shapes, the same world
     assert pool.world((Sphere("ball-0", 0.5),)) is not first
     assert first.shapes == balls[0]
-    for shapes in balls[1:]:
+    for shapes in balls[1:4]:
+        pool.world(shapes)
+    assert pool.world(balls[0]) is first  # used again: now the most recent
+    for shapes in balls[4:]:
         pool.world(shapes)
     assert len(pool.worlds) == POOL_WORLDS
-    assert balls[0] not in pool.worlds and balls[-1] in pool.worlds  # oldest out first
+    # least recently used out first: the 0.5 m ball and balls[1], not balls[0]
+    assert balls[0] in pool.worlds and balls[1] not in pool.worlds
+    assert (Sphere("ball-0", 0.5),) not in pool.worlds and balls[-1] in pool.worlds
+    # shapes that cannot be hashed (a list for a size) still get a world, never cached
+    listed = (Box("crate", [0.1, 0.1, 0.1]),)  # type: ignore[arg-type]
+    assert len(pool.world(listed)) == 1 and len(pool.worlds) == POOL_WORLDS
+
+
+def test_a_mesh_digest_follows_its_arrays() -> None:
+    """The pool's (and the fields') key of a mesh: computed from the arrays at
+    construction, also for a mesh made directly or by dataclasses.replace."""
+    import dataclasses
+    import hashlib
+
+    import trimesh
+
+    from planner.geometry import Mesh
+
+    ball = trimesh.creation.icosphere(subdivisions=1, radius=0.05)
+    mesh = Mesh.from_arrays("rock", ball.vertices, ball.faces)
+    v, f = np.asarray(ball.vertices, float), np.asarray(ball.faces, np.int64)
+    assert mesh.digest == hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()
+    assert Mesh("rock", ball.vertices, ball.faces) == mesh
+    bigger = dataclasses.replace(mesh, vertices=mesh.vertices * 2.0)
+    assert bigger.digest != mesh.digest and bigger != mesh
