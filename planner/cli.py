@@ -207,6 +207,11 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--keep-best", action="store_true",
                    help="try every initial guess within the time limit and keep the verified "
                    "path whose tip travels least (default: the first verified path)")
+    p.add_argument("--no-ompl", action="store_true",
+                   help="no OMPL initial guesses (the straight line, and for reach goals the "
+                   "follow-the-leader guess, only)")
+    p.add_argument("--no-leader", action="store_true",
+                   help="no follow-the-leader initial guess for a reach goal")
     p.add_argument("--compile", action="store_true",
                    help="compile the IK's and the trajectory NLP's derivatives with the C "
                    "compiler (gcc), cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: "
@@ -310,7 +315,8 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         with _stdout_to_stderr():
             result = plan(scene, seed=args.seed, time_limit=args.time_limit,
                           keep_best=args.keep_best, ompl_planner=args.ompl_planner,
-                          workspace=workspace)
+                          workspace=workspace, use_ompl=not args.no_ompl,
+                          use_leader=not args.no_leader)
     except CompileError as exc:
         print(f"tentacle plan: --compile: {exc}", file=err)
         return EXIT_INTERNAL
