@@ -49,8 +49,13 @@ def sagitta(kappa: float | np.ndarray, h: float | np.ndarray) -> np.ndarray:
     [m]: the largest distance between the arc and its chord, ``(1 - cos(kappa h/2))/kappa``.
 
     Computed as ``2 sin^2(kappa h / 4) / kappa`` (no cancellation), ``0`` when straight.
-    Broadcasts; returns a float array of the broadcast shape.
+    Broadcasts; returns a float array of the broadcast shape (for two scalars a NumPy
+    scalar, computed with :mod:`math`: :func:`chords_for_tolerance` asks per section of
+    every capsule chain, where NumPy's overhead on scalars was ~10 us a call).
     """
+    if np.ndim(kappa) == 0 and np.ndim(h) == 0:
+        k, length = float(kappa), float(h)
+        return np.float64(2.0 * math.sin(k * length / 4.0) ** 2 / k if k > 0.0 else 0.0)
     kappa, h = np.broadcast_arrays(np.asarray(kappa, float), np.asarray(h, float))
     safe = np.where(kappa > 0.0, kappa, 1.0)
     return np.where(kappa > 0.0, 2.0 * np.sin(safe * h / 4.0) ** 2 / safe, 0.0)
@@ -74,7 +79,7 @@ def chords_for_tolerance(s: float, kappa: float, tolerance: float,
     h_max = min(h_sag, MAX_SUBARC_ANGLE / kappa)
     n = max(1, math.ceil(s / h_max))
     # Guard the ceil against rounding: step until both conditions hold.
-    while n < max_chords and (2.0 * math.sin(kappa * (s / n) / 4.0) ** 2 / kappa > tolerance
+    while n < max_chords and (float(sagitta(kappa, s / n)) > tolerance
                               or kappa * s / n > MAX_SUBARC_ANGLE):
         n += 1
     if n >= max_chords:

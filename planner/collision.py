@@ -651,28 +651,30 @@ class CollisionWorld:
         for n, records, near in pending:
             out[n] = LazyClearance(
                 self._lower_bound(caps, records, near, boxes),
-                lambda records=records: self._as_clearance(caps, self._refine(caps, records)))
+                lambda records=records: self._as_clearance(
+                    caps, self._refine(caps, records, boxes)))
         return tuple(out)
 
     def _box_distances(self, caps: ArmCapsules, nears: list[list[tuple[int, int]]]
-                       ) -> dict[tuple[int, int], float]:
-        """Exact distance [m] of every (capsule, box) pair in ``nears``
-        (:func:`planner.sdf.segment_distance`, one call per box)."""
+                       ) -> dict[tuple[int, int], tuple[float, float]]:
+        """``(distance [m], segment fraction of the nearest point)`` of every (capsule,
+        box) pair in ``nears``, exactly (:func:`planner.sdf.segment_distance`, one call per
+        box): the lower bound's and, when refined, :meth:`_exact`'s."""
         by_box: dict[int, list[int]] = {}
         for i, j in sorted({pair for near in nears for pair in near}):
             if isinstance(self.shapes[j], Box):
                 by_box.setdefault(j, []).append(i)
-        out: dict[tuple[int, int], float] = {}
+        out: dict[tuple[int, int], tuple[float, float]] = {}
         for j, idx in by_box.items():
             ix = np.array(idx)
-            d = segment_distance(self.shapes[j], caps.starts[ix], caps.ends[ix])[0] \
-                - caps.radii[ix]
-            out.update(zip(((i, j) for i in idx), d.tolist(), strict=True))
+            d, t = segment_distance(self.shapes[j], caps.starts[ix], caps.ends[ix])
+            pairs = zip((d - caps.radii[ix]).tolist(), t.tolist(), strict=True)
+            out.update(zip(((i, j) for i in idx), pairs, strict=True))
         return out
 
     def _lower_bound(self, caps: ArmCapsules, records: list[_Pair],
-                     near: list[tuple[int, int]], boxes: dict[tuple[int, int], float]
-                     ) -> float:
+                     near: list[tuple[int, int]],
+                     boxes: dict[tuple[int, int], tuple[float, float]]) -> float:
         """Lower bound on what :meth:`_refine` returns: FCL's exact pairs as they are,
         boxes exactly (``boxes``, from :meth:`_box_distances`), sampled bounds for
         cylinders, FCL's mesh distances minus the window."""
@@ -685,7 +687,7 @@ class CollisionWorld:
         for j, idx in by_shape.items():
             shape = self.shapes[j]
             if isinstance(shape, Box):  # exact, in closed form: as cheap as a bound
-                lows.append(min(boxes[i, j] for i in idx))
+                lows.append(min(boxes[i, j][0] for i in idx))
             elif isinstance(shape, Cylinder):
                 ix = np.array(idx)
                 lows.append(_sampled_lower_bound(shape, caps.starts[ix], caps.ends[ix],
@@ -838,27 +840,35 @@ class CollisionWorld:
         return sorted({(i, j) for d, i, j, _, _ in records if d <= limit
                        and not isinstance(self.shapes[j], _EXACT_IN_FCL)})
 
-    def _refine(self, caps: ArmCapsules, records: list[_Pair]) -> _Pair:
-        """The nearest pair after re-evaluating the near ones exactly."""
+    def _refine(self, caps: ArmCapsules, records: list[_Pair],
+                boxes: dict[tuple[int, int], tuple[float, float]] | None = None) -> _Pair:
+        """The nearest pair after re-evaluating the near ones exactly (``boxes``: box
+        pairs already evaluated, see :meth:`_box_distances`)."""
         near = self._near_pairs(records)
         fcl_best = min((r for r in records if isinstance(self.shapes[r[2]], _EXACT_IN_FCL)),
                        key=lambda r: r[0], default=None)
         by_shape: dict[int, list[int]] = {}
         for i, j in near:
             by_shape.setdefault(j, []).append(i)
-        candidates = [self._exact(caps, np.array(idx), j) for j, idx in by_shape.items()]
+        candidates = [self._exact(caps, np.array(idx), j, boxes or {})
+                      for j, idx in by_shape.items()]
         if fcl_best is not None:
             d, i, j, p, q = fcl_best
             candidates.append((d, i, j, *self._assign(caps, i, p, q)))
         return min(candidates, key=_pair_order)
 
-    def _exact(self, caps: ArmCapsules, idx: np.ndarray, j: int) -> _Pair:
+    def _exact(self, caps: ArmCapsules, idx: np.ndarray, j: int,
+               known: dict[tuple[int, int], tuple[float, float]]) -> _Pair:
         """Nearest of capsules ``idx`` to obstacle ``j``, exactly (NumPy, see sdf): one
-        vectorised segment query for all of them."""
+        vectorised segment query for all of them, unless ``known`` holds every pair's
+        ``(distance, fraction)`` already."""
         shape = self.shapes[j]
         a, b = caps.starts[idx], caps.ends[idx]
-        d, t = segment_distance(shape, a, b)
-        d = d - caps.radii[idx]
+        if all((int(i), j) in known for i in idx):
+            d, t = np.array([known[int(i), j] for i in idx]).T
+        else:
+            d, t = segment_distance(shape, a, b)
+            d = d - caps.radii[idx]
         best = int(np.argmin(d))
         i, r = int(idx[best]), float(caps.radii[idx[best]])
         p = a[best] + t[best] * (b[best] - a[best])

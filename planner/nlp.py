@@ -127,12 +127,11 @@ class SolverOptions:
     gauss_newton_ik: bool = True
     #: iterations of the Gauss-Newton SQP, at most
     gauss_newton_iter: int = 40
-    #: the SQP's dual-infeasibility tolerance (``sqpmethod``'s ``tol_du``; its objective is
-    #: in units of the goal tolerance squared: at 1e-2 the tips of 20 cluttered-reach suite
-    #: goals converged to within 1.1e-8 m, at 1e-3 to 1.1e-9 m; every goal is judged by
-    #: ``verify`` anyway). 1e-6 cost 22.5 instead of 16.5 iterations as 1e-3 (medians over
-    #: 40 cluttered-reach problems, the same 40 found); 1e-2 saves one more (11 -> 10, the
-    #: mean 12.0 -> 10.1, with the line search below; octarm 8 -> 7)
+    #: the SQP's dual-infeasibility tolerance (``sqpmethod``'s ``tol_du``; the objective is
+    #: in units of the goal tolerance squared, and every goal is judged by ``verify``).
+    #: Median iterations on 40 cluttered-reach suite problems, the same 40 goals found:
+    #: 1e-6 22.5, 1e-3 16.5; with the line search below 1e-3 11, 1e-2 10 (mean 12.0 ->
+    #: 10.1; octarm 8 -> 7). At 1e-2 the tips of 20 of those goals are within 1.1e-8 m.
     gauss_newton_tol: float = 1e-2
     #: the SQP's line search: at most this many backtracking steps (``max_iter_ls``), each
     #: shrinking the step by ``gauss_newton_beta``. CasADi's defaults (3, 0.8) often end the

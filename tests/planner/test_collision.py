@@ -835,12 +835,14 @@ def test_section_clearances_are_each_sections_own_lazy_clearance():
     """The batched per-section query against one query per section on its own capsules
     (fresh FCL objects): the same lower bound, the same exact clearance; the capsule index
     counts in the whole chain. Overlaps (a mesh's containment too) and sections asked
-    alone are included."""
+    alone are included. Independently of FCL, a separated section's distance is the
+    smallest over its capsules and the obstacles of the exact segment distance
+    (planner.sdf) minus the radius, and its lower bound is not above that."""
     robot = robot_of([0.02, 0.016])
     primitives, with_mesh = _mixed_world(), _world_with_a_mesh()
     arm = ArmObjects()
     rng = np.random.default_rng(12)
-    kinds = {"deferred": 0, "overlap": 0}
+    kinds = {"deferred": 0, "overlap": 0, "separated": 0}
     for n, q in enumerate(_random_configs(rng, 40)):
         world = with_mesh if n % 5 == 0 else primitives  # a mesh's depth is slow to find
         caps = arm_capsules(robot, q, 2e-4)
@@ -860,7 +862,13 @@ def test_section_clearances_are_each_sections_own_lazy_clearance():
                 assert a.capsule == b.capsule + int(np.flatnonzero(caps.sections == k)[0])
                 np.testing.assert_array_equal(a.point_arm, b.point_arm)
                 np.testing.assert_array_equal(a.point_obstacle, b.point_obstacle)
-    assert kinds["deferred"] > 0 and kinds["overlap"] > 0
+                brute = min(float((segment_distance(shape, part.starts, part.ends)[0]
+                                   - part.radii).min()) for shape in world.shapes)
+                if a.distance > 0.0:
+                    kinds["separated"] += 1
+                    assert a.distance == pytest.approx(brute, abs=1e-7)
+                    assert got.lower <= brute + 1e-12
+    assert kinds["deferred"] > 0 and kinds["overlap"] > 0 and kinds["separated"] > 0
 
 
 @pytest.mark.parametrize("shape", [
