@@ -199,7 +199,9 @@ class TrajectoryParts:
     ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
     included); ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
     terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
-    ``e_way``, ``e_mid``: the effort variables; ``params``: the further inputs of the rows
+    ``e_way``, ``e_mid``: the effort variables; ``slots``: the input of the rows that
+    follows ``v`` and differs between configurations (parameters, a column per inner
+    configuration, and the final one's column); ``params``: the further inputs of the rows
     shared by every configuration. ``jac_data``, ``hess_data`` (both or neither): ``V (nv,
     c) -> [d_1 (., c), .., d_k (., c)]``, inputs of the rows after ``params`` that depend
     on the configuration (such as local models of costly terms, differentiated in place of
@@ -213,6 +215,7 @@ class TrajectoryParts:
     flat: list[Any]
     e_way: list[Any]
     e_mid: list[Any]
+    slots: tuple[Any, Any]
     params: list[Any]
     jac_data: Callable[[Any], list[Any]] | None = None
     hess_data: Callable[[Any], list[Any]] | None = None
@@ -251,11 +254,12 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
             acc.add_entries(local[is_z], rows[is_z], second[col[is_z]], w)
 
     data_in, data_last = parts._data(parts.jac_data)
-    acc.add_blocks(jac_in.map(count)(parts._inner_args(), *parts.params, *data_in), block,
+    acc.add_blocks(jac_in.map(count)(parts._inner_args(), parts.slots[0], *parts.params,
+                                     *data_in), block,
                    count, place_inner)
     jac_last = blocks.jac_last
     row0, cols = count * L.inner, np.r_[L.z(K - 1), L.e_way(K - 1)]
-    acc.add_blocks(jac_last(parts._last_arg(), *parts.params, *data_last),
+    acc.add_blocks(jac_last(parts._last_arg(), parts.slots[1], *parts.params, *data_last),
                    jac_last.sparsity_out(0), 1,
                    lambda _, r, col, local: acc.add_entries(local, row0 + r, cols[col]))
     # step rows |z_{i+1} - z_i|^2: 2 (z_{i+1} - z_i) and its negative
@@ -296,7 +300,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
 
     lam_in = ca.reshape(lam_g[:count * L.inner], L.inner, count)
     data_in, data_last = parts._data(parts.hess_data)
-    acc.add_blocks(hess_in.map(count)(parts._inner_args(), *parts.params, *data_in, lam_in),
+    acc.add_blocks(hess_in.map(count)(parts._inner_args(), parts.slots[0], *parts.params,
+                                      *data_in, lam_in),
                    hess_in.sparsity_out(0), count, place_inner)
     hess_last = blocks.hess_last
     lam_last = lam_g[count * L.inner:count * L.inner + L.last]
@@ -306,7 +311,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
         keep = r <= col
         acc.add_entries(local[keep], cols[r[keep]], cols[col[keep]])
 
-    acc.add_blocks(hess_last(parts._last_arg(), *parts.params, *data_last, lam_last),
+    acc.add_blocks(hess_last(parts._last_arg(), parts.slots[1], *parts.params, *data_last,
+                             lam_last),
                    hess_last.sparsity_out(0), 1, place_last)
     # step rows: lam_i |z_{i+1} - z_i|^2
     first = count * L.inner + L.last

@@ -21,6 +21,15 @@ built solver serves every scene with the same kinds of obstacles:
   translation (3) [m] (:func:`pose_params`);
 - ``dims``: ``(3,)`` -- box half extents; sphere ``(radius, 0, 0)``; cylinder and capsule
   ``(radius, half length, 0)`` [m] (:func:`shape_params`).
+
+:func:`generic_distance` covers all four kinds with one formula (one slot of the trajectory
+NLP can then hold an obstacle of any kind, :mod:`planner.slots`): every primitive is a
+box of half extents ``(a, b, c)`` swept by a disc of radius ``r`` in its local ``xy``
+plane and then by a ball of radius ``rho``: box ``(a, b, c, 0, 0)``, sphere ``(0, 0, 0, 0,
+R)``, capsule ``(0, 0, h, 0, R)``, cylinder ``(0, 0, h, R, 0)`` (:func:`generic_params`).
+Its exact signed distance: with ``q = (|x| - a, |y| - b)``, the rounded rectangle's
+``d2 = |max(q, 0)| + min(max(q), 0) - r``; extruded, ``w = (d2, |z| - c)``, ``d = |max(w,
+0)| + min(max(w), 0) - rho`` (exact for these convex shapes, inside too).
 """
 
 from __future__ import annotations
@@ -42,6 +51,15 @@ SMOOTH_SPREAD = 5.5
 PRIMITIVE_KINDS = ("box", "sphere", "cylinder", "capsule")
 #: Parameters per obstacle: pose (12) and dims (3).
 N_SHAPE_PARAMS = 15
+#: Parameters of the kind-generic form: pose (12) and ``(a, b, c, r, rho)`` (5).
+N_GENERIC_PARAMS = 17
+#: Smoothing length [m] of :func:`generic_distance` (its bound is looser than the typed
+#: forms', so a smaller length keeps the spread near theirs: ``GENERIC_SPREAD * GENERIC_EPS``
+#: = 1.06 mm against the box's 1.1 mm at :data:`DEFAULT_EPS`).
+GENERIC_EPS = 1e-4
+#: ``exact - generic <= GENERIC_SPREAD * eps`` (see :func:`generic_overestimate`; the
+#: smooth minimum terms undershoot by at most ``1.5 eps``).
+GENERIC_SPREAD = 10.6
 
 
 def kind_of(shape: Shape) -> str:
@@ -63,6 +81,22 @@ def shape_params(shape: Shape) -> np.ndarray:
         dims = np.array([shape.radius, 0.0, 0.0])
     elif isinstance(shape, Cylinder | Capsule):
         dims = np.array([shape.radius, 0.5 * shape.length, 0.0])
+    else:
+        raise TypeError(f"no analytic distance for {type(shape).__name__}")
+    return np.concatenate([pose_params(shape), dims])
+
+
+def generic_params(shape: Shape) -> np.ndarray:
+    """``(17,)``: :func:`pose_params` then ``(a, b, c, r, rho)`` [m] of the kind-generic form
+    (module docstring)."""
+    if isinstance(shape, Box):
+        dims = np.r_[0.5 * np.asarray(shape.size, float), 0.0, 0.0]
+    elif isinstance(shape, Sphere):
+        dims = np.array([0.0, 0.0, 0.0, 0.0, shape.radius])
+    elif isinstance(shape, Capsule):
+        dims = np.array([0.0, 0.0, 0.5 * shape.length, 0.0, shape.radius])
+    elif isinstance(shape, Cylinder):
+        dims = np.array([0.0, 0.0, 0.5 * shape.length, shape.radius, 0.0])
     else:
         raise TypeError(f"no analytic distance for {type(shape).__name__}")
     return np.concatenate([pose_params(shape), dims])
@@ -142,6 +176,30 @@ def primitive_distance(kind: str, p: Any, pose: Any, dims: Any, eps: float = DEF
     else:
         raise ValueError(f"no analytic distance for {kind!r}")
     return value - overestimate(kind, eps)
+
+
+def generic_overestimate(eps: float) -> float:
+    """Largest amount [m] the unshifted smooth generic form exceeds the exact one.
+
+    ``|.|`` grows each ``q`` and ``w_2`` by ``<= eps``; the relus add ``eps / 2``, so the
+    rectangle's norm grows by ``<= 1.5 sqrt(2) eps`` and its smooth ``min(max(q), 0)`` by
+    ``<= eps (1 + log 2)``: ``d2`` by ``delta2 = eps (1.5 sqrt(2) + 1 + log 2)``. Then the
+    norm of ``(relu(d2), relu(w_2))`` grows by ``<= |(delta2 + eps/2, 1.5 eps)|`` and the
+    last smooth minimum by ``<= delta2 + eps log 2`` (every step is monotone and
+    1-Lipschitz in each argument)."""
+    delta2 = eps * (1.5 * math.sqrt(2.0) + 1.0 + math.log(2.0))
+    return math.hypot(delta2 + 0.5 * eps, 1.5 * eps) + delta2 + eps * math.log(2.0)
+
+
+def generic_distance(p: Any, prm: Any, eps: float = GENERIC_EPS) -> Any:
+    """Smooth lower bound [m] of the signed distance from world point ``p`` (3x1) to the
+    primitive of kind-generic parameters ``prm`` (17, :func:`generic_params`):
+    ``exact - GENERIC_SPREAD * eps <= value <= exact``."""
+    x = local_point(p, prm[:12])
+    a, b, c, r, rho = (prm[12 + i] for i in range(5))
+    d2 = _box_sd([smooth_abs(x[0], eps) - a, smooth_abs(x[1], eps) - b], eps) - r
+    value = _box_sd([d2, smooth_abs(x[2], eps) - c], eps) - rho
+    return value - generic_overestimate(eps)
 
 
 def distance_function(kind: str, eps: float = DEFAULT_EPS) -> ca.Function:

@@ -11,14 +11,25 @@ leaves no room (:data:`MARGIN_LADDER`), since verify judges the motion anyway. D
 the smooth lower bounds of :mod:`planner.distance_expr` (primitives) or the mesh fields
 of :mod:`planner.mesh_field`.
 
+Which obstacles ``o`` (:func:`split_obstacles`): the IK, and any NLP of a scene with no
+more primitives than :attr:`SolverOptions.obstacle_slots`, has rows for every sample and
+every obstacle (typed distances). The trajectory NLP of a more cluttered scene keeps only
+a wrap goal's object and the meshes that way; every other primitive enters through
+*slots* (:mod:`planner.slots`): each sample of each configuration has rows for the
+``S`` primitives nearest it on the guess, as parameters of the kind-generic distance.
+On cluttered-reach's suite problems (20 obstacles) that cuts the rows from 25 830 to 4 716
+and an IPOPT iteration from ~0.25 to ~0.07 s.
+
 Scaling: every section's configuration is optimised as ``z = ((s - s_min) / (s_max -
 s_min), kx d / 2, ky d / 2)`` (all O(1) inside the material limits), efforts as fractions
 of their ranges; statics rows are divided by the norm of their (scaled) row of ``A``.
 
 Obstacle and goal data are parameters ``p`` where the formulas allow, so one built solver
 (:class:`BuiltProblem`, cached by :class:`PlannerWorkspace` per :class:`ProblemKey`) serves
-every scene with the same robot, obstacle kinds, waypoint count and goal structure. Mesh
-fields and a wrap goal's axis are baked in (they are part of the key).
+every scene with the same robot, obstacle kinds (none for slotted obstacles: one
+trajectory solver serves every scene of a robot whose primitives all fit the slots),
+waypoint count and goal structure. Mesh fields and a wrap goal's object and axis are baked
+in (they are part of the key).
 
 Trajectory cost (weights in :class:`CostWeights`): ``w_path sum |dz_i|^2`` (configuration
 path length, squared normalised steps), ``w_smooth sum |z_{i+1} - 2 z_i + z_{i-1}|^2``,
@@ -52,15 +63,18 @@ from planner.assembly import (
 from planner.compiled import compile_functions, compile_library
 from planner.distance_expr import (
     DEFAULT_EPS,
+    N_GENERIC_PARAMS,
     N_SHAPE_PARAMS,
     PRIMITIVE_KINDS,
     SMOOTH_SPREAD,
+    generic_distance,
     kind_of,
     primitive_distance,
     shape_params,
 )
 from planner.geometry import Mesh, Shape
 from planner.scene import ReachGoal, Scene, WrapGoal
+from planner.slots import Slots, assign
 from planner.verification import JudgePool
 from planner.wrap import winding_angle
 
@@ -147,6 +161,10 @@ class SolverOptions:
     compile_derivatives: bool = False
     #: where compiled blocks are kept; None: :func:`planner.compiled.cache_dir`
     cache_dir: str | None = None
+    #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.slots`): the
+    #: primitives nearest each sample of the guess (the IK, one configuration, has a slot
+    #: for every obstacle)
+    obstacle_slots: int = 3
 
     def ipopt(self) -> dict[str, Any]:
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -162,8 +180,9 @@ class ProblemKey:
     """What a built solver depends on (its structure and everything baked into it)."""
 
     robot: Robot
-    kinds: tuple[str, ...]
+    kinds: tuple[str, ...]  # of the obstacles with rows of their own (:func:`dedicated`)
     meshes: tuple[str, ...]
+    slots: int  # obstacle slots per sample (:mod:`planner.slots`)
     waypoints: int
     goal: tuple
     gravity: tuple[float, ...] | None
@@ -176,6 +195,29 @@ def ordered_obstacles(scene: Scene) -> list[Shape]:
     """Obstacles in the NLP's order: primitives grouped by kind, then meshes."""
     order = {kind: i for i, kind in enumerate((*PRIMITIVE_KINDS, "mesh"))}
     return sorted(scene.obstacles, key=lambda s: order[kind_of(s)])
+
+
+def slot_count(scene: Scene, slots: int) -> int:
+    """The obstacle slots per sample of an NLP of ``scene`` asked for ``slots``: that many
+    when the scene has more slottable obstacles (every primitive but a wrap goal's
+    object), else none (every obstacle its own rows: slots would not cut the rows, and the
+    kind-generic distance costs more to evaluate than the typed ones)."""
+    wrapped = scene.goal.object if isinstance(scene.goal, WrapGoal) else None
+    n = sum(1 for o in scene.obstacles if not isinstance(o, Mesh) and o.name != wrapped)
+    return slots if 0 < slots < n else 0
+
+
+def split_obstacles(scene: Scene, slots: int) -> tuple[list[Shape], list[Shape]]:
+    """``(dedicated, slotted)`` for an NLP of ``scene`` with ``slots`` obstacle slots per
+    sample (:func:`slot_count`). Dedicated obstacles have rows of their own (every sample
+    against each, typed distances in :func:`ordered_obstacles` order): all of them without
+    slots, else a wrap goal's object and the meshes. The slotted ones (every other
+    primitive, in the scene's order) are kept clear through slots (:mod:`planner.slots`)."""
+    if slots == 0:
+        return ordered_obstacles(scene), []
+    wrapped = scene.goal.object if isinstance(scene.goal, WrapGoal) else None
+    own = [o for o in ordered_obstacles(scene) if isinstance(o, Mesh) or o.name == wrapped]
+    return own, [o for o in scene.obstacles if not any(o is x for x in own)]
 
 
 def points_per_section(robot: Robot, goal: Any) -> int:
@@ -193,9 +235,7 @@ def goal_signature(scene: Scene) -> tuple:
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         return ("reach", goal.direction is not None)
-    obstacles = ordered_obstacles(scene)
-    index = [o.name for o in obstacles].index(goal.object)
-    return ("wrap", tuple(goal.sections), index, tuple(goal.axis_point),
+    return ("wrap", tuple(goal.sections), goal.object, tuple(goal.axis_point),
             tuple(goal.axis_direction))
 
 
@@ -204,20 +244,26 @@ def _field_key(mesh: Mesh) -> str:
     return mesh.digest + repr(mesh.pose)
 
 
-def problem_key(scene: Scene, waypoints: int) -> ProblemKey:
-    obstacles = ordered_obstacles(scene)
+def problem_key(scene: Scene, waypoints: int, slots: int = 0) -> ProblemKey:
+    """The key of ``scene``'s NLP over ``waypoints`` configurations asked for ``slots``
+    obstacle slots per sample (:func:`slot_count`)."""
+    slots = slot_count(scene, slots)
+    own, _ = split_obstacles(scene, slots)
     return ProblemKey(
-        robot=scene.robot, kinds=tuple(kind_of(o) for o in obstacles),
-        meshes=tuple(_field_key(o) for o in obstacles if isinstance(o, Mesh)),
+        robot=scene.robot, kinds=tuple(kind_of(o) for o in own),
+        meshes=tuple(_field_key(o) for o in own if isinstance(o, Mesh)),
+        slots=slots,
         waypoints=waypoints, goal=goal_signature(scene),
         gravity=None if scene.gravity is None else tuple(float(v) for v in scene.gravity),
         payload_mass=float(scene.payload_mass),
         points=points_per_section(scene.robot, scene.goal))
 
 
-def obstacle_params(scene: Scene) -> np.ndarray:
-    """``(N_primitives * 15,)``: :func:`planner.distance_expr.shape_params` of each."""
-    rows = [shape_params(o) for o in ordered_obstacles(scene) if not isinstance(o, Mesh)]
+def dedicated_params(scene: Scene, slots: int) -> np.ndarray:
+    """``(15 k,)``: :func:`planner.distance_expr.shape_params` of the ``k`` primitives among
+    the dedicated obstacles (:func:`split_obstacles`)."""
+    rows = [shape_params(o) for o in split_obstacles(scene, slots)[0]
+            if not isinstance(o, Mesh)]
     return np.concatenate(rows) if rows else np.zeros(0)
 
 
@@ -310,7 +356,8 @@ class _Context:
         robot = scene.robot
         self.robot = robot
         self.key = key
-        self.obstacles = ordered_obstacles(scene)
+        self.slots = key.slots
+        self.obstacles, self.slotted = split_obstacles(scene, key.slots)
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
         self.scaling = Scaling.of(robot)
@@ -350,16 +397,49 @@ class _Context:
         self.wrap = isinstance(goal, WrapGoal)
         if self.wrap:
             self.wrap_sections = tuple(k - 1 for k in goal.sections)
-            self.wrap_index = key.goal[2]
+            self.wrap_index = [o.name for o in self.obstacles].index(goal.object)
             self.axis_point = np.asarray(goal.axis_point, float)
             self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
         self.total_length = float(sum(sec.length[1] for sec in robot.sections))
 
+    @property
+    def slot_size(self) -> int:
+        """Slot parameters of one configuration: ``M S 17``."""
+        return self.robot.n_sections * self.m * self.slots * N_GENERIC_PARAMS
+
+    def points(self, qs: np.ndarray) -> np.ndarray:
+        """``(C, M, 3)`` [m]: the backbone samples of the rows of configurations ``qs``
+        ``(C, n_sections, 3)`` (NumPy)."""
+        pts, _ = self.robot.backbone(np.asarray(qs, float), self.m)
+        return pts.reshape(len(qs), -1, 3)
+
+    def slot_need(self, clearance: float, margin_scale: float) -> np.ndarray:
+        """``(M,)`` [m]: the distance every sample needs from a slotted obstacle (the base
+        sample, which never moves, none)."""
+        sec_of = np.repeat(np.arange(self.robot.n_sections), self.m)
+        need = self.radii[sec_of] + self.margins[sec_of] * margin_scale + clearance
+        need[0] = -np.inf
+        return need
+
+    def assign_slots(self, qs: np.ndarray) -> Slots:
+        """The slots of configurations ``qs`` ``(C, n_sections, 3)``: the obstacles nearest
+        each of their samples (:func:`planner.slots.assign`)."""
+        return assign(self.slotted, self.points(qs), self.slots)
+
+    def slot_distances(self, pts: Any, slot_p: Any) -> list[Any]:
+        """Per slot, a column of smooth distances [m] of the rows of ``pts`` (M x 3) to the
+        obstacle in that slot (``slot_p``: ``M S 17``, sample-major)."""
+        M, S, w = pts.size1(), self.slots, N_GENERIC_PARAMS
+        return [ca.vertcat(*[generic_distance(pts[r, :].T,
+                                              slot_p[(r * S + k) * w:(r * S + k + 1) * w])
+                             for r in range(M)]) for k in range(S)]
+
     def distances(self, pts: Any, obstacle_p: Any, mesh_model: MeshModel | None = None
                   ) -> list[Any]:
-        """Per obstacle (NLP order), a column of smooth distances [m] of the rows of
-        ``pts`` (M x 3); with ``mesh_model``, its local models replace the mesh fields."""
+        """Per dedicated obstacle (:func:`split_obstacles`), a column of smooth distances [m] of
+        the rows of ``pts`` (M x 3); with ``mesh_model``, its local models replace the mesh
+        fields."""
         out = []
         M = pts.size1()
         mesh_i = 0
@@ -415,11 +495,13 @@ class MeshModel:
         return ca.vertcat(*out)
 
 
-def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
+def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, clearance: Any,
                  obstacle_p: Any, *, final: bool, goal_p: Any, margin_scale: Any,
                  mesh_model: MeshModel | None = None) -> tuple[Any, Any]:
     """Add the constraints of one configuration; return ``(q, backbone points)``.
-    ``mesh_model``: see :class:`MeshModel` (derivative blocks only)."""
+    ``slot_p``: its slots' parameters (:meth:`_Context.slot_distances`); ``obstacle_p``:
+    the dedicated primitives' (:func:`dedicated_params`); ``mesh_model``: see
+    :class:`MeshModel` (derivative blocks only)."""
     robot = ctx.robot
     q = ctx.scaling.to_q(z)
     # ---- material limits ----
@@ -441,6 +523,8 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, clearance: Any,
     # the base point never moves: its row would be constant
     need = ca.vertcat(-1.0, ca.DM(ctx.radii[sec_of][1:])
                       + ca.DM(ctx.margins[sec_of][1:]) * margin_scale)
+    for d in ctx.slot_distances(pts, slot_p):
+        rows.add(d - need, clearance, ca.inf)
     for j, d in enumerate(dists):
         if ctx.wrap and j == ctx.wrap_index:
             wrapping = np.isin(sec_of, ctx.wrap_sections)
@@ -500,17 +584,18 @@ class BuiltProblem:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any]:
-    """``(start_z_flat, start_z, clearance, obstacles, goal, extra)``; the configuration
-    is a plain flat symbol (row-major) and its (n, 3) view."""
+def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
+    """``(start_z_flat, start_z, slots, clearance, obstacles, goal, extra)``; the
+    configuration is a plain flat symbol (row-major) and its (n, 3) view."""
     sym = ca.SX  # a mesh field enters as a call node
     start_flat = sym.sym("start_z", 3 * n)
     start_z = ca.reshape(start_flat, 3, n).T
+    slot_p = sym.sym("slots", ctx.slot_size)
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
     extra = sym.sym("extra", 2)  # step bound (trajectory only), margin scale
-    return start_flat, start_z, clearance, obstacle_p, goal_p, extra
+    return start_flat, start_z, slot_p, clearance, obstacle_p, goal_p, extra
 
 
 def _effort_bounds(ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
@@ -537,13 +622,14 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     t0 = time.perf_counter()
     ctx = _Context(scene, key, fields)
     n = ctx.robot.n_sections
-    start_flat, start_z, clearance, obstacle_p, goal_p, extra = _param_symbols(ctx, n)
+    start_flat, start_z, slot_p, clearance, obstacle_p, goal_p, extra = _param_symbols(
+        ctx, n)
     z_flat = ca.SX.sym("z", 3 * n)
     z = ca.reshape(z_flat, 3, n).T
     e = ca.SX.sym("e", ctx.nx)
     rows = _Rows()
-    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=True, goal_p=goal_p,
-                          margin_scale=extra[1])
+    q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
+                          goal_p=goal_p, margin_scale=extra[1])
     if ctx.wrap:
         _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
@@ -559,7 +645,7 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
         residuals = ca.vertcat(*res, 1e-2 * (z_flat - start_flat), math.sqrt(1e-5) * e)
         cost = ca.sumsqr(residuals)
     x = ca.vertcat(z_flat, e)
-    p = ca.vertcat(start_flat, clearance, obstacle_p, goal_p, extra)
+    p = ca.vertcat(start_flat, clearance, slot_p, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
     solver, stop = _nlpsol("ik", x, p, cost, g, options)
     # Not with a tip direction: the optimum then often sits on the direction cone, where
@@ -619,7 +705,7 @@ _SQP_FUNCTIONS = ("nlp_fg", "nlp_grad", "nlp_jac_fg")
 def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
                      ) -> tuple[ca.Function, ca.Function]:
     """The rows of one configuration as SX Functions built once (a mesh field enters as a
-    call node): ``(z, e, clearance, obstacles, goal, margin_scale) -> g`` and
+    call node): ``(z, e, slots, clearance, obstacles, goal, margin_scale) -> g`` and
     ``(clearance, obstacles, goal) -> (lb, ub)``. ``modelled`` (with meshes): the mesh
     fields replaced by :class:`MeshModel` s, whose ``p0, grad, hess`` are three further
     inputs of ``g`` (for the derivative blocks).
@@ -631,6 +717,7 @@ def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
     sym = ca.SX  # a mesh field enters as a call node
     z = sym.sym("z", n, 3)
     e = sym.sym("e", ctx.nx)
+    slot_p = sym.sym("slots", ctx.slot_size)
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
@@ -642,14 +729,15 @@ def _config_function(ctx: _Context, *, final: bool, modelled: bool = False
         further = [sym.sym("p0", 3 * M), sym.sym("grad", 3 * M * n_mesh),
                    sym.sym("hess", 9 * M * n_mesh)]
         model = MeshModel(*further)
-    q, pts = _config_rows(ctx, rows, z, e, clearance, obstacle_p, final=final, goal_p=goal_p,
-                          margin_scale=margin, mesh_model=model)
+    q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=final,
+                          goal_p=goal_p, margin_scale=margin, mesh_model=model)
     if final:
         _goal_rows(ctx, rows, q, pts, goal_p)
     name = ("config_final" if final else "config") + ("_modelled" if further else "")
-    rows_fn = ca.Function(name, [z, e, clearance, obstacle_p, goal_p, margin, *further],
+    rows_fn = ca.Function(name, [z, e, slot_p, clearance, obstacle_p, goal_p, margin,
+                                 *further],
                           [ca.vertcat(*rows.g)],
-                          ["z", "e", "clearance", "obstacles", "goal", "margin_scale",
+                          ["z", "e", "slots", "clearance", "obstacles", "goal", "margin_scale",
                            *(("p0", "grad", "hess") if further else ())], ["g"])
     # The bounds depend on the parameters only.
     bounds_fn = ca.Function(f"{name}_bounds", [clearance, obstacle_p, goal_p],
@@ -677,6 +765,11 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     flat = [sym.sym("start_z", 3 * n)] + [sym.sym(f"z{i}", 3 * n) for i in range(1, K)]
     Z = [ca.reshape(f, 3, n).T for f in flat]
     clearance = sym.sym("clearance")
+    # slots of every configuration but the start: the inner ones in the layout's order
+    # (waypoints 1..K-2, midpoints 0..K-2), then the final waypoint (:func:`slot_configs`)
+    slot_p = sym.sym("slots", ctx.slot_size * (2 * K - 2))
+    slot_cols = ca.reshape(slot_p, ctx.slot_size, 2 * K - 2)
+    slots_inner, slots_last = slot_cols[:, :2 * K - 3], slot_cols[:, 2 * K - 3]
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
     extra = sym.sym("extra", 2)  # step bound, margin scale
@@ -694,8 +787,10 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     efforts = [ca.DM.zeros(ctx.nx), *E_way[:K - 2], *E_mid]
     count = len(configs)
     g_all = inner.map(count)(
-        ca.horzcat(*configs), ca.horzcat(*efforts), clearance, obstacle_p, goal_p, margin)
-    g_last = last(Z[K - 1], E_way[K - 2], clearance, obstacle_p, goal_p, margin)
+        ca.horzcat(*configs), ca.horzcat(*efforts),
+        ca.horzcat(slots_inner[:, 0], slots_inner),  # the start's rows are dropped
+        clearance, obstacle_p, goal_p, margin)
+    g_last = last(Z[K - 1], E_way[K - 2], slots_last, clearance, obstacle_p, goal_p, margin)
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
@@ -712,7 +807,7 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     for e in E_way + E_mid:
         cost += 1e-4 * ca.sumsqr(e) / (2 * K)
     x = ca.vertcat(*flat[1:], *E_way, *E_mid)
-    p = ca.vertcat(flat[0], clearance, obstacle_p, goal_p, extra)
+    p = ca.vertcat(flat[0], clearance, slot_p, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
     derivatives: dict[str, ca.Function] = {}
     if options.assembled_derivatives:
@@ -726,7 +821,7 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
                                                          options.cache_dir))
         parts = TrajectoryParts(
             layout, blocks, segment, _constant_hessian(layout, weights), flat,
-            E_way, E_mid, [clearance, obstacle_p, goal_p, margin],
+            E_way, E_mid, (slots_inner, slots_last), [clearance, obstacle_p, goal_p, margin],
             _mesh_data(ctx, False) if modelled else None,
             _mesh_data(ctx, True) if modelled else None)
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", g.numel())
@@ -744,6 +839,7 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
                          ctx.scaling, time.perf_counter() - t0, g.numel())
     built.extra["stop"] = stop
     built.extra["ctx"] = ctx
+    built.extra["inner_rows"] = inner.size1_out(0)  # rows of each inner configuration
     built.extra["ub_fn"] = ca.Function("traj_ubg", [p], [ca.vertcat(*rows.ub)])
     built.extra["lb_fn"] = ca.Function("traj_lbg", [p], [ca.vertcat(*rows.lb)])
     logger.info("built trajectory NLP: %d variables, %d constraints, %.2f s", x.numel(),
@@ -791,7 +887,7 @@ def _mesh_data(ctx: _Context, second_order: bool) -> Callable[[Any], list[Any]]:
 
 
 def _flat_rows(ctx: _Context, fn: ca.Function) -> ca.Function:
-    """``(v, clearance, obstacles, goal, margin_scale) -> rows`` of the configuration
+    """``(v, slots, clearance, obstacles, goal, margin_scale) -> rows`` of the configuration
     function ``fn`` with ``v = (z row-major (3n,), e (nx,))`` (SX)."""
     n = ctx.robot.n_sections
     v = ca.SX.sym("v", 3 * n + ctx.nx)
@@ -854,13 +950,13 @@ class PlannerWorkspace:
         self.judging = JudgePool()
 
     def ik(self, scene: Scene) -> BuiltProblem:
-        key = problem_key(scene, 1)
+        key = problem_key(scene, 1, 0)  # one configuration: every obstacle its own rows
         if ("ik", key) not in self._built:
             self._built[("ik", key)] = build_ik(scene, key, self.options, self._fields)
         return self._built[("ik", key)]
 
     def trajectory(self, scene: Scene, waypoints: int) -> BuiltProblem:
-        key = problem_key(scene, waypoints)
+        key = problem_key(scene, waypoints, self.options.obstacle_slots)
         if ("trajectory", key) not in self._built:
             self._built[("trajectory", key)] = build_trajectory(
                 scene, key, self.options, self.weights, self._fields)
@@ -881,19 +977,37 @@ class PlannerWorkspace:
 
 
 # ---- solving ----
-def parameters(scene: Scene, built: BuiltProblem, *, wrap_sign: float = 1.0,
+def slot_configs(path: np.ndarray) -> np.ndarray:
+    """``(2K - 2, n, 3)``: the configurations of a trajectory ``path`` ``(K, n, 3)`` that
+    have slots, in the trajectory NLP's order: waypoints ``1 .. K-2``, the midpoints of
+    every segment, the final waypoint."""
+    path = np.asarray(path, float)
+    return np.concatenate([path[1:-1], 0.5 * (path[:-1] + path[1:]), path[-1:]])
+
+
+def with_slots(built: BuiltProblem, p: np.ndarray, slots: Slots) -> np.ndarray:
+    """A copy of the parameters ``p`` of ``built`` with ``slots`` in place of theirs."""
+    start = 3 * built.key.robot.n_sections + 1  # after the start and the clearance
+    out = np.array(p, float)
+    out[start:start + slots.params.size] = slots.params.ravel()
+    return out
+
+
+def parameters(scene: Scene, built: BuiltProblem, slots: Slots, *, wrap_sign: float = 1.0,
                step: float = 1.0, margin_scale: float = 1.0,
                clearance: float | None = None, goal_q: np.ndarray | None = None
                ) -> np.ndarray:
-    """The parameter vector of ``built`` for ``scene``: ``step`` bounds the normalised step
-    between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
+    """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
+    (the IK's one; a trajectory's :func:`slot_configs`, from
+    ``built.extra["ctx"].assign_slots``), ``step`` bounds the normalised step between
+    waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`."""
     start_z = built.scaling.to_z(scene.start)
     clearance = scene.planner.clearance if clearance is None else float(clearance)
-    return np.concatenate([start_z.ravel(), [clearance],
-                           obstacle_params(scene), goal_params(scene, wrap_sign, goal_q),
-                           [step, margin_scale]])
+    return np.concatenate([start_z.ravel(), [clearance], slots.params.ravel(),
+                           dedicated_params(scene, built.key.slots),
+                           goal_params(scene, wrap_sign, goal_q), [step, margin_scale]])
 
 
 def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> np.ndarray:

@@ -42,10 +42,12 @@ from planner.nlp import (
     Scaling,
     initial_efforts,
     parameters,
+    slot_configs,
     solve,
 )
 from planner.result import PlanResult, PlanStatus
 from planner.scene import ReachGoal, Scene, WrapGoal
+from planner.slots import uncovered
 from planner.verification import Verification, VerifyOptions, ViolationKind, Worlds, verify
 
 logger = logging.getLogger(__name__)
@@ -59,6 +61,8 @@ OMPL_MIN_SECONDS = 2.0
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
 #: or, for a path through an obstacle, from the guess with half the step bound.
 CLEARANCE_RETRIES = 2
+#: Trajectory solves again with the slots of the solution (see :func:`_refine`), at most.
+SLOT_RETRIES = 2
 #: IPOPT's return status when the deadline callback stopped it (the solve's deadline lies a
 #: reserve before the plan's: the plan ran out of time although its clock has not yet).
 STOPPED = "User_Requested_Stop"
@@ -120,7 +124,11 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
             ) -> tuple[np.ndarray, dict, float]:
     """Trajectory NLP from ``guess`` ``(K, n, 3)`` with steps bounded by ``step``
     (:func:`step_bound`) keeping ``clearance`` [m] (None: the scene's) with sample margins
-    scaled by ``margin_scale``: ``(path, stats, seconds)``."""
+    scaled by ``margin_scale``: ``(path, stats, seconds)``.
+
+    The obstacle slots are the guess's (:mod:`planner.slots`); when the solution comes
+    closer than its need to an obstacle outside its slots, it is solved again from there
+    with the slots taken at the solution, at most :data:`SLOT_RETRIES` times."""
     t0 = time.perf_counter()
     ctx = built.extra["ctx"]
     statics = workspace.statics(scene)
@@ -128,14 +136,26 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     K = guess.shape[0]
     mids = 0.5 * (guess[:-1] + guess[1:])
     efforts = initial_efforts(statics, ctx, np.concatenate([guess[1:], mids]))
-    x0 = np.concatenate([Z[1:].ravel(), efforts.ravel()])
-    p = parameters(scene, built, wrap_sign=wrap_sign, step=step, clearance=clearance,
-                   margin_scale=margin_scale, goal_q=guess[-1])
-    x, stats, _ = solve(built, p, x0, deadline)
+    x = np.concatenate([Z[1:].ravel(), efforts.ravel()])
+    goal_q = guess[-1]
+    keep = scene.planner.clearance if clearance is None else clearance
+    need = ctx.slot_need(keep, margin_scale)
     n = scene.robot.n_sections
-    Zs = x[:3 * n * (K - 1)].reshape(K - 1, n, 3)
-    path = np.concatenate([scene.start[None], built.scaling.to_q(Zs)])
-    return path, stats, time.perf_counter() - t0
+    path, iterations = np.asarray(guess, float), 0
+    for attempt in range(1 + SLOT_RETRIES):
+        slots = ctx.assign_slots(slot_configs(path))
+        p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step,
+                       clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
+        x, stats, _ = solve(built, p, x, deadline)
+        iterations += int(stats.get("iter_count", 0))
+        Zs = x[:3 * n * (K - 1)].reshape(K - 1, n, 3)
+        path = np.concatenate([scene.start[None], built.scaling.to_q(Zs)])
+        if (attempt == SLOT_RETRIES or time.perf_counter() > deadline
+                or not uncovered(ctx.slotted, ctx.points(slot_configs(path)), slots, need)):
+            break
+        logger.info("trajectory: a sample came near an obstacle outside its slots: "
+                    "solving again with the solution's slots")
+    return path, {**stats, "iter_count": iterations}, time.perf_counter() - t0
 
 
 def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path: np.ndarray,

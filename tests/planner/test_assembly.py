@@ -9,7 +9,7 @@ import pytest
 from plan_scenes import one_section
 
 from planner import scene_from_dict
-from planner.nlp import PlannerWorkspace, SolverOptions, parameters
+from planner.nlp import PlannerWorkspace, SolverOptions, parameters, slot_configs
 
 MESHES = Path(__file__).parents[2] / "scenes" / "meshes"
 
@@ -27,6 +27,14 @@ def _two_section_scene(with_mesh: bool) -> dict:
         doc["obstacles"].append({"name": "rock", "kind": "mesh", "file": "rock.stl",
                                  "scale": 0.01, "position": [0.2, -0.1, 0.0]})
     return doc
+
+
+def _params(scene, built, **kw) -> np.ndarray:
+    """Parameters with the slots of a path bending away from the start."""
+    K = scene.planner.waypoints
+    path = np.array(scene.start, float)[None] + np.linspace(0, 1, K)[:, None, None] * [
+        0.02, 3.0, -2.0]
+    return parameters(scene, built, built.extra["ctx"].assign_slots(slot_configs(path)), **kw)
 
 
 @pytest.mark.parametrize(("with_mesh", "compiled"), [(False, False), (True, False),
@@ -47,7 +55,7 @@ def test_assembled_derivatives_match_casadi(with_mesh, compiled, tmp_path):
     assert "hess_lag" in str(h_mine) and "hess_lag" not in str(h_auto)  # ours vs CasADi's
     assert str(j_mine).startswith("jac_g:") and str(j_auto).startswith("nlp_jac_g:")
     rng = np.random.default_rng(3)
-    p = parameters(scene, mine, step=0.4, margin_scale=0.7)
+    p = _params(scene, mine, step=0.4, margin_scale=0.7)
     for _ in range(3):
         x = rng.uniform(mine.lbx.clip(-1, 1), mine.ubx.clip(-1, 1))
         x[:3 * 2 * (K - 1)] = rng.uniform(0.1, 0.9, 3 * 2 * (K - 1)) * np.tile(
@@ -77,7 +85,7 @@ def test_no_statics_and_a_mesh_named_with_a_dash():
     mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True)).trajectory(scene, K)
     auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False)).trajectory(scene, K)
     assert mine.nx == 0
-    p = parameters(scene, mine, step=0.4)
+    p = _params(scene, mine, step=0.4)
     x = np.tile([0.5, 0.2, -0.1], 2 * (K - 1))
     lam_g = np.random.default_rng(1).normal(size=mine.n_constraints)
     A = np.array(mine.solver.get_function("nlp_hess_l")(x, p, 1.0, lam_g).full())

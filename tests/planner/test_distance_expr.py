@@ -8,8 +8,14 @@ import pytest
 
 from planner.distance_expr import (
     DEFAULT_EPS,
+    GENERIC_EPS,
+    GENERIC_SPREAD,
+    N_GENERIC_PARAMS,
     SMOOTH_SPREAD,
     distance_function,
+    generic_distance,
+    generic_overestimate,
+    generic_params,
     kind_of,
     shape_distance_function,
     shape_params,
@@ -87,3 +93,79 @@ def test_smooth_at_centre_and_axis() -> None:
         p = ca.SX.sym("p", 3)
         H = ca.Function("H", [p], [ca.hessian(f(p, prm[:12], prm[12:]), p)[0]])
         assert np.all(np.isfinite(np.asarray(H(np.zeros(3)))))
+
+
+# ---- the kind-generic form ----
+def _generic(shape):
+    p = ca.SX.sym("p", 3)
+    prm = ca.SX.sym("prm", N_GENERIC_PARAMS)
+    f = ca.Function("f", [p, prm], [generic_distance(p, prm)])
+    return f, generic_params(shape)
+
+
+def _probe_points(shape, rng: np.random.Generator) -> np.ndarray:
+    """Random points near the shape, and points near its medial planes, axis, faces and
+    edges in its own frame (where the smooth terms depart most from the exact ones)."""
+    T = np.array(shape.pose).reshape(4, 4)
+    ext = signed_distance(shape, T[:3, 3][None])[0]  # negative: the centre is inside
+    near = rng.uniform(-0.3, 0.3, (2000, 3))
+    flat = near.copy()
+    flat[:500, 0] = rng.normal(0.0, 2e-4, 500)  # on a medial plane / the axis
+    flat[500:1000, :2] = rng.normal(0.0, 2e-4, (500, 2))
+    flat[1000:1500] *= abs(ext) / np.abs(flat[1000:1500]).max(axis=1, keepdims=True)
+    local = np.concatenate([near, flat])
+    return T[:3, 3] + local @ T[:3, :3].T
+
+
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_generic_form_is_a_lower_bound_within_its_spread(make) -> None:
+    """One formula for every kind: never above the exact distance of :mod:`planner.sdf`,
+    at most ``GENERIC_SPREAD * GENERIC_EPS`` below it, negative well inside."""
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        shape = make(_pose(rng))
+        f, prm = _generic(shape)
+        pts = _probe_points(shape, rng)
+        exact = signed_distance(shape, pts)
+        smooth = np.asarray(f.map(len(pts))(pts.T, prm)).ravel()
+        gap = exact - smooth
+        assert gap.min() >= -1e-12
+        assert gap.max() <= GENERIC_SPREAD * GENERIC_EPS
+        assert (smooth[exact < -0.005] < 0).all()
+
+
+def test_generic_overestimate_bound_is_the_composed_one() -> None:
+    """The bound composed by hand: d2 grows by 1.5 sqrt2 + 1 + log 2 (in eps), the 3-D
+    norm by |(d2's + 1/2, 1.5)|, the last minimum by d2's + log 2."""
+    d2 = 1.5 * np.sqrt(2) + 1 + np.log(2)
+    assert generic_overestimate(1.0) == pytest.approx(np.hypot(d2 + 0.5, 1.5) + d2 + np.log(2))
+    assert GENERIC_SPREAD >= generic_overestimate(1.0) + 1.5
+
+
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_generic_gradient_matches_finite_differences(make) -> None:
+    rng = np.random.default_rng(9)
+    shape = make(_pose(rng))
+    f, prm = _generic(shape)
+    p = ca.SX.sym("p", 3)
+    g = ca.Function("g", [p], [ca.gradient(f(p, prm), p)])
+    T = np.array(shape.pose).reshape(4, 4)
+    h = 1e-7
+    for x in T[:3, 3] + rng.uniform(-0.25, 0.25, (30, 3)):
+        fd = np.array([(float(f(x + h * e, prm)) - float(f(x - h * e, prm))) / (2 * h)
+                       for e in np.eye(3)])
+        np.testing.assert_allclose(np.asarray(g(x)).ravel(), fd, atol=1e-5)
+
+
+def test_generic_params_of_each_kind() -> None:
+    """Box (a, b, c, 0, 0), sphere (0, 0, 0, 0, R), capsule (0, 0, h, 0, R), cylinder
+    (0, 0, h, R, 0), after the pose."""
+    pose = pose_tuple(np.eye(4))
+    cases = [(Box("b", (0.1, 0.2, 0.3), pose), [0.05, 0.1, 0.15, 0, 0]),
+             (Sphere("s", 0.04, pose), [0, 0, 0, 0, 0.04]),
+             (Capsule("k", 0.03, 0.2, pose), [0, 0, 0.1, 0, 0.03]),
+             (Cylinder("c", 0.02, 0.4, pose), [0, 0, 0.2, 0.02, 0])]
+    for shape, dims in cases:
+        prm = generic_params(shape)
+        np.testing.assert_array_equal(prm[:9], np.eye(3).ravel())
+        np.testing.assert_allclose(prm[12:], dims)
