@@ -55,11 +55,11 @@ N_SHAPE_PARAMS = 15
 N_GENERIC_PARAMS = 17
 #: Smoothing length [m] of :func:`generic_distance` (its bound is looser than the typed
 #: forms', so a smaller length keeps the spread near theirs: ``GENERIC_SPREAD * GENERIC_EPS``
-#: = 1.06 mm against the box's 1.1 mm at :data:`DEFAULT_EPS`).
+#: = 1.01 mm against the box's 1.1 mm at :data:`DEFAULT_EPS`).
 GENERIC_EPS = 1e-4
 #: ``exact - generic <= GENERIC_SPREAD * eps`` (see :func:`generic_overestimate`; the
 #: smooth minimum terms undershoot by at most ``1.5 eps``).
-GENERIC_SPREAD = 10.6
+GENERIC_SPREAD = 10.1
 
 
 def kind_of(shape: Shape) -> str:
@@ -178,17 +178,29 @@ def primitive_distance(kind: str, p: Any, pose: Any, dims: Any, eps: float = DEF
     return value - overestimate(kind, eps)
 
 
+def smooth_max2(a: Any, b: Any, eps: float) -> Any:
+    """``(a + b + sqrt((a - b)^2 + eps^2)) / 2``: in ``[max(a, b), max(a, b) + eps/2]``
+    (cheaper than :func:`smooth_max`'s exponentials, and tighter for two values)."""
+    return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps * eps))
+
+
+def _sd2(u: Any, v: Any, eps: float) -> Any:
+    """Smooth ``|max((u, v), 0)| + min(max(u, v), 0)`` (two excesses)."""
+    outside = ca.sqrt(smooth_relu(u, eps) ** 2 + smooth_relu(v, eps) ** 2 + 1e-30)
+    return outside + smooth_min0(smooth_max2(u, v, eps), eps)
+
+
 def generic_overestimate(eps: float) -> float:
     """Largest amount [m] the unshifted smooth generic form exceeds the exact one.
 
     ``|.|`` grows each ``q`` and ``w_2`` by ``<= eps``; the relus add ``eps / 2``, so the
     rectangle's norm grows by ``<= 1.5 sqrt(2) eps`` and its smooth ``min(max(q), 0)`` by
-    ``<= eps (1 + log 2)``: ``d2`` by ``delta2 = eps (1.5 sqrt(2) + 1 + log 2)``. Then the
-    norm of ``(relu(d2), relu(w_2))`` grows by ``<= |(delta2 + eps/2, 1.5 eps)|`` and the
-    last smooth minimum by ``<= delta2 + eps log 2`` (every step is monotone and
-    1-Lipschitz in each argument)."""
-    delta2 = eps * (1.5 * math.sqrt(2.0) + 1.0 + math.log(2.0))
-    return math.hypot(delta2 + 0.5 * eps, 1.5 * eps) + delta2 + eps * math.log(2.0)
+    ``<= 1.5 eps``: ``d2`` by ``delta2 = eps (1.5 sqrt(2) + 1.5)``. Then the norm of
+    ``(relu(d2), relu(w_2))`` grows by ``<= |(delta2 + eps/2, 1.5 eps)|`` and the last
+    smooth minimum by ``<= delta2 + eps/2`` (every step is monotone and 1-Lipschitz in
+    each argument)."""
+    delta2 = eps * (1.5 * math.sqrt(2.0) + 1.5)
+    return math.hypot(delta2 + 0.5 * eps, 1.5 * eps) + delta2 + 0.5 * eps
 
 
 def generic_distance(p: Any, prm: Any, eps: float = GENERIC_EPS) -> Any:
@@ -197,8 +209,8 @@ def generic_distance(p: Any, prm: Any, eps: float = GENERIC_EPS) -> Any:
     ``exact - GENERIC_SPREAD * eps <= value <= exact``."""
     x = local_point(p, prm[:12])
     a, b, c, r, rho = (prm[12 + i] for i in range(5))
-    d2 = _box_sd([smooth_abs(x[0], eps) - a, smooth_abs(x[1], eps) - b], eps) - r
-    value = _box_sd([d2, smooth_abs(x[2], eps) - c], eps) - rho
+    d2 = _sd2(smooth_abs(x[0], eps) - a, smooth_abs(x[1], eps) - b, eps) - r
+    value = _sd2(d2, smooth_abs(x[2], eps) - c, eps) - rho
     return value - generic_overestimate(eps)
 
 

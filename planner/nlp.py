@@ -357,7 +357,8 @@ class _Context:
         self.robot = robot
         self.key = key
         self.slots = key.slots
-        self.obstacles, self.slotted = split_obstacles(scene, key.slots)
+        # the building scene's: only their kinds and meshes (both in the key) are used
+        self.obstacles = split_obstacles(scene, key.slots)[0]
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
         self.scaling = Scaling.of(robot)
@@ -422,10 +423,15 @@ class _Context:
         need[0] = -np.inf
         return need
 
-    def assign_slots(self, qs: np.ndarray) -> Slots:
-        """The slots of configurations ``qs`` ``(C, n_sections, 3)``: the obstacles nearest
-        each of their samples (:func:`planner.slots.assign`)."""
-        return assign(self.slotted, self.points(qs), self.slots)
+    def slotted(self, scene: Scene) -> list[Shape]:
+        """``scene``'s slotted obstacles (:func:`split_obstacles`; the solver serves many
+        scenes, so never those of the scene it was built for)."""
+        return split_obstacles(scene, self.slots)[1]
+
+    def assign_slots(self, scene: Scene, qs: np.ndarray) -> Slots:
+        """The slots of configurations ``qs`` ``(C, n_sections, 3)`` in ``scene``: its
+        obstacles nearest each of their samples (:func:`planner.slots.assign`)."""
+        return assign(self.slotted(scene), self.points(qs), self.slots)
 
     def slot_distances(self, pts: Any, slot_p: Any) -> list[Any]:
         """Per slot, a column of smooth distances [m] of the rows of ``pts`` (M x 3) to the
@@ -999,7 +1005,7 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots, *, wrap_sign: fl
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
     (the IK's one; a trajectory's :func:`slot_configs`, from
-    ``built.extra["ctx"].assign_slots``), ``step`` bounds the normalised step between
+    ``built.extra["ctx"].assign_slots(scene, ...)``), ``step`` bounds the normalised step between
     waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`."""

@@ -143,7 +143,7 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     n = scene.robot.n_sections
     path, iterations = np.asarray(guess, float), 0
     for attempt in range(1 + SLOT_RETRIES):
-        slots = ctx.assign_slots(slot_configs(path))
+        slots = ctx.assign_slots(scene, slot_configs(path))
         p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step,
                        clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
         x, stats, _ = solve(built, p, x, deadline)
@@ -151,7 +151,8 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
         Zs = x[:3 * n * (K - 1)].reshape(K - 1, n, 3)
         path = np.concatenate([scene.start[None], built.scaling.to_q(Zs)])
         if (attempt == SLOT_RETRIES or time.perf_counter() > deadline
-                or not uncovered(ctx.slotted, ctx.points(slot_configs(path)), slots, need)):
+                or not uncovered(ctx.slotted(scene), ctx.points(slot_configs(path)), slots,
+                                 need)):
             break
         logger.info("trajectory: a sample came near an obstacle outside its slots: "
                     "solving again with the solution's slots")

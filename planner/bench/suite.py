@@ -26,11 +26,11 @@ scene file, path relative to the suite file) plus seeded random variations and a
         mesh_layouts: 2                     # mesh poses drawn per layout, not per problem
 
 Amounts in metres are converted to the base scene's length unit. Why the discrete
-variants: a built NLP (~9 s for three sections) is keyed by the robot, the
-obstacle kinds in order (the IK's; a trajectory NLP slots its primitives), the mesh poses
-and the goal structure (:func:`planner.nlp.problem_key`), so a family keeps these fixed within a *variant*
-(length scale x clutter count x mesh layout) and only moves what the NLP takes as
-parameters (primitive poses and sizes, the reach goal's position).
+variants: a built NLP (~9 s for three sections) is keyed by the robot, the obstacle kinds
+in order (the IK's; a trajectory NLP slots its primitives), the mesh poses and the goal
+structure (:func:`planner.nlp.problem_key`), so a family keeps these fixed within a
+*variant* (length scale x clutter count x mesh layout) and only moves what the NLP takes
+as parameters (primitive poses and sizes, the reach goal's position).
 
 Problem ``i`` of a family has the id ``<family>-<i:04d>`` and variant ``i mod V``; its
 random draws come from ``SeedSequence(suite seed, (crc32(family), i, attempt))``, and the

@@ -34,7 +34,8 @@ def _params(scene, built, **kw) -> np.ndarray:
     K = scene.planner.waypoints
     path = np.array(scene.start, float)[None] + np.linspace(0, 1, K)[:, None, None] * [
         0.02, 3.0, -2.0]
-    return parameters(scene, built, built.extra["ctx"].assign_slots(slot_configs(path)), **kw)
+    slots = built.extra["ctx"].assign_slots(scene, slot_configs(path))
+    return parameters(scene, built, slots, **kw)
 
 
 @pytest.mark.parametrize(("with_mesh", "compiled"), [(False, False), (True, False),

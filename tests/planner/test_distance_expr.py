@@ -135,10 +135,10 @@ def test_generic_form_is_a_lower_bound_within_its_spread(make) -> None:
 
 
 def test_generic_overestimate_bound_is_the_composed_one() -> None:
-    """The bound composed by hand: d2 grows by 1.5 sqrt2 + 1 + log 2 (in eps), the 3-D
-    norm by |(d2's + 1/2, 1.5)|, the last minimum by d2's + log 2."""
-    d2 = 1.5 * np.sqrt(2) + 1 + np.log(2)
-    assert generic_overestimate(1.0) == pytest.approx(np.hypot(d2 + 0.5, 1.5) + d2 + np.log(2))
+    """The bound composed by hand: d2 grows by 1.5 sqrt2 + 1.5 (in eps), the 3-D norm by
+    |(d2's + 1/2, 1.5)|, the last minimum by d2's + 1/2."""
+    d2 = 1.5 * np.sqrt(2) + 1.5
+    assert generic_overestimate(1.0) == pytest.approx(np.hypot(d2 + 0.5, 1.5) + d2 + 0.5)
     assert GENERIC_SPREAD >= generic_overestimate(1.0) + 1.5
 
 

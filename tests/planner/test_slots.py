@@ -58,10 +58,10 @@ def test_uncovered_sees_only_obstacles_outside_the_slots() -> None:
     assert not uncovered(shapes, pts, assign(shapes, pts, 4), need)  # every obstacle slotted
 
 
-def _scene(n_spheres: int, waypoints: int = 4):
+def _scene(n_spheres: int, waypoints: int = 4, shift: float = 0.0):
     doc = one_section([0.12, 0.0, 0.3], obstacles=[
         {"name": f"s{i}", "kind": "sphere", "radius": float(RADII[i]),
-         "position": CENTRES[i].tolist()} for i in range(n_spheres)])
+         "position": (CENTRES[i] + shift).tolist()} for i in range(n_spheres)])
     doc["planner"] = {"waypoints": waypoints}
     return scene_from_dict(doc)
 
@@ -77,18 +77,21 @@ def test_slots_only_where_they_cut_rows() -> None:
 def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
     """The clearance rows of every inner configuration of the trajectory NLP, slot by slot,
     against the sphere each sample's slot holds (assigned on another path than the one
-    evaluated): ``|p - c| - r - need``, within the generic form's spread below."""
+    evaluated): ``|p - c| - r - need``, within the generic form's spread below. The solver
+    was built for another scene (the same structure, its spheres elsewhere): the slots are
+    the evaluated scene's."""
     scene = _scene(4)
     K = scene.planner.waypoints
     ws = PlannerWorkspace(SolverOptions(obstacle_slots=2))
-    built = ws.trajectory(scene, K)
+    built = ws.trajectory(_scene(4, shift=0.05), K)
+    assert ws.trajectory(scene, K) is built
     ctx = built.extra["ctx"]
     assert ctx.slots == 2
     start = np.array(scene.start, float)
     bend = np.linspace(0, 1, K)[:, None, None]
     guess = start[None] + bend * [0.05, 6.0, 2.0]
     here = start[None] + bend * [0.08, -4.0, 5.0]
-    slots = ctx.assign_slots(slot_configs(guess))
+    slots = ctx.assign_slots(scene, slot_configs(guess))
     p = parameters(scene, built, slots, margin_scale=0.5)
     Z = built.scaling.to_z(here[1:])
     x = np.concatenate([Z.ravel(), np.full(2 * (K - 1) * ctx.nx, 0.5)])
