@@ -301,3 +301,75 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     guess_clear["value"] = False
     plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
     assert len(calls) == 1
+
+
+def _cluttered_detour(shift: float = 0.0):
+    """The detour scene with three more balls out of the way (four primitives: more than
+    the trajectory NLP's three slots), all four moved by ``shift`` [m] along y."""
+    from planner.geometry import pose_matrix, pose_tuple
+
+    scene, q0, qg = _detour_scene()
+    ball = scene.obstacles[0]
+    balls = []
+    for i in range(4):
+        T = pose_matrix(ball.pose).copy()
+        T[:3, 3] += [-0.25 * i, shift, 0.0]
+        balls.append(dataclasses.replace(ball, name=f"ball{i}", pose=pose_tuple(T)))
+    return dataclasses.replace(scene, obstacles=tuple(balls)), q0, qg
+
+
+def test_a_reused_workspace_plans_a_scene_as_a_fresh_one_does() -> None:
+    """The trajectory solver is shared by every scene of its structure: planning another
+    scene first (other obstacle positions, the same solver, built for that scene) changes
+    nothing."""
+    scene, _, _ = _cluttered_detour()
+    other, _, _ = _cluttered_detour(shift=0.02)
+    ws = PlannerWorkspace()
+    assert ws.trajectory(other, 12) is ws.trajectory(scene, 12)
+    assert ws.trajectory(scene, 12).extra["ctx"].slots == 3
+    fresh = plan(scene, use_ompl=False)
+    plan(other, use_ompl=False, workspace=ws)
+    again = plan(scene, use_ompl=False, workspace=ws)
+    assert fresh.success and fresh.seed == "nlp:straight"
+    assert np.array_equal(fresh.path, again.path) and fresh.iterations == again.iterations
+
+
+def test_a_solution_near_an_unslotted_obstacle_is_solved_again_with_its_slots(monkeypatch):
+    """When ``uncovered`` says a sample came near an obstacle outside its slots, the NLP is
+    solved again from that solution (warm) with the slots taken there; iterations add up."""
+    import planner.pipeline as pipeline
+    from planner.nlp import slot_configs
+
+    scene, q0, qg = _cluttered_detour()
+    ws = PlannerWorkspace()
+    built = ws.trajectory(scene, 12)
+    ctx = built.extra["ctx"]
+    guess = straight_line(q0, qg, 12)
+    step = pipeline.step_bound(scene, guess)
+    calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    real_solve = pipeline.solve
+
+    def solve(b, p, x0, deadline):
+        x, stats, cost = real_solve(b, p, x0, deadline)
+        calls.append((p, np.array(x0), x))
+        return x, stats, cost
+
+    monkeypatch.setattr(pipeline, "solve", solve)
+    monkeypatch.setattr(pipeline, "uncovered", lambda *args: False)
+    once, stats_once, _ = pipeline._refine(scene, built, ws, guess, float("inf"), 1.0, step)
+    assert len(calls) == 1
+    flags = iter([True, False])
+    monkeypatch.setattr(pipeline, "uncovered", lambda *args: next(flags))
+    calls.clear()
+    twice, stats_twice, _ = pipeline._refine(scene, built, ws, guess, float("inf"), 1.0, step)
+    assert len(calls) == 2
+    n = 3 * scene.robot.n_sections + 1  # the slots follow the start and the clearance
+    size = ctx.slot_size * (2 * 12 - 2)
+    (p1, _, x1), (p2, x0_2, _) = calls
+    np.testing.assert_array_equal(
+        p1[n:n + size], ctx.assign_slots(scene, slot_configs(guess)).params.ravel())
+    np.testing.assert_array_equal(
+        p2[n:n + size], ctx.assign_slots(scene, slot_configs(once)).params.ravel())
+    np.testing.assert_array_equal(x0_2, x1)  # warm: from the first solution
+    assert stats_twice["iter_count"] > stats_once["iter_count"]
+    assert twice.shape == once.shape
