@@ -334,7 +334,7 @@ def test_defaults_and_immutability(in_tmp):
     path = write(in_tmp, "plain.yaml", base_text(l2="# no name", l20="# no tol"))
     scene = load_scene(path)
     assert scene.name == "plain"  # the file's stem
-    assert scene.planner == PlannerOptions() == PlannerOptions(0.005, 24, 0, 10.0)
+    assert scene.planner == PlannerOptions() == PlannerOptions(0.005, 12, 0, 10.0)
     assert scene.goal.tolerance == 0.005 and scene.goal.direction is None
     assert scene.gravity is None and scene.payload_mass == 0.0
     with pytest.raises(dataclasses.FrozenInstanceError):
