@@ -194,8 +194,8 @@ class DerivativeBlocks:
 class TrajectoryParts:
     """The Functions and symbols the trajectory NLP's derivatives are assembled from.
 
-    ``blocks``: the derivative blocks of the rows ``(v, *params, *data) -> rows`` of an
-    inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
+    ``blocks``: the derivative blocks of the rows ``(v, slots, *params, *data) -> rows`` of
+    an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
     ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
     included); ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
     terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);

@@ -55,11 +55,13 @@ N_SHAPE_PARAMS = 15
 N_GENERIC_PARAMS = 17
 #: Smoothing length [m] of :func:`generic_distance` (its bound is looser than the typed
 #: forms', so a smaller length keeps the spread near theirs: ``GENERIC_SPREAD * GENERIC_EPS``
-#: = 1.01 mm against the box's 1.1 mm at :data:`DEFAULT_EPS`).
+#: = 0.96 mm against the box's 1.1 mm at :data:`DEFAULT_EPS`).
 GENERIC_EPS = 1e-4
 #: ``exact - generic <= GENERIC_SPREAD * eps`` (see :func:`generic_overestimate`; the
-#: smooth minimum terms undershoot by at most ``1.5 eps``).
-GENERIC_SPREAD = 10.1
+#: unshifted form undershoots by at most ``eps``: each of its two smooth minima by
+#: ``eps / 2``, the inner one passed on by the outer form, a quadrant's signed distance,
+#: monotone and 1-Lipschitz).
+GENERIC_SPREAD = 9.6
 
 
 def kind_of(shape: Shape) -> str:

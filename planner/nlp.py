@@ -12,13 +12,14 @@ the smooth lower bounds of :mod:`planner.distance_expr` (primitives) or the mesh
 of :mod:`planner.mesh_field`.
 
 Which obstacles ``o`` (:func:`split_obstacles`): the IK, and any NLP of a scene with no
-more primitives than :attr:`SolverOptions.obstacle_slots`, has rows for every sample and
-every obstacle (typed distances). The trajectory NLP of a more cluttered scene keeps only
-a wrap goal's object and the meshes that way; every other primitive enters through
-*slots* (:mod:`planner.slots`): each sample of each configuration has rows for the
-``S`` primitives nearest it on the guess, as parameters of the kind-generic distance.
-On cluttered-reach's suite problems (20 obstacles) that cuts the rows from 25 830 to 4 716
-and an IPOPT iteration from ~0.25 to ~0.07 s.
+more primitives than :attr:`SolverOptions.obstacle_slots` (a wrap goal's object not
+counted), has rows for every sample and every obstacle (typed distances). The trajectory
+NLP of a more cluttered scene keeps only a wrap goal's object and the meshes that way;
+every other primitive enters through *slots* (:mod:`planner.slots`): each sample of each
+configuration has rows for the ``S`` primitives nearest it on the guess, as parameters of
+the kind-generic distance. On cluttered-reach's suite problems (20 obstacles, 24
+waypoints) that cuts the rows from 25 830 to 4 716 and an IPOPT iteration from ~0.25 to
+~0.07 s.
 
 Scaling: every section's configuration is optimised as ``z = ((s - s_min) / (s_max -
 s_min), kx d / 2, ky d / 2)`` (all O(1) inside the material limits), efforts as fractions
@@ -162,8 +163,8 @@ class SolverOptions:
     #: where compiled blocks are kept; None: :func:`planner.compiled.cache_dir`
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.slots`): the
-    #: primitives nearest each sample of the guess (the IK, one configuration, has a slot
-    #: for every obstacle)
+    #: primitives nearest each sample of the guess (the IK, one configuration, has typed
+    #: rows for every obstacle instead)
     obstacle_slots: int = 3
 
     def ipopt(self) -> dict[str, Any]:
@@ -180,7 +181,7 @@ class ProblemKey:
     """What a built solver depends on (its structure and everything baked into it)."""
 
     robot: Robot
-    kinds: tuple[str, ...]  # of the obstacles with rows of their own (:func:`dedicated`)
+    kinds: tuple[str, ...]  # of the obstacles with rows of their own (split_obstacles)
     meshes: tuple[str, ...]
     slots: int  # obstacle slots per sample (:mod:`planner.slots`)
     waypoints: int
@@ -231,11 +232,15 @@ def sample_margins(robot: Robot, m: int) -> np.ndarray:
     return np.array([sec.length[1] / (m - 1) / 4.0 for sec in robot.sections])
 
 
-def goal_signature(scene: Scene) -> tuple:
+def goal_signature(scene: Scene, slots: int = 0) -> tuple:
+    """What a built solver takes from the goal: a reach goal's structure; a wrap goal's
+    sections, axis and the object's place among the dedicated obstacles of an NLP with
+    ``slots`` slots (:func:`split_obstacles`; its rows are the object's)."""
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         return ("reach", goal.direction is not None)
-    return ("wrap", tuple(goal.sections), goal.object, tuple(goal.axis_point),
+    index = [o.name for o in split_obstacles(scene, slots)[0]].index(goal.object)
+    return ("wrap", tuple(goal.sections), index, tuple(goal.axis_point),
             tuple(goal.axis_direction))
 
 
@@ -253,7 +258,7 @@ def problem_key(scene: Scene, waypoints: int, slots: int = 0) -> ProblemKey:
         robot=scene.robot, kinds=tuple(kind_of(o) for o in own),
         meshes=tuple(_field_key(o) for o in own if isinstance(o, Mesh)),
         slots=slots,
-        waypoints=waypoints, goal=goal_signature(scene),
+        waypoints=waypoints, goal=goal_signature(scene, slots),
         gravity=None if scene.gravity is None else tuple(float(v) for v in scene.gravity),
         payload_mass=float(scene.payload_mass),
         points=points_per_section(scene.robot, scene.goal))
@@ -357,7 +362,8 @@ class _Context:
         self.robot = robot
         self.key = key
         self.slots = key.slots
-        # the building scene's: only their kinds and meshes (both in the key) are used
+        # the building scene's: only their kinds, meshes and the wrapped object's place
+        # (all in the key) are used
         self.obstacles = split_obstacles(scene, key.slots)[0]
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
@@ -398,7 +404,7 @@ class _Context:
         self.wrap = isinstance(goal, WrapGoal)
         if self.wrap:
             self.wrap_sections = tuple(k - 1 for k in goal.sections)
-            self.wrap_index = [o.name for o in self.obstacles].index(goal.object)
+            self.wrap_index = key.goal[2]
             self.axis_point = np.asarray(goal.axis_point, float)
             self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
@@ -991,24 +997,22 @@ def slot_configs(path: np.ndarray) -> np.ndarray:
     return np.concatenate([path[1:-1], 0.5 * (path[:-1] + path[1:]), path[-1:]])
 
 
-def with_slots(built: BuiltProblem, p: np.ndarray, slots: Slots) -> np.ndarray:
-    """A copy of the parameters ``p`` of ``built`` with ``slots`` in place of theirs."""
-    start = 3 * built.key.robot.n_sections + 1  # after the start and the clearance
-    out = np.array(p, float)
-    out[start:start + slots.params.size] = slots.params.ravel()
-    return out
-
-
 def parameters(scene: Scene, built: BuiltProblem, slots: Slots, *, wrap_sign: float = 1.0,
                step: float = 1.0, margin_scale: float = 1.0,
                clearance: float | None = None, goal_q: np.ndarray | None = None
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
-    (the IK's one; a trajectory's :func:`slot_configs`, from
-    ``built.extra["ctx"].assign_slots(scene, ...)``), ``step`` bounds the normalised step between
-    waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
+    (``built.extra["ctx"].assign_slots(scene, qs)`` of the IK's one configuration, empty,
+    or of a trajectory's :func:`slot_configs`), ``step`` bounds the normalised step
+    between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
-    see :func:`goal_params`."""
+    see :func:`goal_params`.
+
+    Raises:
+        ValueError: ``slots`` of another number of configurations or slots."""
+    want = built.extra["ctx"].slot_size * (1 if built.kind == "ik" else 2 * built.n_configs)
+    if slots.params.size != want:
+        raise ValueError(f"{slots.params.size} slot parameters for a problem with {want}")
     start_z = built.scaling.to_z(scene.start)
     clearance = scene.planner.clearance if clearance is None else float(clearance)
     return np.concatenate([start_z.ravel(), [clearance], slots.params.ravel(),

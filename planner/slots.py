@@ -6,8 +6,8 @@ kind-generic parameters (:func:`planner.distance_expr.generic_params`) of one of
 primitives nearest that sample in a reference configuration (the guess). A built solver
 then serves every scene of a robot whatever its obstacles' number and kinds, and its rows
 no longer grow with the obstacles: cluttered-reach's trajectory NLP has 4 716 rows with
-three slots instead of 25 830 with its 20 obstacles (measured: 0.23 -> 0.04 s per IPOPT
-iteration with three obstacles left).
+three slots instead of 25 830 with its 20 obstacles (measured: ~0.25 -> ~0.07 s per
+IPOPT iteration, 24 waypoints).
 
 A sample whose nearest obstacles change as the optimiser moves it can come too close to
 one outside its slots: :func:`uncovered` finds that at the solution, and the caller

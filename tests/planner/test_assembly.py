@@ -44,11 +44,13 @@ def test_assembled_derivatives_match_casadi(with_mesh, compiled, tmp_path):
     """... and so do they compiled (:mod:`planner.compiled`)."""
     scene = scene_from_dict(_two_section_scene(with_mesh), base_dir=MESHES)
     K = scene.planner.waypoints
-    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True,
+    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True, obstacle_slots=1,
                                           compile_derivatives=compiled,
                                           cache_dir=str(tmp_path))).trajectory(scene, K)
     assert len(list(tmp_path.glob("*.so"))) == (4 if compiled else 0)
-    auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False)).trajectory(scene, K)
+    auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False, obstacle_slots=1)
+                            ).trajectory(scene, K)
+    assert mine.key.slots == auto.key.slots == 1  # ball and slab share one slot per sample
     h_mine = mine.solver.get_function("nlp_hess_l")
     h_auto = auto.solver.get_function("nlp_hess_l")
     j_mine = mine.solver.get_function("nlp_jac_g")
@@ -83,8 +85,11 @@ def test_no_statics_and_a_mesh_named_with_a_dash():
     doc["obstacles"][-1]["name"] = "rock-1"
     scene = scene_from_dict(doc, base_dir=MESHES)
     K = scene.planner.waypoints
-    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True)).trajectory(scene, K)
-    auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False)).trajectory(scene, K)
+    mine = PlannerWorkspace(SolverOptions(assembled_derivatives=True, obstacle_slots=1)
+                            ).trajectory(scene, K)
+    auto = PlannerWorkspace(SolverOptions(assembled_derivatives=False, obstacle_slots=1)
+                            ).trajectory(scene, K)
+    assert mine.key.slots == 1
     assert mine.nx == 0
     p = _params(scene, mine, step=0.4)
     x = np.tile([0.5, 0.2, -0.1], 2 * (K - 1))

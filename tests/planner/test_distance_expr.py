@@ -134,12 +134,24 @@ def test_generic_form_is_a_lower_bound_within_its_spread(make) -> None:
         assert (smooth[exact < -0.005] < 0).all()
 
 
-def test_generic_overestimate_bound_is_the_composed_one() -> None:
-    """The bound composed by hand: d2 grows by 1.5 sqrt2 + 1.5 (in eps), the 3-D norm by
-    |(d2's + 1/2, 1.5)|, the last minimum by d2's + 1/2."""
-    d2 = 1.5 * np.sqrt(2) + 1.5
-    assert generic_overestimate(1.0) == pytest.approx(np.hypot(d2 + 0.5, 1.5) + d2 + 0.5)
-    assert GENERIC_SPREAD >= generic_overestimate(1.0) + 1.5
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_generic_overestimate_bounds_the_unshifted_form_at_a_coarse_eps(make) -> None:
+    """At eps = 1 cm, where the smoothing is visible everywhere near the shapes, the
+    unshifted smooth form exceeds the exact distance by at most the proven overestimate
+    and falls short of it by at most eps (the spread's other part)."""
+    eps = 0.01
+    rng = np.random.default_rng(12)
+    p = ca.SX.sym("p", 3)
+    prm = ca.SX.sym("prm", N_GENERIC_PARAMS)
+    f = ca.Function("f", [p, prm], [generic_distance(p, prm, eps) + generic_overestimate(eps)])
+    for _ in range(3):
+        shape = make(_pose(rng))
+        pts = _probe_points(shape, rng)
+        excess = np.asarray(f.map(len(pts))(pts.T, generic_params(shape))).ravel() \
+            - signed_distance(shape, pts)
+        assert excess.max() <= generic_overestimate(eps)
+        assert excess.min() >= -eps
+    assert GENERIC_SPREAD * GENERIC_EPS >= generic_overestimate(GENERIC_EPS) + GENERIC_EPS
 
 
 @pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])

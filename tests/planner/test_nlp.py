@@ -176,3 +176,27 @@ def test_initial_efforts_are_the_least_force_lps_scaled_into_range(name: str) ->
         want = np.clip((res.efforts - lay.lower) / (lay.upper - lay.lower), 0.0, 1.0)
         np.testing.assert_allclose(row, want, atol=1e-6)
     assert 0 < held < 12
+
+
+def test_a_wrap_goals_object_keeps_its_own_rows_whatever_the_obstacle_order() -> None:
+    """Two wrap scenes that differ only in where a second cylinder is listed: the wrapped
+    pole is at another place among the typed obstacles, so they get different solvers,
+    each with the wrap rows on its own scene's pole."""
+    import dataclasses
+
+    from planner import load_scene
+    from planner.geometry import Cylinder, pose_tuple
+    from planner.nlp import PlannerWorkspace, split_obstacles
+
+    scene = load_scene(Path(__file__).parents[2] / "scenes" / "wrap-pole.yaml")
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.5, 0.1]
+    post = Cylinder("post", 0.02, 0.2, pose_tuple(T))
+    after = dataclasses.replace(scene, obstacles=(*scene.obstacles, post))
+    before = dataclasses.replace(scene, obstacles=(post, *scene.obstacles))
+    ws = PlannerWorkspace()
+    built = {name: ws.ik(s) for name, s in (("after", after), ("before", before))}
+    assert built["after"] is not built["before"]
+    for name, s in (("after", after), ("before", before)):
+        ctx = built[name].extra["ctx"]
+        assert split_obstacles(s, 0)[0][ctx.wrap_index].name == "pole"

@@ -104,7 +104,8 @@ def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
     D = _by_hand(pts)
     block, count = built.extra["inner_rows"], 2 * K - 3
     assert block >= 2 * M
-    for c in range(count):
+    # the final configuration's rows are an inner one's followed by the goal's
+    for c in range(count + 1):
         mine = g[c * block + block - 2 * M:(c + 1) * block].reshape(2, M)
         for k in range(2):
             want = D[slots.index[c, :, k], c, np.arange(M)] - need
