@@ -164,7 +164,9 @@ class SolverOptions:
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.slots`): the
     #: primitives nearest each sample of the guess (the IK, one configuration, has typed
-    #: rows for every obstacle instead)
+    #: rows for every obstacle instead). On the 9 cluttered-reach suite problems that need
+    #: the NLP (10 s each, one run): 2 slots solved 8, 3 solved 9 (median plan 1.07 s), 4
+    #: and 6 solved 9 (2.11 s, 2.34 s)
     obstacle_slots: int = 3
 
     def ipopt(self) -> dict[str, Any]:
