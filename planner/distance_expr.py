@@ -35,6 +35,7 @@ Its exact signed distance: with ``q = (|x| - a, |y| - b)``, the rounded rectangl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
@@ -131,10 +132,12 @@ def smooth_max(values: list[Any], eps: float) -> Any:
     return m + eps * ca.log(total)
 
 
-def _box_sd(d: list[Any], eps: float) -> Any:
-    """Smooth ``|max(d, 0)| + min(max(d), 0)`` for the per-axis excesses ``d``."""
+def _box_sd(d: list[Any], eps: float,
+            maximum: Callable[[list[Any], float], Any] = smooth_max) -> Any:
+    """Smooth ``|max(d, 0)| + min(max(d), 0)`` for the per-axis excesses ``d``, with the
+    smooth ``maximum`` of them."""
     outside = ca.sqrt(sum(smooth_relu(v, eps) ** 2 for v in d) + 1e-30)
-    return outside + smooth_min0(smooth_max(d, eps), eps)
+    return outside + smooth_min0(maximum(d, eps), eps)
 
 
 def overestimate(kind: str, eps: float) -> float:
@@ -180,16 +183,12 @@ def primitive_distance(kind: str, p: Any, pose: Any, dims: Any, eps: float = DEF
     return value - overestimate(kind, eps)
 
 
-def smooth_max2(a: Any, b: Any, eps: float) -> Any:
-    """``(a + b + sqrt((a - b)^2 + eps^2)) / 2``: in ``[max(a, b), max(a, b) + eps/2]``
-    (cheaper than :func:`smooth_max`'s exponentials, and tighter for two values)."""
+def smooth_max2(values: list[Any], eps: float) -> Any:
+    """Of two ``values`` ``(a, b)``: ``(a + b + sqrt((a - b)^2 + eps^2)) / 2``, in
+    ``[max(a, b), max(a, b) + eps/2]`` (cheaper than :func:`smooth_max`'s exponentials,
+    and tighter for two values)."""
+    a, b = values
     return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps * eps))
-
-
-def _sd2(u: Any, v: Any, eps: float) -> Any:
-    """Smooth ``|max((u, v), 0)| + min(max(u, v), 0)`` (two excesses)."""
-    outside = ca.sqrt(smooth_relu(u, eps) ** 2 + smooth_relu(v, eps) ** 2 + 1e-30)
-    return outside + smooth_min0(smooth_max2(u, v, eps), eps)
 
 
 def generic_overestimate(eps: float) -> float:
@@ -211,8 +210,8 @@ def generic_distance(p: Any, prm: Any, eps: float = GENERIC_EPS) -> Any:
     ``exact - GENERIC_SPREAD * eps <= value <= exact``."""
     x = local_point(p, prm[:12])
     a, b, c, r, rho = (prm[12 + i] for i in range(5))
-    d2 = _sd2(smooth_abs(x[0], eps) - a, smooth_abs(x[1], eps) - b, eps) - r
-    value = _sd2(d2, smooth_abs(x[2], eps) - c, eps) - rho
+    d2 = _box_sd([smooth_abs(x[0], eps) - a, smooth_abs(x[1], eps) - b], eps, smooth_max2) - r
+    value = _box_sd([d2, smooth_abs(x[2], eps) - c], eps, smooth_max2) - rho
     return value - generic_overestimate(eps)
 
 

@@ -438,8 +438,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             break
         start = next(stream)
         z0 = np.clip(built.scaling.to_z(start.q), lo, 1.0 - 1e-3)
-        p_full = parameters(scene, built, ctx.assign_slots(scene, start.q[None]),
-                            wrap_sign=start.sign)
+        p_full = parameters(scene, built, None, wrap_sign=start.sign)  # the IK has no slots
         p_free = p_full.copy()
         p_free[3 * n] = FREE_CLEARANCE  # clearance follows start_z in the parameters
         accepted = False

@@ -200,14 +200,18 @@ def ordered_obstacles(scene: Scene) -> list[Shape]:
     return sorted(scene.obstacles, key=lambda s: order[kind_of(s)])
 
 
+def _slottable(scene: Scene) -> list[Shape]:
+    """Every primitive but a wrap goal's object, in the scene's order."""
+    wrapped = scene.goal.object if isinstance(scene.goal, WrapGoal) else None
+    return [o for o in scene.obstacles if not isinstance(o, Mesh) and o.name != wrapped]
+
+
 def slot_count(scene: Scene, slots: int) -> int:
     """The obstacle slots per sample of an NLP of ``scene`` asked for ``slots``: that many
-    when the scene has more slottable obstacles (every primitive but a wrap goal's
-    object), else none (every obstacle its own rows: slots would not cut the rows, and the
-    kind-generic distance costs more to evaluate than the typed ones)."""
-    wrapped = scene.goal.object if isinstance(scene.goal, WrapGoal) else None
-    n = sum(1 for o in scene.obstacles if not isinstance(o, Mesh) and o.name != wrapped)
-    return slots if 0 < slots < n else 0
+    when the scene has more slottable obstacles (:func:`_slottable`), else none (every
+    obstacle its own rows: slots would not cut the rows, and the kind-generic distance
+    costs more to evaluate than the typed ones)."""
+    return slots if 0 < slots < len(_slottable(scene)) else 0
 
 
 def split_obstacles(scene: Scene, slots: int) -> tuple[list[Shape], list[Shape]]:
@@ -218,9 +222,8 @@ def split_obstacles(scene: Scene, slots: int) -> tuple[list[Shape], list[Shape]]
     primitive, in the scene's order) are kept clear through slots (:mod:`planner.slots`)."""
     if slots == 0:
         return ordered_obstacles(scene), []
-    wrapped = scene.goal.object if isinstance(scene.goal, WrapGoal) else None
-    own = [o for o in ordered_obstacles(scene) if isinstance(o, Mesh) or o.name == wrapped]
-    return own, [o for o in scene.obstacles if not any(o is x for x in own)]
+    slotted = _slottable(scene)
+    return [o for o in ordered_obstacles(scene) if not any(o is s for s in slotted)], slotted
 
 
 def points_per_section(robot: Robot, goal: Any) -> int:
@@ -373,6 +376,7 @@ class _Context:
         self.m = key.points
         self.margins = sample_margins(robot, self.m)
         self.radii = np.array([sec.diameter / 2.0 for sec in robot.sections])
+        self.sec_of = np.repeat(np.arange(robot.n_sections), self.m)  # section of each sample
         self.statics = (Statics(robot, scene.gravity, scene.payload_mass)
                         if all(sec.stiffness is not None for sec in robot.sections) else None)
         if self.statics is not None:
@@ -426,7 +430,7 @@ class _Context:
     def slot_need(self, clearance: float, margin_scale: float) -> np.ndarray:
         """``(M,)`` [m]: the distance every sample needs from a slotted obstacle (the base
         sample, which never moves, none)."""
-        sec_of = np.repeat(np.arange(self.robot.n_sections), self.m)
+        sec_of = self.sec_of
         need = self.radii[sec_of] + self.margins[sec_of] * margin_scale + clearance
         need[0] = -np.inf
         return need
@@ -533,7 +537,7 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
     # ---- clearance ----
     pts, _ = robot.backbone(q, ctx.m)
     dists = ctx.distances(pts, obstacle_p, mesh_model)
-    sec_of = np.repeat(np.arange(robot.n_sections), ctx.m)
+    sec_of = ctx.sec_of
     # the base point never moves: its row would be constant
     need = ca.vertcat(-1.0, ca.DM(ctx.radii[sec_of][1:])
                       + ca.DM(ctx.margins[sec_of][1:]) * margin_scale)
@@ -999,25 +1003,27 @@ def slot_configs(path: np.ndarray) -> np.ndarray:
     return np.concatenate([path[1:-1], 0.5 * (path[:-1] + path[1:]), path[-1:]])
 
 
-def parameters(scene: Scene, built: BuiltProblem, slots: Slots, *, wrap_sign: float = 1.0,
+def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
+               wrap_sign: float = 1.0,
                step: float = 1.0, margin_scale: float = 1.0,
                clearance: float | None = None, goal_q: np.ndarray | None = None
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
-    (``built.extra["ctx"].assign_slots(scene, qs)`` of the IK's one configuration, empty,
-    or of a trajectory's :func:`slot_configs`), ``step`` bounds the normalised step
+    (``built.extra["ctx"].assign_slots(scene, slot_configs(path))`` of a trajectory; None
+    for a problem without slots, such as every IK), ``step`` bounds the normalised step
     between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`.
 
     Raises:
         ValueError: ``slots`` of another number of configurations or slots."""
+    given = np.zeros(0) if slots is None else slots.params.ravel()
     want = built.extra["ctx"].slot_size * (1 if built.kind == "ik" else 2 * built.n_configs)
-    if slots.params.size != want:
-        raise ValueError(f"{slots.params.size} slot parameters for a problem with {want}")
+    if given.size != want:
+        raise ValueError(f"{given.size} slot parameters for a problem with {want}")
     start_z = built.scaling.to_z(scene.start)
     clearance = scene.planner.clearance if clearance is None else float(clearance)
-    return np.concatenate([start_z.ravel(), [clearance], slots.params.ravel(),
+    return np.concatenate([start_z.ravel(), [clearance], given,
                            dedicated_params(scene, built.key.slots),
                            goal_params(scene, wrap_sign, goal_q), [step, margin_scale]])
 

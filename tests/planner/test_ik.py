@@ -177,8 +177,7 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
     ws = PlannerWorkspace()
     built = ws.ik(scene)
     assert "gauss_newton" in built.extra
-    slots = built.extra["ctx"].assign_slots(scene, np.array(scene.start)[None])
-    p = parameters(scene, built, slots)
+    p = parameters(scene, built, None)
     z0 = built.scaling.to_z(scene.start)
     x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.extra["ctx"],
                                                      np.array(scene.start)[None])[0]])

@@ -112,3 +112,19 @@ def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
             gap = want - mine[k]
             assert gap.min() >= -1e-12
             assert gap.max() <= GENERIC_SPREAD * GENERIC_EPS
+
+
+def test_parameters_refuse_slots_of_another_size() -> None:
+    """A trajectory with slots needs the slots of its 2K - 2 configurations: none, or
+    those of another waypoint count, would shift every later parameter."""
+    scene = _scene(4)
+    K = scene.planner.waypoints
+    built = PlannerWorkspace(SolverOptions(obstacle_slots=2)).trajectory(scene, K)
+    ctx = built.extra["ctx"]
+    path = np.repeat(np.array(scene.start, float)[None], K + 1, axis=0)
+    with pytest.raises(ValueError, match="slot parameters"):
+        parameters(scene, built, None)
+    with pytest.raises(ValueError, match="slot parameters"):
+        parameters(scene, built, ctx.assign_slots(scene, slot_configs(path)))
+    good = parameters(scene, built, ctx.assign_slots(scene, slot_configs(path[:K])))
+    assert good.size == built.solver.size1_in(built.solver.index_in("p"))
