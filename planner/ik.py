@@ -22,11 +22,15 @@ Starts, in order (all deterministic given the ``numpy.random.Generator``):
   of 60 N cables, the other pushes by 3 N); then jittered copies of those and random
   curls.
 
-Every start is solved in stages: first with the clearance rows disabled (the
-clearance parameter set to :data:`FREE_CLEARANCE`, so ``d - need >= clearance`` always
-holds) to get to the goal, then the full problem from that solution, once per sample-margin
+Every start is solved in stages: first without the obstacles to get to the goal -- by the
+SQP without the clearance rows where there is one, else by IPOPT with those rows disabled
+(the clearance parameter set to :data:`FREE_CLEARANCE`, so ``d - need >= clearance`` always
+holds). An SQP solution that keeps every clearance row anyway solves the full problem and
+goes straight to the judge (cluttered-reach's suite problems: ``solve_ik`` 13.4 -> 4.2 ms
+median). Otherwise the full problem follows from that solution, once per sample-margin
 scale of :data:`planner.nlp.MARGIN_LADDER` (each from the previous solution) until the
-judge accepts; the scene's start (reach goals) first gets the full problem directly. Each
+judge accepts. The scene's start (reach goals) gets the SQP without the obstacles, and
+then, unless the judge accepted its solution, the full problem directly. Each
 candidate is checked independently with :func:`planner.verification.verify` as a
 one-waypoint path (only its start-mismatch violation ignored), so a returned goal is one
 the judge accepts; the
@@ -49,7 +53,14 @@ import numpy as np
 
 from kinematics import Statics
 from kinematics.robot import Section
-from planner.nlp import MARGIN_LADDER, PlannerWorkspace, initial_efforts, parameters, solve
+from planner.nlp import (
+    MARGIN_LADDER,
+    PlannerWorkspace,
+    clearance_holds,
+    initial_efforts,
+    parameters,
+    solve,
+)
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
 from planner.verification import ViolationKind, Worlds, verify
@@ -394,15 +405,19 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     fast = "gauss_newton" in built.extra
     worlds = worlds or Worlds.of(scene, workspace.judging)  # for every candidate
 
-    def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool
-                 ) -> tuple[np.ndarray, np.ndarray, bool, float]:
+    def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool,
+                 clearance: bool = True) -> tuple[np.ndarray, np.ndarray, bool, float]:
         nonlocal iterations, solves
         x, stats, cost = solve(built, p, np.concatenate([z0.ravel(), e0]), deadline,
-                               gauss_newton)
+                               gauss_newton, clearance)
         solves += 1
         iterations += int(stats.get("iter_count", 0))
-        returns.append(("gn:" if gauss_newton else "") + str(stats.get("return_status", "")))
+        label = ("gn:" if gauss_newton else "") + ("" if clearance else "free:")
+        returns.append(label + str(stats.get("return_status", "")))
         return x[:3 * n].reshape(n, 3), x[3 * n:], bool(stats.get("success")), cost
+
+    def efforts(z0: np.ndarray) -> np.ndarray:
+        return initial_efforts(statics, ctx, built.scaling.to_q(z0)[None])[0]
 
     def run(z0: np.ndarray, e0: np.ndarray | None, p: np.ndarray,
             judge: tuple[str, float] | None = None
@@ -410,14 +425,32 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         """Solve from ``(z0, e0)``: the Gauss-Newton SQP first, IPOPT when it fails (or,
         ``judge = (label, mu)``, when verify rejects its goal). ``(z, e, converged, cost,
         accepted)``; ``accepted`` is False without ``judge``."""
-        if e0 is None:
-            e0 = initial_efforts(statics, ctx, built.scaling.to_q(z0)[None])[0]
+        e0 = efforts(z0) if e0 is None else e0
         if fast:
             z, e, ok, cost = run_once(z0, e0, p, True)
             if ok and (judge is None or consider(z, cost, *judge)):
                 return z, e, True, cost, judge is not None
         z, e, ok, cost = run_once(z0, e0, p, False)
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
+
+    def run_free(z0: np.ndarray, p: np.ndarray, fallback: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray, bool, float, bool]:
+        """Solve from ``z0`` without the obstacles: the Gauss-Newton SQP without the
+        clearance rows, else (``fallback``) IPOPT with them disabled. ``(z, e, converged,
+        cost, kept)``: ``kept`` when the SQP's solution also keeps every clearance row of
+        ``p`` (it then solves the whole problem of ``p``)."""
+        e0 = efforts(z0)
+        z, e, ok, cost = z0, e0, False, math.inf
+        if fast:
+            z, e, ok, cost = run_once(z0, e0, p, True, clearance=False)
+            if ok:
+                x = np.concatenate([z.ravel(), e])
+                return z, e, True, cost, clearance_holds(built, p, x)
+        if fallback:
+            p_off = p.copy()
+            p_off[3 * n] = FREE_CLEARANCE  # the clearance follows start_z in the parameters
+            z, e, ok, cost = run_once(z0, e0, p_off, False)
+        return z, e, ok, cost, False
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         q = built.scaling.to_q(z)
@@ -439,12 +472,15 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         start = next(stream)
         z0 = np.clip(built.scaling.to_z(start.q), lo, 1.0 - 1e-3)
         p_full = parameters(scene, built, None, wrap_sign=start.sign)  # the IK has no slots
-        p_free = p_full.copy()
-        p_free[3 * n] = FREE_CLEARANCE  # clearance follows start_z in the parameters
         accepted = False
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
-            # the scene's start: the full problem directly (goals near the start)
-            accepted = run(z0, None, p_full, (start.label, 1.0))[4]
+            # The scene's start: the full problem directly (goals near the start), after
+            # its SQP without the obstacles when their rows stay inactive at its solution
+            # (cluttered-reach: ~4x faster).
+            z, e, _, cost, kept = run_free(z0, p_full, fallback=False)
+            accepted = kept and consider(z, cost, start.label, 1.0)
+            if not accepted:
+                accepted = run(z0, None, p_full, (start.label, 1.0))[4]
         if not accepted and time.perf_counter() <= deadline:
             # stage 1: no obstacles; stage 2: everything, from stage 1's solution, then
             # down the sample-margin ladder from the last solution. The judge, not IPOPT's
@@ -455,8 +491,12 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # judge rejected): one that ran out of iterations or was found infeasible says
             # nothing about the margin, and the next start is the better bet (wrap-pole:
             # 4.8 s -> 2.4 s of IK on a loaded machine).
-            z, e, _, _, _ = run(z0, None, p_free)
-            for mu in MARGIN_LADDER:
+            # Where stage 1's solution already keeps the clearance rows, it solves the full
+            # problem too: the judge's verdict on it is final for this start.
+            z, e, _, cost, kept = run_free(z0, p_full)
+            if kept:
+                accepted = consider(z, cost, f"{start.label} (margin scale 1)", 1.0)
+            for mu in () if kept else MARGIN_LADDER:
                 if accepted or time.perf_counter() > deadline:
                     break
                 p_mu = p_full.copy()

@@ -107,6 +107,8 @@ WRAP_TOUCH = 5.0e-4
 EFFORT_MARGIN = 0.02
 #: Extra winding [rad] asked of the optimiser beyond the goal's angle.
 WRAP_EXTRA = math.radians(3.0)
+#: Primal feasibility tolerance of the IK's Gauss-Newton SQP (``sqpmethod``'s ``tol_pr``).
+SQP_TOL_PR = 1e-8
 #: Sample-margin scales ``mu`` tried in turn when a solve ends where verify rejects it:
 #: the full quarter spacing, then a sixteenth (a tight passage leaves no room for the full
 #: margin, while the samples alone let the tube between them dip ~1 mm too close; measured
@@ -515,11 +517,13 @@ class MeshModel:
 
 def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, clearance: Any,
                  obstacle_p: Any, *, final: bool, goal_p: Any, margin_scale: Any,
-                 mesh_model: MeshModel | None = None) -> tuple[Any, Any]:
+                 mesh_model: MeshModel | None = None,
+                 clearance_rows: _Rows | None = None) -> tuple[Any, Any]:
     """Add the constraints of one configuration; return ``(q, backbone points)``.
     ``slot_p``: its slots' parameters (:meth:`_Context.slot_distances`); ``obstacle_p``:
     the dedicated primitives' (:func:`dedicated_params`); ``mesh_model``: see
-    :class:`MeshModel` (derivative blocks only)."""
+    :class:`MeshModel` (derivative blocks only); ``clearance_rows``: where the clearance
+    rows go (``rows`` when None)."""
     robot = ctx.robot
     q = ctx.scaling.to_q(z)
     # ---- material limits ----
@@ -535,6 +539,7 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
         x = ca.DM(ctx.e_lo) + ca.DM(ctx.e_w) * e
         rows.add(ca.DM(ctx.row_scale) * ctx.statics.residual(q, x), 0.0, 0.0)
     # ---- clearance ----
+    rows = rows if clearance_rows is None else clearance_rows
     pts, _ = robot.backbone(q, ctx.m)
     dists = ctx.distances(pts, obstacle_p, mesh_model)
     sec_of = ctx.sec_of
@@ -635,7 +640,9 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     small pull ``1e-4 |z - z_start|^2`` (prefer goals near the start: the straight line
     then often suffices), kept as residuals for the Gauss-Newton SQP that
     ``extra["gauss_newton"]`` holds (:func:`_gauss_newton_sqp`, when
-    ``options.gauss_newton_ik`` and the goal has no tip direction). Wrap: the goal rows as
+    ``options.gauss_newton_ik`` and the goal has no tip direction), and for a second SQP
+    without the clearance rows, ``extra["gauss_newton_free"]`` (the rows come last, after
+    ``extra["n_free_rows"]`` others; see :func:`clearance_holds`). Wrap: the goal rows as
     constraints, cost ``|z - z_start|^2`` (IPOPT only)."""
     t0 = time.perf_counter()
     ctx = _Context(scene, key, fields)
@@ -645,9 +652,12 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     z_flat = ca.SX.sym("z", 3 * n)
     z = ca.reshape(z_flat, 3, n).T
     e = ca.SX.sym("e", ctx.nx)
-    rows = _Rows()
+    rows, clear = _Rows(), _Rows()
     q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
-                          goal_p=goal_p, margin_scale=extra[1])
+                          goal_p=goal_p, margin_scale=extra[1], clearance_rows=clear)
+    n_free = len(rows.g)  # the rows before the clearance rows
+    for part in ("g", "lb", "ub"):
+        getattr(rows, part).extend(getattr(clear, part))
     if ctx.wrap:
         _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
@@ -669,9 +679,11 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     # Not with a tip direction: the optimum then often sits on the direction cone, where
     # the hinge's Gauss-Newton model jumps and the SQP cycles (air-octor, reach-through-gap:
     # every solve ran out of iterations).
-    gauss_newton = None
+    gauss_newton = free = None
     if residuals is not None and options.gauss_newton_ik and not ctx.reach_direction:
         gauss_newton = _gauss_newton_sqp("ik_gn", x, p, residuals, g, options)
+        free = _gauss_newton_sqp("ik_gn_free", x, p, residuals, ca.vertcat(*rows.g[:n_free]),
+                                 options)
     zlo, zhi = z_bounds(ctx.robot)
     elo, ehi = _effort_bounds(ctx)
     built = BuiltProblem(key, "ik", solver, 1, ctx.nx,
@@ -683,6 +695,11 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     built.extra["lb_fn"] = ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)])
     if gauss_newton is not None:
         built.extra["gauss_newton"] = gauss_newton
+        built.extra["gauss_newton_free"] = free
+        built.extra["n_free_rows"] = int(sum(r.numel() for r in rows.g[:n_free]))
+        g_c, lb_c, ub_c = (ca.vertcat(*part[n_free:]) for part in (rows.g, rows.lb, rows.ub))
+        built.extra["clearance_slack"] = ca.Function("ik_clearance_slack", [x, p],
+                                                     [ca.vertcat(g_c - lb_c, ub_c - g_c)])
     return built
 
 
@@ -698,7 +715,7 @@ def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
                        [2.0 * lam_f * ca.mtimes(J.T, J)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     opts = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
-            "max_iter": options.gauss_newton_iter, "tol_pr": 1e-8,
+            "max_iter": options.gauss_newton_iter, "tol_pr": SQP_TOL_PR,
             "tol_du": options.gauss_newton_tol,
             "max_iter_ls": options.gauss_newton_line_search,
             "beta": options.gauss_newton_beta,
@@ -1040,15 +1057,20 @@ def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> n
 
 
 def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
-          gauss_newton: bool = False) -> tuple[np.ndarray, dict[str, Any], float]:
+          gauss_newton: bool = False, clearance: bool = True
+          ) -> tuple[np.ndarray, dict[str, Any], float]:
     """Run IPOPT silently until it converges or ``time.perf_counter()`` passes
     ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``. ``gauss_newton``
     (an IK with a least-squares goal, ``"gauss_newton" in built.extra``): the
-    Gauss-Newton SQP instead, bounded by its iteration count, not the deadline."""
+    Gauss-Newton SQP instead, bounded by its iteration count, not the deadline; with
+    ``clearance=False`` the SQP of the same problem without its clearance rows (see
+    :func:`clearance_holds`)."""
     lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
     ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
     if gauss_newton:
-        gn = built.extra["gauss_newton"]
+        gn = built.extra["gauss_newton" if clearance else "gauss_newton_free"]
+        if not clearance:
+            lbg, ubg = lbg[:built.extra["n_free_rows"]], ubg[:built.extra["n_free_rows"]]
         sol = gn(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
         try:
             stats = gn.stats()
@@ -1059,6 +1081,15 @@ def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
     sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
     built.extra["stop"].deadline = math.inf
     return np.asarray(sol["x"]).ravel(), built.solver.stats(), float(sol["f"])
+
+
+def clearance_holds(built: BuiltProblem, p: np.ndarray, x: np.ndarray) -> bool:
+    """Whether the IK variables ``x`` keep every clearance row of ``built`` under the
+    parameters ``p``, to the SQP's primal tolerance. A solution of the SQP without those
+    rows (``solve(..., clearance=False)``) that keeps them is a solution of the whole
+    problem: the rows it leaves out are inactive there."""
+    slack = np.asarray(built.extra["clearance_slack"](x, p)).ravel()
+    return bool(np.all(slack >= -SQP_TOL_PR))
 
 
 class _Deadline(ca.Callback):

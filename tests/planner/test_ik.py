@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,6 +196,71 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
     assert np.linalg.norm(tip - scene.goal.position) <= 0.6 * scene.goal.tolerance + 1e-6
 
 
+def _scene_start_x(scene, ws: PlannerWorkspace) -> tuple[object, np.ndarray, np.ndarray]:
+    from planner.nlp import initial_efforts, parameters
+
+    built = ws.ik(scene)
+    z0 = built.scaling.to_z(scene.start)
+    e0 = initial_efforts(ws.statics(scene), built.extra["ctx"], np.array(scene.start)[None])
+    return built, parameters(scene, built, None), np.concatenate([z0.ravel(), e0[0]])
+
+
+@pytest.mark.parametrize("name", ["octarm.yaml", "cluttered-reach.yaml"])
+def test_sqp_without_the_clearance_rows_solves_the_whole_problem_where_they_hold(
+        name: str) -> None:
+    """From the scene's start, the SQP without the clearance rows ends at the full SQP's
+    minimum (the rows stay inactive): within 1e-4 of its solution (both stop at a dual
+    tolerance of 1e-2), at no higher cost, and keeping every row of the full problem (its
+    constraint function against the built bounds)."""
+    from planner.nlp import clearance_holds, solve
+
+    scene = load_scene(f"{SCENES}/{name}")
+    built, p, x0 = _scene_start_x(scene, PlannerWorkspace())
+    x_free, st_free, f_free = solve(built, p, x0, float("inf"), True, clearance=False)
+    x_full, st_full, f_full = solve(built, p, x0, float("inf"), True)
+    assert st_free["success"] and st_full["success"]
+    assert f_free <= f_full + 1e-9
+    np.testing.assert_allclose(x_free, x_full, rtol=0, atol=1e-4)
+    assert clearance_holds(built, p, x_free)
+    g = np.asarray(built.solver.get_function("nlp_g")(x_free, p)).ravel()
+    lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
+    ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    assert np.all(g >= lbg - 1e-8) and np.all(g <= ubg + 1e-8)
+
+
+def test_a_goal_without_the_obstacles_that_collides_falls_back_to_the_full_problem() -> None:
+    """octarm with a ball of 3 cm put on the middle of the second section of the goal the
+    SQP finds without the obstacles: that goal breaks its clearance rows, so solve_ik goes
+    on to the full problem, and the goal it returns is clear of the ball (every backbone
+    point of 33 per section farther than its section's radius plus the clearance from the
+    ball's surface) and accepted by verify."""
+    import yaml
+
+    from planner.nlp import clearance_holds, solve
+
+    doc = yaml.safe_load(Path(SCENES, "octarm.yaml").read_text())
+    scene = scene_from_dict(doc)
+    built, p, x0 = _scene_start_x(scene, PlannerWorkspace())
+    x_free, st, _ = solve(built, p, x0, float("inf"), True, clearance=False)
+    assert st["success"] and clearance_holds(built, p, x_free)
+    n = scene.robot.n_sections
+    q_free = built.scaling.to_q(x_free[:3 * n].reshape(n, 3))
+    centre = np.asarray(scene.robot.backbone(q_free, 9)[0])[1, 4]
+    doc["obstacles"].append({"name": "ball", "kind": "sphere", "radius": 0.03,
+                             "position": centre.tolist()})
+    blocked = scene_from_dict(doc)
+    ws = PlannerWorkspace()
+    built, p, _ = _scene_start_x(blocked, ws)
+    assert not clearance_holds(built, p, x_free)
+    res = solve_ik(blocked, ws, np.random.default_rng(0))
+    assert res.found and accepted_goal(blocked, res.solutions[0])
+    assert res.returns[0] == "gn:free:Solve_Succeeded" and len(res.returns) > 1
+    pts = np.asarray(blocked.robot.backbone(res.solutions[0], 33)[0])
+    for sec, section_pts in zip(blocked.robot.sections, pts, strict=True):
+        gaps = np.linalg.norm(section_pts - centre, axis=1) - 0.03 - sec.diameter / 2
+        assert gaps.min() >= blocked.planner.clearance
+
+
 def test_gauss_newton_first_ipopt_where_it_fails(monkeypatch, capfd) -> None:
     """solve_ik tries the Gauss-Newton SQP first and IPOPT from the same start when it
     fails; either way the goal returned is verified. Both solvers are silent."""
@@ -230,7 +296,7 @@ def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
         res = solve_ik(scene, PlannerWorkspace(SolverOptions(gauss_newton_tol=tol)),
                        np.random.default_rng(0))
         assert res.found and accepted_goal(scene, res.solutions[0])
-        assert res.returns[0] == "gn:Solve_Succeeded"
+        assert res.returns[0] == "gn:free:Solve_Succeeded"
         iterations.append(res.iterations)
     assert iterations[0] < iterations[1]
 
@@ -247,7 +313,7 @@ def test_gauss_newton_line_search_reaches_the_sqp() -> None:
         options = SolverOptions(gauss_newton_line_search=search, gauss_newton_beta=beta)
         res = solve_ik(scene, PlannerWorkspace(options), np.random.default_rng(0))
         assert res.found and accepted_goal(scene, res.solutions[0])
-        assert res.returns[0] == "gn:Solve_Succeeded"
+        assert res.returns[0] == "gn:free:Solve_Succeeded"
         iterations[search] = res.iterations
     assert iterations[8] < iterations[3]
     assert SolverOptions().gauss_newton_line_search == 8
@@ -267,7 +333,9 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
          "position": [-0.05, -0.05, 0.1], "rpy": [10, 20, 30]}]))
     options = SolverOptions(compile_derivatives=True, cache_dir=str(tmp_path))
     compiled = PlannerWorkspace(options)
-    assert "External" in str(compiled.ik(scene).extra["gauss_newton"].get_function("nlp_jac_fg"))
+    built = compiled.ik(scene)
+    for sqp in ("gauss_newton", "gauss_newton_free"):
+        assert "External" in str(built.extra[sqp].get_function("nlp_jac_fg"))
     libraries = list(tmp_path.glob("ik_gn-*.so"))
     assert len(libraries) == 1
     stamp = libraries[0].stat().st_mtime_ns
@@ -276,7 +344,7 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
         a = solve_ik(scene, compiled, np.random.default_rng(seed))
         b = solve_ik(scene, vm, np.random.default_rng(seed))
         assert a.found and b.found and a.returns == b.returns
-        assert a.returns[0] == "gn:Solve_Succeeded"
+        assert a.returns[0] == "gn:free:Solve_Succeeded"
         assert a.iterations == b.iterations
         np.testing.assert_allclose(a.solutions[0], b.solutions[0], rtol=1e-9, atol=1e-12)
         assert accepted_goal(scene, a.solutions[0])

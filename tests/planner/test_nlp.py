@@ -18,10 +18,15 @@ from planner.nlp import (
     GOAL_ROOM,
     GOAL_SAFETY,
     MeshModel,
+    PlannerWorkspace,
     _Context,
     _mesh_data,
+    clearance_holds,
     goal_params,
+    parameters,
+    points_per_section,
     problem_key,
+    sample_margins,
 )
 
 MESHES = Path(__file__).parents[2] / "scenes" / "meshes"
@@ -200,3 +205,28 @@ def test_a_wrap_goals_object_keeps_its_own_rows_whatever_the_obstacle_order() ->
     for name, s in (("after", after), ("before", before)):
         ctx = built[name].extra["ctx"]
         assert split_obstacles(s, 0)[0][ctx.wrap_index].name == "pole"
+
+
+@pytest.mark.parametrize("extra_gap, holds", [(0.05, True), (0.001, True), (-0.001, False),
+                                              (-0.05, False)])
+def test_clearance_holds_says_whether_every_clearance_row_is_kept(extra_gap: float,
+                                                                  holds: bool) -> None:
+    """A straight 0.2 m section along z and a ball of 2 cm beside its middle. The rows are
+    kept when the ball's surface is farther from the arm's surface than the clearance plus
+    the largest sample margin (by 1 mm or 5 cm), and broken when it is nearer than the
+    clearance alone; the efforts play no part."""
+    doc = one_section([0.05, 0.0, 0.25])
+    radius = 0.015  # half of one_section's 0.03 m diameter
+    free = scene_from_dict(doc)
+    margin = float(np.max(sample_margins(free.robot, points_per_section(free.robot,
+                                                                        free.goal))))
+    gap = free.planner.clearance + radius + (margin if holds else 0.0) + extra_gap
+    # the ball's nearest point is beside z = 0.1 m, a sample point (8 spacings of 25 mm)
+    doc["obstacles"] = [{"name": "ball", "kind": "sphere", "radius": 0.02,
+                         "position": [gap + 0.02, 0.0, 0.1]}]
+    scene = scene_from_dict(doc)
+    built = PlannerWorkspace().ik(scene)
+    x = np.concatenate([built.scaling.to_z(_straight(0.2)).ravel(), np.zeros(built.nx)])
+    for efforts in (0.0, 1.0):
+        x[3:] = efforts
+        assert clearance_holds(built, parameters(scene, built, None), x) is holds
