@@ -70,6 +70,7 @@ from planner.distance_expr import (
     SMOOTH_SPREAD,
     generic_distance,
     kind_of,
+    overestimate,
     primitive_distance,
     shape_params,
 )
@@ -413,6 +414,11 @@ class _Context:
         if self.wrap:
             self.wrap_sections = tuple(k - 1 for k in goal.sections)
             self.wrap_index = key.goal[2]
+            # exact <= smooth + the unshifted form's overestimate (a primitive's); a mesh
+            # field keeps the primitives' largest spread
+            wrapped = self.obstacles[self.wrap_index]
+            self.wrap_shift = (SMOOTH_SPREAD * DEFAULT_EPS if isinstance(wrapped, Mesh)
+                               else overestimate(kind_of(wrapped), DEFAULT_EPS))
             self.axis_point = np.asarray(goal.axis_point, float)
             self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
@@ -560,11 +566,14 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
                 rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]]), clearance,
                          ca.inf)
             # wrapping sections touch, never penetrate; at the goal inside the band, whose
-            # upper edge is lowered by the smooth distance's largest underestimate
+            # upper edge is lowered by the most the smooth distance's unshifted form
+            # exceeds the exact one (a cylinder's 0.76 mm: on 20 wrap-pole suite problems
+            # the same 13 IK goals found as with the 1.1 mm spread of every kind, in a
+            # median 0.19 instead of 0.25 s)
             r_w = ca.DM(ctx.radii[sec_of[mine]])
             if final:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
-                         goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
+                         goal_p[1] - WRAP_TOUCH - ctx.wrap_shift)
             else:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
         else:

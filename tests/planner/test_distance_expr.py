@@ -17,6 +17,7 @@ from planner.distance_expr import (
     generic_overestimate,
     generic_params,
     kind_of,
+    overestimate,
     shape_distance_function,
     shape_params,
 )
@@ -152,6 +153,26 @@ def test_generic_overestimate_bounds_the_unshifted_form_at_a_coarse_eps(make) ->
         assert excess.max() <= generic_overestimate(eps)
         assert excess.min() >= -eps
     assert GENERIC_SPREAD * GENERIC_EPS >= generic_overestimate(GENERIC_EPS) + GENERIC_EPS
+
+
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_typed_overestimate_bounds_the_unshifted_form_at_a_coarse_eps(make) -> None:
+    """At eps = 1 cm the typed smooth distance plus its kind's overestimate is never below
+    the exact distance (the wrap band's upper edge rests on it, planner.nlp), and exceeds
+    it by at most that overestimate (the smooth form itself never exceeds it)."""
+    eps = 0.01
+    rng = np.random.default_rng(13)
+    for _ in range(3):
+        shape = make(_pose(rng))
+        kind = kind_of(shape)
+        f = distance_function(kind, eps)
+        pts = _probe_points(shape, rng)
+        unshifted = np.asarray(f.map(len(pts))(pts.T, shape_params(shape)[:12],
+                                               shape_params(shape)[12:])).ravel() \
+            + overestimate(kind, eps)
+        excess = unshifted - signed_distance(shape, pts)
+        assert excess.min() >= -1e-12
+        assert excess.max() <= overestimate(kind, eps) + 1e-12
 
 
 @pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
