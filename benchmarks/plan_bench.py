@@ -29,13 +29,19 @@ def _stats(values: list[float]) -> tuple[float, float]:
 
 
 def bench_scene(path: Path, runs: int, use_ompl: bool, ws: PlannerWorkspace) -> dict:
-    """Latencies [s] and success of ``runs`` IK solves and plans (seeds 0..runs-1)."""
+    """Latencies [s] and success of ``runs`` IK solves and plans (seeds 0..runs-1); the
+    IK's solver is built first (``ik_build``, when not yet in ``ws``), and of each IK the
+    time its candidates' checks took (``ik_check``) is reported apart too."""
     scene = load_scene(path)
-    ik_times, ik_ok = [], 0
+    t0 = time.perf_counter()
+    ws.ik(scene)
+    ik_build = time.perf_counter() - t0
+    ik_times, ik_checks, ik_ok = [], [], 0
     for seed in range(runs):
         t0 = time.perf_counter()
         res = solve_ik(scene, ws, np.random.default_rng(seed))
         ik_times.append(time.perf_counter() - t0)
+        ik_checks.append(res.check_seconds)
         ik_ok += res.found
     plan_times, iters, ok, won = [], [], 0, {}
     for seed in range(runs):
@@ -46,7 +52,8 @@ def bench_scene(path: Path, runs: int, use_ompl: bool, ws: PlannerWorkspace) -> 
         iters.append(result.iterations or 0)
         won[str(result.seed) if result.success else result.status.name] = \
             won.get(str(result.seed) if result.success else result.status.name, 0) + 1
-    return {"scene": scene.name, "ik": _stats(ik_times), "ik_success": ik_ok / runs,
+    return {"scene": scene.name, "ik_build": ik_build, "ik": _stats(ik_times),
+            "ik_check": _stats(ik_checks), "ik_success": ik_ok / runs,
             "plan": _stats(plan_times), "success": ok / runs,
             "iterations": float(np.median(iters)), "outcomes": won}
 
@@ -62,8 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     out = sys.stdout
-    out.write(f"{'scene':20s} {'ompl':5s} {'IK med':>8s} {'IK p98':>8s} {'IK ok':>6s} "
-              f"{'plan med':>9s} {'plan p98':>9s} {'ok':>5s} {'iters':>6s}  outcomes\n")
+    out.write(f"{'scene':20s} {'ompl':5s} {'IK build':>8s} {'IK med':>8s} {'IK p98':>8s} "
+              f"{'check med':>9s} {'IK ok':>6s} {'plan med':>9s} {'plan p98':>9s} {'ok':>5s} "
+              f"{'iters':>6s}  outcomes\n")
     ws = PlannerWorkspace(SolverOptions(compile_derivatives=args.compile))
     for name in args.scenes:
         for use_ompl in (False, True):
@@ -72,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             except ImportError as exc:  # an optional stage missing: say so, do not hide it
                 out.write(f"{name:20s} {use_ompl!s:5s} unavailable: {exc}\n")
                 continue
-            out.write(f"{r['scene']:20s} {use_ompl!s:5s} {r['ik'][0]*1e3:7.1f}m "
-                      f"{r['ik'][1]*1e3:7.1f}m {r['ik_success']:6.0%} {r['plan'][0]:8.3f}s "
+            out.write(f"{r['scene']:20s} {use_ompl!s:5s} {r['ik_build']:7.2f}s "
+                      f"{r['ik'][0]*1e3:7.1f}m {r['ik'][1]*1e3:7.1f}m "
+                      f"{r['ik_check'][0]*1e3:8.1f}m {r['ik_success']:6.0%} {r['plan'][0]:8.3f}s "
                       f"{r['plan'][1]:8.3f}s {r['success']:5.0%} {r['iterations']:6.0f}  "
                       f"{r['outcomes']}\n")
     return 0

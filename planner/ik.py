@@ -89,7 +89,8 @@ class IKResult:
     """``solutions``: goal configurations ``(n_sections, 3)`` [m, 1/m], best (lowest cost)
     first; ``margin_scales``: the sample-margin scale each was found with (the trajectory
     NLP needs no more margin than that, or its goal is out of its reach);
-    ``iterations`` and ``seconds`` summed over all starts; ``solves`` IPOPT runs;
+    ``iterations`` and ``seconds`` summed over all starts, ``check_seconds`` of those spent
+    judging candidates with :func:`verify`; ``solves`` SQP and IPOPT runs;
     ``closest``: when none was found, why the judge rejected the best (lowest cost)
     candidate the solves converged to (None when no solve converged)."""
 
@@ -102,6 +103,7 @@ class IKResult:
     seconds: float = 0.0
     returns: tuple[str, ...] = field(default=(), repr=False)
     closest: str | None = None
+    check_seconds: float = 0.0
 
     @property
     def found(self) -> bool:
@@ -399,7 +401,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     n = scene.robot.n_sections
     found: list[tuple[float, np.ndarray, float]] = []
     rejected: list[tuple[float, str]] = []  # (cost, why) of the judged candidates
-    iterations, solves, returns = 0, 0, []
+    iterations, solves, returns, checking = 0, 0, [], 0.0
     timed_out = False
 
     fast = "gauss_newton" in built.extra
@@ -453,8 +455,11 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         return z, e, ok, cost, False
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
+        nonlocal checking
         q = built.scaling.to_q(z)
+        t_check = time.perf_counter()
         problems = goal_problems(scene, q, statics, worlds)
+        checking += time.perf_counter() - t_check
         if problems is None:
             found.append((cost, q, mu))
             logger.debug("IK start %s: accepted", label)
@@ -516,4 +521,4 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     closest = None if found or not rejected else min(rejected, key=lambda r: r[0])[1]
     return IKResult(status, tuple(q for _, q, _ in found), tuple(c for c, _, _ in found),
                     tuple(mu for _, _, mu in found), iterations, solves, seconds,
-                    tuple(returns), closest)
+                    tuple(returns), closest, checking)

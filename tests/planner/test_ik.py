@@ -26,6 +26,7 @@ def test_ik_goal_is_verified_octarm() -> None:
     scene = load_scene(f"{SCENES}/octarm.yaml")
     res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
     assert res.found and res.solves >= 1
+    assert 0.0 < res.check_seconds < res.seconds  # its candidates were judged
     q = res.solutions[0]
     v = verify(scene, q[None])
     assert [x.kind for x in v.violations] == [ViolationKind.START]
