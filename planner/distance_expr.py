@@ -14,6 +14,17 @@ worst overestimate (:func:`overestimate`) is then subtracted, so the result neve
 the exact distance; it is at most ``SMOOTH_SPREAD * eps`` below it. Every expression is
 infinitely differentiable, also at the centre, on axes and on the medial surfaces.
 
+The unshifted form is also an upper bound of the exact distance, so ``exact <= smooth +
+overestimate(kind)``: a kind's spread is its overestimate. Only the box rule
+``|relu(d)| + min(max(d), 0)`` needs an argument, as its smooth minimum is low by up to
+``eps / 2``. With ``s(y) = (y + sqrt(y^2 + eps^2)) / 2`` the smooth relu and ``s(y) +
+smooth_min0(y) = y``: the smooth excesses ``d'`` are ``>= d``, their smooth maximum ``M >=
+m = max(d')`` and ``smooth_min0`` increases, so the form is ``>= |s(d')| + smooth_min0(m)
+>= s(m) + smooth_min0(m) = m >= max(d)``, the exact value inside. Outside, with ``r =
+relu(d)``, ``c_i = s(d_i) - r_i >= 0`` and ``k`` the largest excess: ``|s(d')| >= |r + c|
+>= |r| + (r . c) / |r| >= |r| + c_k`` (``c_i`` falls as ``d_i`` grows, and ``sum r_i >=
+|r|``), while ``smooth_min0(M) >= smooth_min0(d_k) = -c_k``.
+
 Obstacle data enter as CasADi values (``DM`` or symbols: parameters of an NLP), so one
 built solver serves every scene with the same kinds of obstacles:
 

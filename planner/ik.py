@@ -387,7 +387,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         scene: the problem; its goal and obstacles.
         workspace: holds the built IK solver (built on first use).
         rng: source of the random starts.
-        starts: at most this many starts (each one or two IPOPT solves).
+        starts: at most this many starts (each a few SQP and IPOPT solves).
         max_solutions: stop after this many verified goal configurations.
         deadline: ``time.perf_counter()`` value [s] after which no new solve starts.
         worlds: :meth:`Worlds.of` this scene, to judge the candidates in (built when None).
@@ -435,15 +435,15 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         z, e, ok, cost = run_once(z0, e0, p, False)
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
 
-    def run_free(z0: np.ndarray, p: np.ndarray, fallback: bool = True
+    def run_free(z0: np.ndarray, p: np.ndarray, fallback: bool = True, sqp: bool = True
                  ) -> tuple[np.ndarray, np.ndarray, bool, float, bool]:
         """Solve from ``z0`` without the obstacles: the Gauss-Newton SQP without the
-        clearance rows, else (``fallback``) IPOPT with them disabled. ``(z, e, converged,
-        cost, kept)``: ``kept`` when the SQP's solution also keeps every clearance row of
-        ``p`` (it then solves the whole problem of ``p``)."""
+        clearance rows (``sqp``), else (``fallback``) IPOPT with them disabled. ``(z, e,
+        converged, cost, kept)``: ``kept`` when the SQP's solution also keeps every
+        clearance row of ``p`` (it then solves the whole problem of ``p``)."""
         e0 = efforts(z0)
         z, e, ok, cost = z0, e0, False, math.inf
-        if fast:
+        if fast and sqp:
             z, e, ok, cost = run_once(z0, e0, p, True, clearance=False)
             if ok:
                 x = np.concatenate([z.ravel(), e])
@@ -478,14 +478,17 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         z0 = np.clip(built.scaling.to_z(start.q), lo, 1.0 - 1e-3)
         p_full = parameters(scene, built, None, wrap_sign=start.sign)  # the IK has no slots
         accepted = False
+        free = None  # stage 1's solution, when already computed
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
             # The scene's start: the full problem directly (goals near the start), after
             # its SQP without the obstacles when their rows stay inactive at its solution
             # (cluttered-reach: ~4x faster).
-            z, e, _, cost, kept = run_free(z0, p_full, fallback=False)
-            accepted = kept and consider(z, cost, start.label, 1.0)
+            free = run_free(z0, p_full, fallback=False)
+            accepted = free[4] and consider(free[0], free[3], start.label, 1.0)
             if not accepted:
                 accepted = run(z0, None, p_full, (start.label, 1.0))[4]
+            if not accepted and not free[2] and time.perf_counter() <= deadline:
+                free = run_free(z0, p_full, sqp=False)  # the SQP failed: IPOPT instead
         if not accepted and time.perf_counter() <= deadline:
             # stage 1: no obstacles; stage 2: everything, from stage 1's solution, then
             # down the sample-margin ladder from the last solution. The judge, not IPOPT's
@@ -497,9 +500,12 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # nothing about the margin, and the next start is the better bet (wrap-pole:
             # 4.8 s -> 2.4 s of IK on a loaded machine).
             # Where stage 1's solution already keeps the clearance rows, it solves the full
-            # problem too: the judge's verdict on it is final for this start.
-            z, e, _, cost, kept = run_free(z0, p_full)
-            if kept:
+            # problem too: the judge's verdict on it is final for this start (smaller
+            # margins leave it where it is; the old IPOPT retry from a rejected SQP goal is
+            # not made either, as IPOPT would stop at the same point).
+            judged = free is not None  # the scene's start: its free goal is judged
+            z, e, _, cost, kept = free if judged else run_free(z0, p_full)
+            if kept and not judged:
                 accepted = consider(z, cost, f"{start.label} (margin scale 1)", 1.0)
             for mu in () if kept else MARGIN_LADDER:
                 if accepted or time.perf_counter() > deadline:

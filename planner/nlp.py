@@ -70,7 +70,6 @@ from planner.distance_expr import (
     SMOOTH_SPREAD,
     generic_distance,
     kind_of,
-    overestimate,
     primitive_distance,
     shape_params,
 )
@@ -414,11 +413,6 @@ class _Context:
         if self.wrap:
             self.wrap_sections = tuple(k - 1 for k in goal.sections)
             self.wrap_index = key.goal[2]
-            # exact <= smooth + the unshifted form's overestimate (a primitive's); a mesh
-            # field keeps the primitives' largest spread
-            wrapped = self.obstacles[self.wrap_index]
-            self.wrap_shift = (SMOOTH_SPREAD * DEFAULT_EPS if isinstance(wrapped, Mesh)
-                               else overestimate(kind_of(wrapped), DEFAULT_EPS))
             self.axis_point = np.asarray(goal.axis_point, float)
             self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
@@ -566,14 +560,15 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
                 rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]]), clearance,
                          ca.inf)
             # wrapping sections touch, never penetrate; at the goal inside the band, whose
-            # upper edge is lowered by the most the smooth distance's unshifted form
-            # exceeds the exact one (a cylinder's 0.76 mm: on 20 wrap-pole suite problems
-            # the same 13 IK goals found as with the 1.1 mm spread of every kind, in a
-            # median 0.19 instead of 0.25 s)
+            # upper edge is lowered by the smooth distance's largest underestimate over
+            # every kind (1.1 mm). The proven bound of a cylinder's alone (0.76 mm,
+            # exact <= smooth + overestimate, planner.distance_expr) lost 5 of the suite's
+            # 80 wrap-pole problems: goals nearer the pole, whose straight lines verify
+            # then sampled finely up to the deadline.
             r_w = ca.DM(ctx.radii[sec_of[mine]])
             if final:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
-                         goal_p[1] - WRAP_TOUCH - ctx.wrap_shift)
+                         goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
             else:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
         else:
@@ -650,8 +645,9 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     then often suffices), kept as residuals for the Gauss-Newton SQP that
     ``extra["gauss_newton"]`` holds (:func:`_gauss_newton_sqp`, when
     ``options.gauss_newton_ik`` and the goal has no tip direction), and for a second SQP
-    without the clearance rows, ``extra["gauss_newton_free"]`` (the rows come last, after
-    ``extra["n_free_rows"]`` others; see :func:`clearance_holds`). Wrap: the goal rows as
+    without the clearance rows, ``extra["gauss_newton_free"]`` (a reach goal's clearance
+    rows come last, after ``extra["n_free_rows"]`` others; see :func:`clearance_holds`).
+    Wrap: the goal rows as
     constraints, cost ``|z - z_start|^2`` (IPOPT only)."""
     t0 = time.perf_counter()
     ctx = _Context(scene, key, fields)
@@ -706,7 +702,7 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
         built.extra["gauss_newton"] = gauss_newton
         built.extra["gauss_newton_free"] = free
         built.extra["n_free_rows"] = int(sum(r.numel() for r in rows.g[:n_free]))
-        g_c, lb_c, ub_c = (ca.vertcat(*part[n_free:]) for part in (rows.g, rows.lb, rows.ub))
+        g_c, lb_c, ub_c = (ca.vertcat(*part) for part in (clear.g, clear.lb, clear.ub))
         built.extra["clearance_slack"] = ca.Function("ik_clearance_slack", [x, p],
                                                      [ca.vertcat(g_c - lb_c, ub_c - g_c)])
     return built
@@ -1094,7 +1090,8 @@ def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
 
 def clearance_holds(built: BuiltProblem, p: np.ndarray, x: np.ndarray) -> bool:
     """Whether the IK variables ``x`` keep every clearance row of ``built`` under the
-    parameters ``p``, to the SQP's primal tolerance. A solution of the SQP without those
+    parameters ``p`` (to :data:`SQP_TOL_PR`, the tolerance the full SQP holds its rows
+    to). A solution of the SQP without those
     rows (``solve(..., clearance=False)``) that keeps them is a solution of the whole
     problem: the rows it leaves out are inactive there."""
     slack = np.asarray(built.extra["clearance_slack"](x, p)).ravel()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -155,18 +157,43 @@ def test_generic_overestimate_bounds_the_unshifted_form_at_a_coarse_eps(make) ->
     assert GENERIC_SPREAD * GENERIC_EPS >= generic_overestimate(GENERIC_EPS) + GENERIC_EPS
 
 
+def _shell_points(shape, width: float, rng: np.random.Generator) -> np.ndarray:
+    """Points within ``width`` [m] of the shape's surface (exact distance), drawn in its
+    bounding box grown by ``width``, and around every corner of the box (and both rims of
+    a cylinder) where the smooth terms of several axes meet."""
+    T = np.array(shape.pose).reshape(4, 4)
+    if isinstance(shape, Box):
+        half = 0.5 * np.asarray(shape.size, float)
+    elif isinstance(shape, Sphere):
+        half = np.full(3, shape.radius)
+    else:
+        half = np.array([shape.radius, shape.radius, 0.5 * shape.length
+                         + (shape.radius if isinstance(shape, Capsule) else 0.0)])
+    corners = half * np.array(list(itertools.product((-1, 1), repeat=3)))
+    if isinstance(shape, Cylinder):  # points on the two rims
+        ang = rng.uniform(0.0, 2 * np.pi, 8)
+        corners = np.c_[shape.radius * np.cos(ang), shape.radius * np.sin(ang),
+                        np.repeat([-half[2], half[2]], 4)]
+    local = np.concatenate([rng.uniform(-half - width, half + width, (6000, 3)),
+                            np.repeat(corners, 200, axis=0)
+                            + rng.uniform(-width, width, (200 * len(corners), 3))])
+    pts = T[:3, 3] + local @ T[:3, :3].T
+    return pts[np.abs(signed_distance(shape, pts)) <= width]
+
+
 @pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
 def test_typed_overestimate_bounds_the_unshifted_form_at_a_coarse_eps(make) -> None:
     """At eps = 1 cm the typed smooth distance plus its kind's overestimate is never below
-    the exact distance (the wrap band's upper edge rests on it, planner.nlp), and exceeds
-    it by at most that overestimate (the smooth form itself never exceeds it)."""
+    the exact distance (the bound proven in planner.distance_expr's docstring), and exceeds
+    it by at most that overestimate (the smooth form itself never exceeds it): at the
+    probe points and at points within 3 eps of the surface, corners and rims included."""
     eps = 0.01
     rng = np.random.default_rng(13)
     for _ in range(3):
         shape = make(_pose(rng))
         kind = kind_of(shape)
         f = distance_function(kind, eps)
-        pts = _probe_points(shape, rng)
+        pts = np.concatenate([_probe_points(shape, rng), _shell_points(shape, 3 * eps, rng)])
         unshifted = np.asarray(f.map(len(pts))(pts.T, shape_params(shape)[:12],
                                                shape_params(shape)[12:])).ravel() \
             + overestimate(kind, eps)

@@ -337,9 +337,9 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
     built = compiled.ik(scene)
     for sqp in ("gauss_newton", "gauss_newton_free"):
         assert "External" in str(built.extra[sqp].get_function("nlp_jac_fg"))
-    libraries = list(tmp_path.glob("ik_gn-*.so"))
-    assert len(libraries) == 1
-    stamp = libraries[0].stat().st_mtime_ns
+    libraries = [*tmp_path.glob("ik_gn-*.so"), *tmp_path.glob("ik_gn_free-*.so")]
+    assert len(libraries) == 2  # the SQP with and without the clearance rows
+    stamps = sorted(lib.stat().st_mtime_ns for lib in libraries)
     vm = PlannerWorkspace()
     for seed in range(3):
         a = solve_ik(scene, compiled, np.random.default_rng(seed))
@@ -350,7 +350,7 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
         np.testing.assert_allclose(a.solutions[0], b.solutions[0], rtol=1e-9, atol=1e-12)
         assert accepted_goal(scene, a.solutions[0])
     PlannerWorkspace(options).ik(scene)  # from the cache
-    assert [lib.stat().st_mtime_ns for lib in tmp_path.glob("ik_gn-*.so")] == [stamp]
+    assert sorted(lib.stat().st_mtime_ns for lib in tmp_path.glob("ik_gn*.so")) == stamps
 
 
 def accepted_goal(scene, q: np.ndarray) -> bool:
