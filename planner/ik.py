@@ -482,13 +482,15 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         if attempt == 0 and not isinstance(scene.goal, WrapGoal):
             # The scene's start: the full problem directly (goals near the start), after
             # its SQP without the obstacles when their rows stay inactive at its solution
-            # (cluttered-reach: ~4x faster).
-            free = run_free(z0, p_full, fallback=False)
-            accepted = free[4] and consider(free[0], free[3], start.label, 1.0)
+            # (cluttered-reach: ~3x faster).
+            free = run_free(z0, p_full, fallback=False) if fast else None
+            accepted = free is not None and free[4] and consider(free[0], free[3],
+                                                                  start.label, 1.0)
             if not accepted:
                 accepted = run(z0, None, p_full, (start.label, 1.0))[4]
-            if not accepted and not free[2] and time.perf_counter() <= deadline:
-                free = run_free(z0, p_full, sqp=False)  # the SQP failed: IPOPT instead
+            if not accepted and (free is None or not free[2]) and \
+                    time.perf_counter() <= deadline:
+                free = run_free(z0, p_full, sqp=False)  # no SQP solution: IPOPT instead
         if not accepted and time.perf_counter() <= deadline:
             # stage 1: no obstacles; stage 2: everything, from stage 1's solution, then
             # down the sample-margin ladder from the last solution. The judge, not IPOPT's

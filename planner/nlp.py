@@ -563,8 +563,8 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
             # upper edge is lowered by the smooth distance's largest underestimate over
             # every kind (1.1 mm). The proven bound of a cylinder's alone (0.76 mm,
             # exact <= smooth + overestimate, planner.distance_expr) lost 5 of the suite's
-            # 80 wrap-pole problems: goals nearer the pole, whose straight lines verify
-            # then sampled finely up to the deadline.
+            # 80 wrap-pole problems: the straight lines to its goals, which verify had
+            # proven in 0.4-0.5 s, it then sampled finely up to the deadline.
             r_w = ca.DM(ctx.radii[sec_of[mine]])
             if final:
                 rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
