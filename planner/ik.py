@@ -48,6 +48,7 @@ import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -135,6 +136,18 @@ def goal_problems(scene: Scene, q: np.ndarray, statics: Statics | None = None,
 
 
 # ---- starts ----
+class _FreeSolve(NamedTuple):
+    """A solve without the obstacles (see ``run_free`` in :func:`solve_ik`): ``z``, ``e``,
+    whether it converged, its cost, and whether its solution ``kept`` every clearance row
+    (it then solves the full problem)."""
+
+    z: np.ndarray
+    e: np.ndarray
+    converged: bool
+    cost: float
+    kept: bool
+
+
 @dataclass(frozen=True)
 class _Start:
     label: str
@@ -436,23 +449,22 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
 
     def run_free(z0: np.ndarray, p: np.ndarray, fallback: bool = True, sqp: bool = True
-                 ) -> tuple[np.ndarray, np.ndarray, bool, float, bool]:
+                 ) -> _FreeSolve:
         """Solve from ``z0`` without the obstacles: the Gauss-Newton SQP without the
-        clearance rows (``sqp``), else (``fallback``) IPOPT with them disabled. ``(z, e,
-        converged, cost, kept)``: ``kept`` when the SQP's solution also keeps every
-        clearance row of ``p`` (it then solves the whole problem of ``p``)."""
+        clearance rows (``sqp``), else (``fallback``) IPOPT with them disabled; ``kept``
+        only for an SQP solution (checked against the clearance rows of ``p``)."""
         e0 = efforts(z0)
         z, e, ok, cost = z0, e0, False, math.inf
         if fast and sqp:
             z, e, ok, cost = run_once(z0, e0, p, True, clearance=False)
             if ok:
                 x = np.concatenate([z.ravel(), e])
-                return z, e, True, cost, clearance_holds(built, p, x)
+                return _FreeSolve(z, e, True, cost, clearance_holds(built, p, x))
         if fallback:
             p_off = p.copy()
             p_off[3 * n] = FREE_CLEARANCE  # the clearance follows start_z in the parameters
             z, e, ok, cost = run_once(z0, e0, p_off, False)
-        return z, e, ok, cost, False
+        return _FreeSolve(z, e, ok, cost, False)
 
     def consider(z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         nonlocal checking
@@ -484,11 +496,11 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # its SQP without the obstacles when their rows stay inactive at its solution
             # (cluttered-reach: ~3x faster).
             free = run_free(z0, p_full, fallback=False) if fast else None
-            accepted = free is not None and free[4] and consider(free[0], free[3],
-                                                                  start.label, 1.0)
+            accepted = free is not None and free.kept and consider(free.z, free.cost,
+                                                                    start.label, 1.0)
             if not accepted:
                 accepted = run(z0, None, p_full, (start.label, 1.0))[4]
-            if not accepted and (free is None or not free[2]) and \
+            if not accepted and (free is None or not free.converged) and \
                     time.perf_counter() <= deadline:
                 free = run_free(z0, p_full, sqp=False)  # no SQP solution: IPOPT instead
         if not accepted and time.perf_counter() <= deadline:
@@ -505,7 +517,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # problem too: the judge's verdict on it is final for this start (smaller
             # margins leave it where it is; the old IPOPT retry from a rejected SQP goal is
             # not made either, as IPOPT would stop at the same point).
-            judged = free is not None  # the scene's start: its free goal is judged
+            judged = free is not None  # the scene's start: stage 1 done, a kept goal judged
             z, e, _, cost, kept = free if judged else run_free(z0, p_full)
             if kept and not judged:
                 accepted = consider(z, cost, f"{start.label} (margin scale 1)", 1.0)

@@ -347,6 +347,12 @@ class _Rows:
     lb: list[Any] = field(default_factory=list)
     ub: list[Any] = field(default_factory=list)
 
+    def extend(self, other: _Rows) -> None:
+        """Append ``other``'s rows after these."""
+        self.g += other.g
+        self.lb += other.lb
+        self.ub += other.ub
+
     def add(self, expr: Any, lb: Any, ub: Any) -> None:
         n = expr.numel()
         self.g.append(ca.vec(expr))
@@ -429,13 +435,19 @@ class _Context:
         pts, _ = self.robot.backbone(np.asarray(qs, float), self.m)
         return pts.reshape(len(qs), -1, 3)
 
-    def slot_need(self, clearance: float, margin_scale: float) -> np.ndarray:
-        """``(M,)`` [m]: the distance every sample needs from a slotted obstacle (the base
-        sample, which never moves, none)."""
+    def sample_need(self, margin_scale: Any) -> Any:
+        """``(M,)`` CasADi column [m]: each backbone sample's section radius plus its sample
+        margin times ``margin_scale`` (a number or a symbol), what its clearance rows add
+        the clearance to; the base sample, which never moves, -1 m (its rows always
+        hold)."""
         sec_of = self.sec_of
-        need = self.radii[sec_of] + self.margins[sec_of] * margin_scale + clearance
-        need[0] = -np.inf
-        return need
+        return ca.vertcat(-1.0, ca.DM(self.radii[sec_of][1:])
+                          + ca.DM(self.margins[sec_of][1:]) * margin_scale)
+
+    def slot_need(self, clearance: float, margin_scale: float) -> np.ndarray:
+        """``(M,)`` [m]: the distance every sample's rows need from an obstacle,
+        :meth:`sample_need` plus ``clearance``."""
+        return np.asarray(self.sample_need(float(margin_scale))).ravel() + clearance
 
     def slotted(self, scene: Scene) -> list[Shape]:
         """``scene``'s slotted obstacles (:func:`split_obstacles`; the solver serves many
@@ -543,9 +555,7 @@ def _config_rows(ctx: _Context, rows: _Rows, z: Any, e: Any, slot_p: Any, cleara
     pts, _ = robot.backbone(q, ctx.m)
     dists = ctx.distances(pts, obstacle_p, mesh_model)
     sec_of = ctx.sec_of
-    # the base point never moves: its row would be constant
-    need = ca.vertcat(-1.0, ca.DM(ctx.radii[sec_of][1:])
-                      + ca.DM(ctx.margins[sec_of][1:]) * margin_scale)
+    need = ctx.sample_need(margin_scale)
     for d in ctx.slot_distances(pts, slot_p):
         rows.add(d - need, clearance, ca.inf)
     for j, d in enumerate(dists):
@@ -661,8 +671,7 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
                           goal_p=goal_p, margin_scale=extra[1], clearance_rows=clear)
     n_free = len(rows.g)  # the rows before the clearance rows
-    for part in ("g", "lb", "ub"):
-        getattr(rows, part).extend(getattr(clear, part))
+    rows.extend(clear)
     if ctx.wrap:
         _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)

@@ -100,7 +100,6 @@ def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
     pts = ctx.points(configs)
     M = pts.shape[1]
     need = ctx.slot_need(0.0, 0.5)
-    need[0] = -1.0  # the base row: d + 1
     D = _by_hand(pts)
     block, count = built.extra["inner_rows"], 2 * K - 3
     assert block >= 2 * M
