@@ -212,6 +212,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    "follow-the-leader guess, only)")
     p.add_argument("--no-leader", action="store_true",
                    help="no follow-the-leader initial guess for a reach goal")
+    p.add_argument("--no-pushed", action="store_true",
+                   help="do not try the straight line pushed clear of the obstacles as a "
+                   "path for a reach goal")
     p.add_argument("--compile", action="store_true",
                    help="compile the IK's and the trajectory NLP's derivatives with the C "
                    "compiler (gcc), cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: "
@@ -316,7 +319,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             result = plan(scene, seed=args.seed, time_limit=args.time_limit,
                           keep_best=args.keep_best, ompl_planner=args.ompl_planner,
                           workspace=workspace, use_ompl=not args.no_ompl,
-                          use_leader=not args.no_leader)
+                          use_leader=not args.no_leader, use_pushed=not args.no_pushed)
     except CompileError as exc:
         print(f"tentacle plan: --compile: {exc}", file=err)
         return EXIT_INTERNAL

@@ -5,7 +5,9 @@ statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
 (:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when the goal is provably out of reach,
 ``SOLVER_FAILED`` when no start led to a goal configuration; the straight line from the start to
 the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
-it (seed ``"straight"``); else the trajectory NLP from it (``"nlp:straight"``); else, for
+it (seed ``"straight"``); else, for a reach goal, the straight line pushed clear
+(:mod:`planner.pushed`, ``"pushed"``) if verify accepts it; else the trajectory NLP from the
+straight line (``"nlp:straight"``); else, for
 a reach goal, from the follow-the-leader guess (:mod:`planner.leader`, ``"nlp:leader"``);
 else OMPL guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each
 refined by the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale
@@ -45,6 +47,7 @@ from planner.nlp import (
     slot_configs,
     solve,
 )
+from planner.pushed import pushed_line, waypoint_scene
 from planner.result import PlanResult, PlanStatus
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.slots import uncovered
@@ -57,6 +60,9 @@ OMPL_ATTEMPTS = 3
 #: Each OMPL guess gets half the time left, at least this much [s] (worker start-up
 #: included) when that much is left; none is started with less than a quarter of it.
 OMPL_MIN_SECONDS = 2.0
+#: The pushed straight line (:mod:`planner.pushed`) may take this share of the time left
+#: before its IK solves stop.
+PUSHED_SHARE = 0.1
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
 #: or, for a path through an obstacle, from the guess with half the step bound.
@@ -251,7 +257,8 @@ class _Clock:
 def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = None,
          workspace: PlannerWorkspace | None = None, use_ompl: bool = True,
          ompl_path: Callable | None = None, keep_best: bool = False,
-         ompl_planner: str = "RRTConnect", use_leader: bool = True) -> PlanResult:
+         ompl_planner: str = "RRTConnect", use_leader: bool = True,
+         use_pushed: bool = True) -> PlanResult:
     """Plan a verified path for ``scene``.
 
     Args:
@@ -272,6 +279,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             :data:`planner.ompl_guess.PLANNERS`.
         use_leader: for a reach goal, try the follow-the-leader guess
             (:mod:`planner.leader`) after the straight line.
+        use_pushed: for a reach goal, try the straight line pushed clear
+            (:mod:`planner.pushed`) as a path of its own after the straight line.
 
     Raises:
         ValueError: an unknown or refused ``ompl_planner``.
@@ -353,6 +362,23 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         if not keep_best:
             return done(PlanStatus.SOLVED, guess, v, won="straight")
         best = (path_cost(scene, guess), guess, v, "straight", None, None)
+    if use_pushed and isinstance(scene.goal, ReachGoal) and not clock.expired():
+        # its waypoints' IK (a reach goal without a tip direction): built once, charged
+        build(lambda: workspace.ik(waypoint_scene(scene, scene.start, scene.goal.position,
+                                                  scene.planner.clearance)))
+        t0 = time.perf_counter()
+        pushed = pushed_line(scene, workspace, q_goal, K, rng,
+                             deadline=t0 + PUSHED_SHARE * (clock.deadline - reserve - t0))
+        timings["guess"] += time.perf_counter() - t0
+        if pushed is not None:
+            v_pushed = judge(pushed)
+            logger.info("pushed: verify %s", v_pushed.message)
+            if v_pushed.accepted:
+                if not keep_best:
+                    return done(PlanStatus.SOLVED, pushed, v_pushed, won="pushed")
+                cost = path_cost(scene, pushed)
+                if best is None or cost < best[0]:
+                    best = (cost, pushed, v_pushed, "pushed", None, None)
     last: tuple[np.ndarray, Verification, str, int, str, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):

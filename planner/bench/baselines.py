@@ -4,10 +4,10 @@ Every configuration is a function ``(scene, *, seed, time_limit, workspace) -> A
 with the same wall-clock ``time_limit`` [s] for everything it does (IK included), and is
 judged by the same :func:`planner.verification.verify`:
 
-- ``pipeline``: :func:`planner.plan` (straight line, NLP from it, follow-the-leader guess
-  + NLP, OMPL guesses + NLP);
-- ``nlp-straight``: :func:`planner.plan` with ``use_ompl=False, use_leader=False`` (the
-  NLP from the straight-line guess only);
+- ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, NLP
+  from the straight line, follow-the-leader guess + NLP, OMPL guesses + NLP);
+- ``nlp-straight``: :func:`planner.plan` with ``use_ompl=False, use_leader=False,
+  use_pushed=False`` (the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
   simplification (:func:`planner.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
@@ -135,11 +135,11 @@ def run_pipeline(scene: Scene, *, seed: int, time_limit: float, workspace: Any) 
 def run_nlp_straight(scene: Scene, *, seed: int, time_limit: float, workspace: Any
                      ) -> Attempt:
     """The NLP from the straight-line guess only (``plan(..., use_ompl=False,
-    use_leader=False)``)."""
+    use_leader=False, use_pushed=False)``)."""
     from planner.pipeline import plan
 
     return _from_plan(plan(scene, seed=seed, time_limit=time_limit, workspace=workspace,
-                           use_ompl=False, use_leader=False))
+                           use_ompl=False, use_leader=False, use_pushed=False))
 
 
 def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,

@@ -58,15 +58,16 @@ class FakePlanner:
         self.status, self.raises, self.calls = status, raises, []
         self.planners: list[str] = []
         self.workspaces: list[Any] = []
-        self.guesses: list[tuple[bool, bool]] = []  # (use_ompl, use_leader)
+        self.guesses: list[tuple[bool, bool, bool]] = []  # (use_ompl, use_leader, use_pushed)
 
     def __call__(self, scene: Scene, *, seed: int | None = None,
                  time_limit: float | None = None, keep_best: bool = False,
                  ompl_planner: str = "RRTConnect", workspace: Any = None,
-                 use_ompl: bool = True, use_leader: bool = True) -> PlanResult:
+                 use_ompl: bool = True, use_leader: bool = True,
+                 use_pushed: bool = True) -> PlanResult:
         self.calls.append({"seed": seed, "time_limit": time_limit, "keep_best": keep_best})
         self.planners.append(ompl_planner)
-        self.guesses.append((use_ompl, use_leader))
+        self.guesses.append((use_ompl, use_leader, use_pushed))
         self.workspaces.append(workspace)
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
@@ -134,8 +135,9 @@ def test_keep_best_is_passed_on(monkeypatch, capfd, scene_file):
 
 
 @pytest.mark.parametrize(("flags", "guesses"), [
-    ((), (True, True)), (("--no-ompl",), (False, True)), (("--no-leader",), (True, False)),
-    (("--no-ompl", "--no-leader"), (False, False))])
+    ((), (True, True, True)), (("--no-ompl",), (False, True, True)),
+    (("--no-leader",), (True, False, True)), (("--no-pushed",), (True, True, False)),
+    (("--no-ompl", "--no-leader", "--no-pushed"), (False, False, False))])
 def test_the_guess_switches_are_passed_on(monkeypatch, capfd, scene_file, flags, guesses):
     fake = install(monkeypatch, FakePlanner())
     code, _, err = run(capfd, "plan", str(scene_file), *flags, "-q")

@@ -127,7 +127,7 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
     # The straight line to the goal configuration is rejected by the judge ...
     assert not verify(scene, straight_line(q0, qg, 12)).accepted
     # ... the plan goes through the trajectory NLP and verify accepts its path.
-    result = plan(scene, use_ompl=False)
+    result = plan(scene, use_ompl=False, use_pushed=False)
     assert result.success, result.message
     assert result.seed == "nlp:straight" and result.timings["trajectory_solves"] >= 1
     assert verify(scene, result.path).accepted
@@ -260,7 +260,8 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
         return guess, {"return_status": "User_Requested_Stop", "iter_count": 3}, 0.0
 
     monkeypatch.setattr(pp, "_refine", stopped)
-    result = plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
+                  time_limit=60.0)
     assert result.timings["total"] < 60.0
     assert result.status is PlanStatus.TIME_LIMIT and not result.success
     assert result.solver_status == "User_Requested_Stop"
@@ -288,7 +289,8 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
 
     monkeypatch.setattr(pp, "_refine", refine)
     monkeypatch.setattr(pp, "tunnels", fake_tunnels)
-    result = plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
+                  time_limit=60.0)
     assert not result.success
     assert len(calls) == 1 + pp.CLEARANCE_RETRIES
     first_guess, step = calls[0]
@@ -299,7 +301,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     assert result.message.endswith("; the path passes through ball)")  # said, not hidden
     calls.clear()
     guess_clear["value"] = False
-    plan(scene, use_ompl=False, use_leader=False, time_limit=60.0)
+    plan(scene, use_ompl=False, use_leader=False, use_pushed=False, time_limit=60.0)
     assert len(calls) == 1
 
 

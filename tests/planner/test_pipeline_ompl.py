@@ -81,13 +81,13 @@ def test_only_the_ompl_guess_leads_to_success() -> None:
                                            scene.planner.waypoints)).accepted
     # without OMPL (and the follow-the-leader guess): the NLP from the straight line fails
     # (see _fin_scene)
-    straight = plan(scene, workspace=ws, use_ompl=False, use_leader=False)
+    straight = plan(scene, workspace=ws, use_ompl=False, use_leader=False, use_pushed=False)
     assert not straight.success, straight.message
     assert straight.status is PlanStatus.SOLVER_FAILED
     assert straight.seed is not None and straight.seed.startswith("nlp:straight")
     assert not verify(scene, straight.path).accepted
     # with OMPL: the first RRTConnect guess, refined by the NLP, is accepted
-    result = plan(scene, workspace=ws, use_leader=False)
+    result = plan(scene, workspace=ws, use_leader=False, use_pushed=False)
     assert result.success, result.message
     assert result.seed is not None and result.seed.startswith("nlp:ompl:RRTConnect:")
     assert verify(scene, result.path).accepted

@@ -1,0 +1,96 @@
+"""The straight line pushed clear: an initial guess that is often a plan by itself.
+
+Where the straight line from the start to the goal configuration hits an obstacle, most of
+it is still where a good path goes. So each interior waypoint ``q_k`` of the straight line
+over ``K`` waypoints is replaced by a goal-only IK solution (:func:`planner.ik.solve_ik`)
+for a reach goal at that waypoint's tip position, within :data:`TIP_ROOM` of the arm's
+greatest length, under every constraint of the scene and with the clearance raised by
+:data:`EXTRA_CLEARANCE` (the straight moves between two pushed waypoints dip a little
+closer than the waypoints themselves); where that finds nothing, with the scene's own
+clearance. Each IK starts from, and is pulled towards (the IK's small pull towards the
+scene's start), the previous pushed waypoint moved one step along the line, so that
+neighbours go round an obstacle on the same side. A waypoint already clear stays where it
+is (the SQP without the clearance rows ends on it, and it keeps them). The path is the ``K``
+waypoints themselves, not resampled: a resampled polyline would cut its corners.
+
+Measured on the 9 of the first 120 cluttered-reach suite problems whose straight line is
+not free (one run each, 2 IK starts per waypoint): every pushed path accepted by
+``verify``; the plans took 0.11-0.19 s instead of 0.6-5 s through the trajectory NLP, and
+their tips travel 1.07-1.09 times as far as the NLP's paths'. Variants on those 9: 5 pushed
+points resampled to 12 waypoints, 7 accepted (corners cut); twice the clearance instead of
+1.5 times, none in time (the first waypoint, next to the table the base stands on, found
+nothing at twice the clearance; the failing IK solves took 2-3 s per plan). Pushed
+independently from the straight line's own waypoints, neighbours passed a 10 mm ball of a
+two-section arm on opposite sides (a jump ``verify`` rejects); chained, they pass it on one
+side, but there the moves between them still come 0.5-1.3 mm too close, and the trajectory
+NLP is left to solve it.
+
+Reach goals only: every pushed waypoint is a reach problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import numpy as np
+
+from planner.ik import solve_ik
+from planner.nlp import PlannerWorkspace
+from planner.scene import ReachGoal, Scene
+
+logger = logging.getLogger(__name__)
+
+#: A pushed waypoint's tip may lie this fraction of the arm's greatest length (the sum of
+#: the sections' maximum lengths) from the straight line's tip there.
+TIP_ROOM = 0.1
+#: A pushed waypoint keeps the scene's clearance plus this fraction of it, and at least
+#: :data:`EXTRA_CLEARANCE_MIN` [m] more (measured on cluttered-reach: 1.5 times the 5 mm
+#: clearance accepted 9 of 9 paths, twice it none: the base sits on the table).
+EXTRA_CLEARANCE = 0.5
+EXTRA_CLEARANCE_MIN = 1.0e-3
+#: IK starts per pushed waypoint (the first is the straight line's waypoint itself).
+STARTS = 2
+
+
+def waypoint_scene(scene: Scene, q: np.ndarray, tip: np.ndarray, clearance: float
+                   ) -> Scene:
+    """``scene`` with the start ``q`` ``(n_sections, 3)``, the clearance ``clearance`` [m]
+    and, as its goal, ``tip`` ``(3,)`` [m] within :data:`TIP_ROOM` of the arm's greatest
+    length: the IK problem of one pushed waypoint."""
+    room = TIP_ROOM * sum(sec.length[1] for sec in scene.robot.sections)
+    return dataclasses.replace(
+        scene, goal=ReachGoal(tip, room), start=q,
+        planner=dataclasses.replace(scene.planner, clearance=clearance))
+
+
+def pushed_line(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
+                waypoints: int, rng: np.random.Generator, deadline: float = math.inf
+                ) -> np.ndarray | None:
+    """The straight line from ``scene.start`` to ``q_goal`` ``(n_sections, 3)`` over
+    ``waypoints`` waypoints, each interior one pushed clear (see the module docstring):
+    ``(waypoints, n_sections, 3)``, or None (not a reach goal, or a waypoint for which no
+    configuration was found before ``deadline`` [s, ``time.perf_counter()``])."""
+    if not isinstance(scene.goal, ReachGoal):
+        return None
+    start, goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
+    keep = scene.planner.clearance
+    clearances = (keep + max(EXTRA_CLEARANCE * keep, EXTRA_CLEARANCE_MIN), keep)
+    step = (goal - start) / (waypoints - 1)
+    path = [start]
+    for k in range(1, waypoints - 1):
+        q_t = start + k * step
+        tip = scene.robot.tip_transform(q_t)[:3, 3]
+        for clearance in clearances:
+            ik = solve_ik(waypoint_scene(scene, path[-1] + step, tip, clearance), workspace,
+                          rng, starts=STARTS, deadline=deadline)
+            if ik.found:
+                path.append(ik.solutions[0])
+                break
+        else:
+            logger.info("pushed line: no configuration for waypoint %d of %d", len(path),
+                        waypoints)
+            return None
+    return np.array([*path, goal])
+
