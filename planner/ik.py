@@ -393,7 +393,7 @@ def _starts(scene: Scene, rng: np.random.Generator, statics: Statics | None
 # ---- solving ----
 def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator, *,
              starts: int = 8, max_solutions: int = 1, deadline: float = math.inf,
-             worlds: Worlds | None = None) -> IKResult:
+             worlds: Worlds | None = None, sqp_only: bool = False) -> IKResult:
     """Goal configurations of ``scene`` (see the module docstring).
 
     Args:
@@ -404,6 +404,9 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         max_solutions: stop after this many verified goal configurations.
         deadline: ``time.perf_counter()`` value [s] after which no new solve starts.
         worlds: :meth:`Worlds.of` this scene, to judge the candidates in (built when None).
+        sqp_only: where the Gauss-Newton SQP solves the problem (a reach goal without a tip
+            direction), no IPOPT after it fails: quick failures, for callers with a fallback
+            of their own (:mod:`planner.pushed`).
     """
     t0 = time.perf_counter()
     if out_of_reach(scene):
@@ -445,6 +448,8 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             z, e, ok, cost = run_once(z0, e0, p, True)
             if ok and (judge is None or consider(z, cost, *judge)):
                 return z, e, True, cost, judge is not None
+            if sqp_only:
+                return z, e, False, cost, False
         z, e, ok, cost = run_once(z0, e0, p, False)
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
 
@@ -460,7 +465,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             if ok:
                 x = np.concatenate([z.ravel(), e])
                 return _FreeSolve(z, e, True, cost, clearance_holds(built, p, x))
-        if fallback:
+        if fallback and not (fast and sqp_only):
             p_off = p.copy()
             p_off[3 * n] = FREE_CLEARANCE  # the clearance follows start_z in the parameters
             z, e, ok, cost = run_once(z0, e0, p_off, False)

@@ -7,23 +7,31 @@ for a reach goal at that waypoint's tip position, within :data:`TIP_ROOM` of the
 greatest length, under every constraint of the scene and with the clearance raised by
 :data:`EXTRA_CLEARANCE` (the straight moves between two pushed waypoints dip a little
 closer than the waypoints themselves); where that finds nothing, with the scene's own
-clearance. Each IK starts from, and is pulled towards (the IK's small pull towards the
-scene's start), the previous pushed waypoint moved one step along the line, so that
-neighbours go round an obstacle on the same side. A waypoint already clear stays where it
-is (the SQP without the clearance rows ends on it, and it keeps them). The path is the ``K``
-waypoints themselves, not resampled: a resampled polyline would cut its corners.
+clearance. Each IK is the Gauss-Newton SQP alone (``sqp_only``: where it fails, IPOPT would
+take ~0.25 s per waypoint on gap-reach, and the trajectory NLP follows anyway). Each IK
+starts from, and is pulled towards (the IK's small pull towards the scene's start), the
+previous pushed waypoint moved one step along the line, so that neighbours go round an
+obstacle on the same side. A waypoint already clear stays where it is (the SQP without the
+clearance rows ends on it, and it keeps them). The path is the ``K`` waypoints themselves,
+not resampled: a resampled polyline would cut its corners.
 
 Measured on the 9 of the first 120 cluttered-reach suite problems whose straight line is
-not free (one run each, 2 IK starts per waypoint): every pushed path accepted by
-``verify``; the plans took 0.11-0.19 s instead of 0.6-5 s through the trajectory NLP, and
-their tips travel 1.07-1.09 times as far as the NLP's paths'. Variants on those 9: 5 pushed
-points resampled to 12 waypoints, 7 accepted (corners cut); twice the clearance instead of
-1.5 times, none in time (the first waypoint, next to the table the base stands on, found
-nothing at twice the clearance; the failing IK solves took 2-3 s per plan). Pushed
-independently from the straight line's own waypoints, neighbours passed a 10 mm ball of a
-two-section arm on opposite sides (a jump ``verify`` rejects); chained, they pass it on one
-side, but there the moves between them still come 0.5-1.3 mm too close, and the trajectory
-NLP is left to solve it.
+not free (one run each): every pushed path accepted by ``verify``; the plans took 0.11-0.19
+s instead of 0.6-5 s through the trajectory NLP, and their tips travel 1.07-1.09 times as
+far as the NLP's paths'. Variants on those 9: 5 pushed points resampled to 12 waypoints, 7
+accepted (corners cut); twice the clearance instead of 1.5 times, none in time (the first
+waypoint, next to the table the base stands on, found nothing at twice the clearance; the
+failing IK solves took 2-3 s per plan). Pushed independently from the straight line's own
+waypoints, neighbours passed a 10 mm ball of a two-section arm on opposite sides (a jump
+``verify`` rejects); chained, they pass it on one side, but there the moves between them
+still come 0.5-1.3 mm too close, and the trajectory NLP is left to solve it.
+
+The price is the path: the NLP smooths and shortens a detour, a pushed line does not. In
+the whole suite (1040 runs, dbb1fba, against the NLP of the same problems in the same run):
+air-octor 41 of its 67 solved plans pushed, median plan 0.46 instead of 0.70 s, tips
+travelling a median 1.125 (at most 1.16) times as far and OMPL's smoothness measure of the
+tip path 18 times the NLP's (cluttered-reach 11, gap-reach 31 times). ``keep_best`` (or
+``use_pushed=False``) gives the NLP's path where it is found in time.
 
 Reach goals only: every pushed waypoint is a reach problem.
 """
@@ -50,8 +58,9 @@ TIP_ROOM = 0.1
 #: clearance accepted 9 of 9 paths, twice it none: the base sits on the table).
 EXTRA_CLEARANCE = 0.5
 EXTRA_CLEARANCE_MIN = 1.0e-3
-#: IK starts per pushed waypoint (the first is the straight line's waypoint itself).
-STARTS = 2
+#: IK starts per pushed waypoint (the first is the previous pushed waypoint moved one step;
+#: on 6 gap-reach and 9 cluttered-reach problems, 2 starts pushed no more lines clear).
+STARTS = 1
 
 
 def waypoint_scene(scene: Scene, q: np.ndarray, tip: np.ndarray, clearance: float
@@ -84,7 +93,7 @@ def pushed_line(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
         tip = scene.robot.tip_transform(q_t)[:3, 3]
         for clearance in clearances:
             ik = solve_ik(waypoint_scene(scene, path[-1] + step, tip, clearance), workspace,
-                          rng, starts=STARTS, deadline=deadline)
+                          rng, starts=STARTS, deadline=deadline, sqp_only=True)
             if ik.found:
                 path.append(ik.solutions[0])
                 break

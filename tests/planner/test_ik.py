@@ -286,6 +286,25 @@ def test_gauss_newton_first_ipopt_where_it_fails(monkeypatch, capfd) -> None:
     assert res.found and not any(r.startswith("gn:") for r in res.returns)
 
 
+def test_sqp_only_leaves_ipopt_out() -> None:
+    """With ``sqp_only``, a Gauss-Newton SQP that fails is the end of a start: the SQP
+    of one iteration fails everywhere, so nothing is found, and no IPOPT solve ran; where
+    the SQP succeeds, the same goal as without it."""
+    from planner.nlp import SolverOptions
+
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    starved = PlannerWorkspace(SolverOptions(gauss_newton_iter=1))
+    res = solve_ik(scene, starved, np.random.default_rng(0), starts=3, sqp_only=True)
+    assert not res.found and res.solves > 0
+    assert all(r.startswith("gn:") for r in res.returns)
+    ws = PlannerWorkspace()
+    a = solve_ik(scene, ws, np.random.default_rng(0), sqp_only=True)
+    b = solve_ik(scene, ws, np.random.default_rng(0))
+    assert a.found and all(r.startswith("gn:") for r in a.returns)
+    np.testing.assert_array_equal(a.solutions[0], b.solutions[0])
+    assert accepted_goal(scene, a.solutions[0])
+
+
 def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
     """A tighter dual tolerance costs the SQP more iterations from the same starts, and
     every goal it returns is still one verify accepts."""
