@@ -135,6 +135,18 @@ def goal_problems(scene: Scene, q: np.ndarray, statics: Statics | None = None,
     return "; ".join(problems) or None
 
 
+def tip_problem(scene: Scene, q: np.ndarray) -> str | None:
+    """Why the tip of ``q`` ``(n_sections, 3)`` misses a reach goal's position (its tip
+    direction aside), or None when it is within the tolerance (always for a wrap goal)."""
+    goal = scene.goal
+    if not isinstance(goal, ReachGoal):
+        return None
+    err = float(np.linalg.norm(scene.robot.tip_transform(np.asarray(q, float))[:3, 3]
+                               - goal.position))
+    return None if err <= goal.tolerance else (f"goal: tip {err:.4g} m from the goal, "
+                                               f"tolerance {goal.tolerance:.4g} m")
+
+
 # ---- starts ----
 class _FreeSolve(NamedTuple):
     """A solve without the obstacles (see ``run_free`` in :func:`solve_ik`): ``z``, ``e``,
@@ -393,7 +405,8 @@ def _starts(scene: Scene, rng: np.random.Generator, statics: Statics | None
 # ---- solving ----
 def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator, *,
              starts: int = 8, max_solutions: int = 1, deadline: float = math.inf,
-             worlds: Worlds | None = None, sqp_only: bool = False) -> IKResult:
+             worlds: Worlds | None = None, sqp_only: bool = False, judge: bool = True
+             ) -> IKResult:
     """Goal configurations of ``scene`` (see the module docstring).
 
     Args:
@@ -407,6 +420,10 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         sqp_only: where the Gauss-Newton SQP solves the problem (a reach goal without a tip
             direction), no IPOPT after it fails: quick failures, for callers with a fallback
             of their own (:mod:`planner.pushed`).
+        judge: check each candidate with :func:`verify` (:func:`goal_problems`); False:
+            accept a converged solve whose rows all hold when its tip is within the goal's
+            tolerance (:func:`tip_problem`), for callers that judge what they build of the
+            goals anyway (:mod:`planner.pushed`: its whole path).
     """
     t0 = time.perf_counter()
     if out_of_reach(scene):
@@ -448,8 +465,8 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             z, e, ok, cost = run_once(z0, e0, p, True)
             if ok and (judge is None or consider(z, cost, *judge)):
                 return z, e, True, cost, judge is not None
-            if sqp_only:
-                return z, e, False, cost, False
+            if sqp_only:  # converged or not, as the SQP says (the ladder reads it)
+                return z, e, ok, cost, False
         z, e, ok, cost = run_once(z0, e0, p, False)
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
 
@@ -475,7 +492,8 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         nonlocal checking
         q = built.scaling.to_q(z)
         t_check = time.perf_counter()
-        problems = goal_problems(scene, q, statics, worlds)
+        problems = (goal_problems(scene, q, statics, worlds) if judge
+                    else tip_problem(scene, q))
         checking += time.perf_counter() - t_check
         if problems is None:
             found.append((cost, q, mu))
@@ -523,10 +541,13 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             # margins leave it where it is; the old IPOPT retry from a rejected SQP goal is
             # not made either, as IPOPT would stop at the same point).
             judged = free is not None  # the scene's start: stage 1 done, a kept goal judged
-            z, e, _, cost, kept = free if judged else run_free(z0, p_full)
+            z, e, reached, cost, kept = free if judged else run_free(z0, p_full)
             if kept and not judged:
                 accepted = consider(z, cost, f"{start.label} (margin scale 1)", 1.0)
-            for mu in () if kept else MARGIN_LADDER:
+            # sqp_only: no stage 1 solution, no stage 2 (it would repeat the full SQP from
+            # this start)
+            ladder = () if kept or (fast and sqp_only and not reached) else MARGIN_LADDER
+            for mu in ladder:
                 if accepted or time.perf_counter() > deadline:
                     break
                 p_mu = p_full.copy()

@@ -61,7 +61,7 @@ OMPL_ATTEMPTS = 3
 #: included) when that much is left; none is started with less than a quarter of it.
 OMPL_MIN_SECONDS = 2.0
 #: The pushed straight line (:mod:`planner.pushed`) may take this share of the time left
-#: before its IK solves stop.
+#: (less the reserve of the final check) before its IK solves stop.
 PUSHED_SHARE = 0.1
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
@@ -362,12 +362,16 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         if not keep_best:
             return done(PlanStatus.SOLVED, guess, v, won="straight")
         best = (path_cost(scene, guess), guess, v, "straight", None, None)
-    if use_pushed and isinstance(scene.goal, ReachGoal) and not clock.expired():
+    if (use_pushed and not v.accepted and K > 2 and isinstance(scene.goal, ReachGoal)
+            and not clock.expired()):
         # its waypoints' IK (a reach goal without a tip direction): built once, charged
         build(lambda: workspace.ik(waypoint_scene(scene, scene.start, scene.goal.position,
                                                   scene.planner.clearance)))
         t0 = time.perf_counter()
-        pushed = pushed_line(scene, workspace, q_goal, K, rng,
+        # its own generator, one draw of the plan's: later draws do not depend on how many
+        # of its solves the deadline let run
+        pushed = pushed_line(scene, workspace, q_goal, K,
+                             np.random.default_rng(int(rng.integers(2**63))),
                              deadline=t0 + PUSHED_SHARE * (clock.deadline - reserve - t0))
         timings["guess"] += time.perf_counter() - t0
         if pushed is not None:

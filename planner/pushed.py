@@ -6,22 +6,26 @@ over ``K`` waypoints is replaced by a goal-only IK solution (:func:`planner.ik.s
 for a reach goal at that waypoint's tip position, within :data:`TIP_ROOM` of the arm's
 greatest length, under every constraint of the scene and with the clearance raised by
 :data:`EXTRA_CLEARANCE` (the straight moves between two pushed waypoints dip a little
-closer than the waypoints themselves); where that finds nothing, with the scene's own
-clearance. Each IK is the Gauss-Newton SQP alone (``sqp_only``: where it fails, IPOPT would
-take ~0.25 s per waypoint on gap-reach, and the trajectory NLP follows anyway). Each IK
+closer than the waypoints themselves). Each IK is the Gauss-Newton SQP alone (``sqp_only``:
+where it fails, IPOPT would take ~0.25 s per waypoint on gap-reach, and the trajectory NLP
+follows anyway), and its solution is not judged on its own (``judge=False``: 3-5 ms each
+on a loaded machine, 60 % of a waypoint's time; the whole path is judged). Each IK
 starts from, and is pulled towards (the IK's small pull towards the scene's start), the
 previous pushed waypoint moved one step along the line, so that neighbours go round an
-obstacle on the same side. A waypoint already clear stays where it is (the SQP without the
-clearance rows ends on it, and it keeps them). The path is the ``K`` waypoints themselves,
-not resampled: a resampled polyline would cut its corners.
+obstacle on the same side. Where nothing needs pushing, the straight line comes back as it
+is (the SQP without the clearance rows ends on each of its waypoints, and they keep those
+rows); after a push, the offset of the arm's redundant freedom carries forward (only the
+tip is pulled back to the line) and the last move, to the goal, takes it back. The path is
+the ``K`` waypoints themselves, not resampled: a resampled polyline would cut its corners.
 
 Measured on the 9 of the first 120 cluttered-reach suite problems whose straight line is
-not free (one run each): every pushed path accepted by ``verify``; the plans took 0.11-0.19
+not free (one run each): every pushed path accepted by ``verify``; the plans took 0.10-0.27
 s instead of 0.6-5 s through the trajectory NLP, and their tips travel 1.07-1.09 times as
 far as the NLP's paths'. Variants on those 9: 5 pushed points resampled to 12 waypoints, 7
-accepted (corners cut); twice the clearance instead of 1.5 times, none in time (the first
-waypoint, next to the table the base stands on, found nothing at twice the clearance; the
-failing IK solves took 2-3 s per plan). Pushed independently from the straight line's own
+accepted (corners cut); twice the clearance instead of 1.5 times, none (the first waypoint,
+next to the table the base stands on, finds nothing). Trying the scene's own clearance
+where 1.5 times found nothing rescued no path (9 cluttered-reach, 9 gap-reach and 5
+air-octor problems), so it is not done. Pushed independently from the straight line's own
 waypoints, neighbours passed a 10 mm ball of a two-section arm on opposite sides (a jump
 ``verify`` rejects); chained, they pass it on one side, but there the moves between them
 still come 0.5-1.3 mm too close, and the trajectory NLP is left to solve it.
@@ -85,21 +89,17 @@ def pushed_line(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
         return None
     start, goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
     keep = scene.planner.clearance
-    clearances = (keep + max(EXTRA_CLEARANCE * keep, EXTRA_CLEARANCE_MIN), keep)
+    clearance = keep + max(EXTRA_CLEARANCE * keep, EXTRA_CLEARANCE_MIN)
     step = (goal - start) / (waypoints - 1)
     path = [start]
     for k in range(1, waypoints - 1):
-        q_t = start + k * step
-        tip = scene.robot.tip_transform(q_t)[:3, 3]
-        for clearance in clearances:
-            ik = solve_ik(waypoint_scene(scene, path[-1] + step, tip, clearance), workspace,
-                          rng, starts=STARTS, deadline=deadline, sqp_only=True)
-            if ik.found:
-                path.append(ik.solutions[0])
-                break
-        else:
-            logger.info("pushed line: no configuration for waypoint %d of %d", len(path),
-                        waypoints)
+        tip = scene.robot.tip_transform(start + k * step)[:3, 3]
+        ik = solve_ik(waypoint_scene(scene, path[-1] + step, tip, clearance), workspace, rng,
+                      starts=STARTS, deadline=deadline, sqp_only=True, judge=False)
+        if not ik.found:
+            logger.info("pushed line: no configuration for waypoint %d of %d (%s)", k,
+                        waypoints, ik.status.value)
             return None
+        path.append(ik.solutions[0])
     return np.array([*path, goal])
 

@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 from plan_scenes import one_section
 
-from planner.ik import IKStatus, _reach_seeds, _wrap_seeds, out_of_reach, solve_ik
+from planner.ik import (
+    IKStatus,
+    _reach_seeds,
+    _wrap_seeds,
+    out_of_reach,
+    solve_ik,
+    tip_problem,
+)
 from planner.nlp import PlannerWorkspace
 from planner.scene import load_scene, scene_from_dict
 from planner.verification import ViolationKind, verify
@@ -303,6 +310,34 @@ def test_sqp_only_leaves_ipopt_out() -> None:
     assert a.found and all(r.startswith("gn:") for r in a.returns)
     np.testing.assert_array_equal(a.solutions[0], b.solutions[0])
     assert accepted_goal(scene, a.solutions[0])
+
+
+def test_tip_problem_against_the_arc_tip() -> None:
+    """One arc in the x-z plane, s = 0.24 m, kappa = 5 /m: its tip is at ((1 - cos ks) / k,
+    0, sin(ks) / k); a goal there is met, one 1.5 tolerances off it is not."""
+    import math
+
+    s, k = 0.24, 5.0
+    tip = [(1 - math.cos(k * s)) / k, 0.0, math.sin(k * s) / k]
+    q = np.array([[s, k, 0.0]])
+    scene = scene_from_dict(one_section(tip))
+    assert tip_problem(scene, q) is None
+    off = scene_from_dict(one_section([tip[0], 1.5 * scene.goal.tolerance, tip[2]]))
+    why = tip_problem(off, q)
+    assert why is not None and why.startswith("goal: tip 0.0075 m from the goal")
+
+
+def test_unjudged_ik_goals_meet_the_tip_tolerance_without_the_check() -> None:
+    """``judge=False``: no verify of the candidates, and the
+    goal returned still has its tip within the tolerance (measured here) and, on this scene,
+    is one verify accepts."""
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0), sqp_only=True,
+                   judge=False)
+    assert res.found
+    tip = scene.robot.tip_transform(res.solutions[0])[:3, 3]
+    assert np.linalg.norm(tip - scene.goal.position) <= scene.goal.tolerance
+    assert accepted_goal(scene, res.solutions[0])
 
 
 def test_gauss_newton_tolerance_reaches_the_sqp() -> None:

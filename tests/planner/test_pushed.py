@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,13 +17,15 @@ from planner.pipeline import straight_line
 from planner.pushed import TIP_ROOM, pushed_line
 from planner.verification import verify
 
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+
 
 @pytest.fixture(scope="module")
 def blocked() -> tuple[object, np.ndarray, PlannerWorkspace]:
     """scenes/cluttered-reach.yaml with a 25 mm ball placed on the straight line from the
     start to the IK's goal: at 90 % along the backbone of the configuration 60 % of the
     way (the straight line to that goal is clear without it)."""
-    with open("scenes/cluttered-reach.yaml") as f:
+    with open(SCENES / "cluttered-reach.yaml") as f:
         doc = yaml.safe_load(f)
     base = scene_from_dict(doc)
     ws = PlannerWorkspace()
@@ -68,12 +72,14 @@ def test_the_plan_takes_the_pushed_line_and_without_it_the_nlp(blocked) -> None:
     assert verify(scene, pushed.path).accepted
     nlp = plan(scene, workspace=ws, use_ompl=False, use_leader=False, use_pushed=False,
                time_limit=60.0)
-    assert nlp.seed is not None and nlp.seed.startswith("nlp:straight"), nlp.message
+    assert nlp.success and nlp.seed is not None and nlp.seed.startswith("nlp:straight"), \
+        nlp.message
     assert nlp.timings["trajectory_solves"] >= 1
+    assert verify(scene, nlp.path).accepted
 
 
 def test_a_clear_straight_line_stays_where_it_is() -> None:
-    scene = load_scene("scenes/cluttered-reach.yaml")
+    scene = load_scene(SCENES / "cluttered-reach.yaml")
     ws = PlannerWorkspace()
     q_goal = solve_ik(scene, ws, np.random.default_rng(0)).solutions[0]
     line = straight_line(scene.start, q_goal, 12)
@@ -84,6 +90,22 @@ def test_a_clear_straight_line_stays_where_it_is() -> None:
 
 
 def test_no_pushed_line_for_a_wrap_goal() -> None:
-    scene = load_scene("scenes/wrap-pole.yaml")
+    scene = load_scene(SCENES / "wrap-pole.yaml")
     assert pushed_line(scene, PlannerWorkspace(), scene.start, 5,
                        np.random.default_rng(0), deadline=math.inf) is None
+
+
+def test_a_deadline_already_past_gives_no_line_and_starts_no_solve(blocked, monkeypatch):
+    import planner.pushed as pushed
+
+    scene, q_goal, ws = blocked
+    results = []
+
+    def recorded(*args, **kwargs):
+        results.append(solve_ik(*args, **kwargs))
+        return results[-1]
+
+    monkeypatch.setattr(pushed, "solve_ik", recorded)
+    assert pushed_line(scene, ws, q_goal, scene.planner.waypoints, np.random.default_rng(0),
+                       deadline=time.perf_counter() - 1.0) is None
+    assert results and all(r.solves == 0 and not r.found for r in results)
