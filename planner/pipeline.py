@@ -47,7 +47,7 @@ from planner.nlp import (
     slot_configs,
     solve,
 )
-from planner.pushed import pushed_line, waypoint_scene
+from planner.pushed import pushed_line, waypoint_problem
 from planner.result import PlanResult, PlanStatus
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.slots import uncovered
@@ -365,8 +365,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     if (use_pushed and not v.accepted and K > 2 and isinstance(scene.goal, ReachGoal)
             and not clock.expired()):
         # its waypoints' IK (a reach goal without a tip direction): built once, charged
-        build(lambda: workspace.ik(waypoint_scene(scene, scene.start, scene.goal.position,
-                                                  scene.planner.clearance)))
+        build(lambda: workspace.ik(waypoint_problem(scene)))
         t0 = time.perf_counter()
         # its own generator, one draw of the plan's: later draws do not depend on how many
         # of its solves the deadline let run

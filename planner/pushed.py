@@ -78,6 +78,14 @@ def waypoint_scene(scene: Scene, q: np.ndarray, tip: np.ndarray, clearance: floa
         planner=dataclasses.replace(scene.planner, clearance=clearance))
 
 
+def waypoint_problem(scene: Scene) -> Scene | None:
+    """A scene with the structure of every pushed waypoint's IK problem (build its IK once,
+    :meth:`PlannerWorkspace.ik`), or None for a goal that gets no pushed line."""
+    if not isinstance(scene.goal, ReachGoal):
+        return None
+    return waypoint_scene(scene, scene.start, scene.goal.position, scene.planner.clearance)
+
+
 def pushed_line(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
                 waypoints: int, rng: np.random.Generator, deadline: float = math.inf
                 ) -> np.ndarray | None:

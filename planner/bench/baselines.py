@@ -220,12 +220,13 @@ def resolve(name: str) -> Callable[..., Attempt]:
 #: Solvers each built-in needs warm before its clock starts (a custom function may set
 #: a ``needs`` attribute the same way; none by default).
 NEEDS: dict[str, tuple[str, ...]] = {
-    "pipeline": ("ik", "trajectory"), "nlp-straight": ("ik", "trajectory"),
+    "pipeline": ("ik", "trajectory", "pushed"), "nlp-straight": ("ik", "trajectory"),
     "ompl-rrtconnect": ("ik",), "ompl-bitstar": ("ik",)}
 
 
 def needs(name: str) -> tuple[str, ...]:
-    """The solvers (``"ik"``, ``"trajectory"``) configuration ``name`` uses."""
+    """The solvers (``"ik"``, ``"trajectory"``, ``"pushed"``: the IK of the pushed line's
+    waypoints) configuration ``name`` uses."""
     if name in NEEDS:
         return NEEDS[name]
     return tuple(getattr(resolve(name), "needs", ()))
@@ -242,6 +243,11 @@ def warm(scene: Scene, workspace: Any, solvers: tuple[str, ...] = ("ik", "trajec
         workspace.ik(scene)
     if "trajectory" in solvers:
         workspace.trajectory(scene, scene.planner.waypoints)
+    if "pushed" in solvers:
+        from planner.pushed import waypoint_problem
+
+        if (waypoints := waypoint_problem(scene)) is not None:
+            workspace.ik(waypoints)
     return time.perf_counter() - t0 if len(workspace) > n else 0.0
 
 

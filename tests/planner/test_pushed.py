@@ -14,7 +14,7 @@ from planner import load_scene, plan, scene_from_dict
 from planner.ik import solve_ik
 from planner.nlp import PlannerWorkspace
 from planner.pipeline import straight_line
-from planner.pushed import TIP_ROOM, pushed_line
+from planner.pushed import TIP_ROOM, pushed_line, waypoint_problem
 from planner.verification import verify
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
@@ -91,6 +91,7 @@ def test_a_clear_straight_line_stays_where_it_is() -> None:
 
 def test_no_pushed_line_for_a_wrap_goal() -> None:
     scene = load_scene(SCENES / "wrap-pole.yaml")
+    assert waypoint_problem(scene) is None
     assert pushed_line(scene, PlannerWorkspace(), scene.start, 5,
                        np.random.default_rng(0), deadline=math.inf) is None
 
