@@ -33,7 +33,8 @@ judge accepts. The scene's start (reach goals) gets the SQP without the obstacle
 then, unless the judge accepted its solution, the full problem directly. Each
 candidate is checked independently with :func:`planner.verification.verify` as a
 one-waypoint path (only its start-mismatch violation ignored), so a returned goal is one
-the judge accepts; the
+the judge accepts (unless the caller asks for no judge, ``judge=False``, and judges what
+it builds of the goals itself); the
 search stops at ``max_solutions`` accepted goals.
 
 Unreachable goals are reported before any solve when the goal lies farther from the base

@@ -31,11 +31,12 @@ waypoints, neighbours passed a 10 mm ball of a two-section arm on opposite sides
 still come 0.5-1.3 mm too close, and the trajectory NLP is left to solve it.
 
 The price is the path: the NLP smooths and shortens a detour, a pushed line does not. In
-the whole suite (1040 runs, dbb1fba, against the NLP of the same problems in the same run):
-air-octor 41 of its 67 solved plans pushed, median plan 0.46 instead of 0.70 s, tips
-travelling a median 1.125 (at most 1.16) times as far and OMPL's smoothness measure of the
-tip path 18 times the NLP's (cluttered-reach 11, gap-reach 31 times). ``keep_best`` (or
-``use_pushed=False``) gives the NLP's path where it is found in time.
+the whole suite on e3b4774 (1040 runs, against the NLP of the same problems in the same
+run): air-octor 41 of its 66 solved plans pushed, its plans a median 0.62 times as long in
+time, the pushed plans' tips travelling a median 1.13 (at most 1.16) times as far and
+OMPL's smoothness measure of their tip paths 18 times the NLP's (cluttered-reach 1.08 and
+11 times, gap-reach 1.11 and 30 times). ``keep_best`` (or ``use_pushed=False``) gives the
+NLP's path where it is found in time.
 
 Reach goals only: every pushed waypoint is a reach problem.
 """
