@@ -141,6 +141,11 @@ class Robot:
     def n_sections(self) -> int:
         return len(self.sections)
 
+    @property
+    def max_length(self) -> float:
+        """The arm's greatest length [m]: every section at its maximum length."""
+        return float(sum(sec.length[1] for sec in self.sections))
+
     @cached_property
     def routes(self) -> tuple[Route, ...]:
         """Every actuator's path, section by section, actuators in pattern order."""

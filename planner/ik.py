@@ -65,7 +65,7 @@ from planner.nlp import (
 )
 from planner.scene import ReachGoal, Scene, WrapGoal
 from planner.sdf import signed_distance
-from planner.verification import ViolationKind, Worlds, verify
+from planner.verification import ViolationKind, Worlds, goal_violations, verify
 from planner.wrap import winding_angle
 
 logger = logging.getLogger(__name__)
@@ -117,7 +117,7 @@ def out_of_reach(scene: Scene) -> bool:
     wrapped object's surface (wrap) is farther from the base than the longest arm."""
     robot = scene.robot
     base = robot.T_world_base[:3, 3]
-    longest = float(sum(sec.length[1] for sec in robot.sections))
+    longest = robot.max_length
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         return float(np.linalg.norm(goal.position - base)) > longest + goal.tolerance
@@ -136,16 +136,11 @@ def goal_problems(scene: Scene, q: np.ndarray, statics: Statics | None = None,
     return "; ".join(problems) or None
 
 
-def tip_problem(scene: Scene, q: np.ndarray) -> str | None:
-    """Why the tip of ``q`` ``(n_sections, 3)`` misses a reach goal's position (its tip
-    direction aside), or None when it is within the tolerance (always for a wrap goal)."""
-    goal = scene.goal
-    if not isinstance(goal, ReachGoal):
-        return None
-    err = float(np.linalg.norm(scene.robot.tip_transform(np.asarray(q, float))[:3, 3]
-                               - goal.position))
-    return None if err <= goal.tolerance else (f"goal: tip {err:.4g} m from the goal, "
-                                               f"tolerance {goal.tolerance:.4g} m")
+def goal_miss(scene: Scene, q: np.ndarray) -> str | None:
+    """Why ``q`` ``(n_sections, 3)`` misses the goal itself (:func:`verify`'s goal check
+    alone: tip position and direction, or winding and band), or None when it meets it."""
+    violations, _ = goal_violations(scene, np.asarray(q, float), 1)
+    return "; ".join(f"goal: {x.detail}" for x in violations) or None
 
 
 # ---- starts ----
@@ -422,8 +417,8 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             direction), no IPOPT after it fails: quick failures, for callers with a fallback
             of their own (:mod:`planner.pushed`).
         judge: check each candidate with :func:`verify` (:func:`goal_problems`); False:
-            accept a converged solve whose rows all hold when its tip is within the goal's
-            tolerance (:func:`tip_problem`), for callers that judge what they build of the
+            accept a converged solve whose rows all hold when it meets the goal itself
+            (:func:`goal_miss`), for callers that judge what they build of the
             goals anyway (:mod:`planner.pushed`: its whole path).
     """
     t0 = time.perf_counter()
@@ -439,6 +434,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     timed_out = False
 
     fast = "gauss_newton" in built.extra
+    ipopt = not (fast and sqp_only)  # IPOPT after (or instead of) the SQP
     worlds = worlds or Worlds.of(scene, workspace.judging)  # for every candidate
 
     def run_once(z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool,
@@ -466,7 +462,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             z, e, ok, cost = run_once(z0, e0, p, True)
             if ok and (judge is None or consider(z, cost, *judge)):
                 return z, e, True, cost, judge is not None
-            if sqp_only:  # converged or not, as the SQP says (the ladder reads it)
+            if not ipopt:  # converged or not, as the SQP says (the ladder reads it)
                 return z, e, ok, cost, False
         z, e, ok, cost = run_once(z0, e0, p, False)
         return z, e, ok, cost, judge is not None and consider(z, cost, *judge)
@@ -483,7 +479,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
             if ok:
                 x = np.concatenate([z.ravel(), e])
                 return _FreeSolve(z, e, True, cost, clearance_holds(built, p, x))
-        if fallback and not (fast and sqp_only):
+        if fallback and ipopt:
             p_off = p.copy()
             p_off[3 * n] = FREE_CLEARANCE  # the clearance follows start_z in the parameters
             z, e, ok, cost = run_once(z0, e0, p_off, False)
@@ -494,7 +490,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         q = built.scaling.to_q(z)
         t_check = time.perf_counter()
         problems = (goal_problems(scene, q, statics, worlds) if judge
-                    else tip_problem(scene, q))
+                    else goal_miss(scene, q))
         checking += time.perf_counter() - t_check
         if problems is None:
             found.append((cost, q, mu))
@@ -547,7 +543,7 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
                 accepted = consider(z, cost, f"{start.label} (margin scale 1)", 1.0)
             # sqp_only: no stage 1 solution, no stage 2 (it would repeat the full SQP from
             # this start)
-            ladder = () if kept or (fast and sqp_only and not reached) else MARGIN_LADDER
+            ladder = () if kept or not (ipopt or reached) else MARGIN_LADDER
             for mu in ladder:
                 if accepted or time.perf_counter() > deadline:
                     break

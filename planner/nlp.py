@@ -422,7 +422,7 @@ class _Context:
             self.axis_point = np.asarray(goal.axis_point, float)
             self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
-        self.total_length = float(sum(sec.length[1] for sec in robot.sections))
+        self.total_length = robot.max_length
 
     @property
     def slot_size(self) -> int:

@@ -358,10 +358,22 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     reserve = max(VERIFY_RESERVE * (time.perf_counter() - t0),
                   VERIFY_RESERVE_FRACTION * time_limit)
     best: tuple[float, np.ndarray, Verification, str, int | None, str | None] | None = None
-    if v.accepted:
+
+    def accept(path: np.ndarray, v: Verification, won: str, its: int | None = None,
+               ret: str | None = None) -> PlanResult | None:
+        """A verified candidate: the plan (first verified path wins), or, ``keep_best``,
+        kept when its tip travels least so far (None: planning goes on)."""
+        nonlocal best
         if not keep_best:
-            return done(PlanStatus.SOLVED, guess, v, won="straight")
-        best = (path_cost(scene, guess), guess, v, "straight", None, None)
+            return done(PlanStatus.SOLVED, path, v, won=won, iterations=its,
+                        solver_status=ret)
+        cost = path_cost(scene, path)
+        if best is None or cost < best[0]:
+            best = (cost, path, v, won, its, ret)
+        return None
+
+    if v.accepted and (result := accept(guess, v, "straight")) is not None:
+        return result
     if (use_pushed and not v.accepted and K > 2 and isinstance(scene.goal, ReachGoal)
             and not clock.expired()):
         # its waypoints' IK (a reach goal without a tip direction): built once, charged
@@ -376,12 +388,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         if pushed is not None:
             v_pushed = judge(pushed)
             logger.info("pushed: verify %s", v_pushed.message)
-            if v_pushed.accepted:
-                if not keep_best:
-                    return done(PlanStatus.SOLVED, pushed, v_pushed, won="pushed")
-                cost = path_cost(scene, pushed)
-                if best is None or cost < best[0]:
-                    best = (cost, pushed, v_pushed, "pushed", None, None)
+            if v_pushed.accepted and (result := accept(pushed, v_pushed, "pushed")) is not None:
+                return result
     last: tuple[np.ndarray, Verification, str, int, str, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):
@@ -436,12 +444,8 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             its, ret = int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
             logger.info("%s: %s, %d iterations, verify %s", won, ret, its, v.message)
             if v.accepted:
-                cost = path_cost(scene, path)
-                if not keep_best:
-                    return done(PlanStatus.SOLVED, path, v, won=won, iterations=its,
-                                solver_status=ret)
-                if best is None or cost < best[0]:
-                    best = (cost, path, v, won, its, ret)
+                if (result := accept(path, v, won, its, ret)) is not None:
+                    return result
                 break
             last = (path, v, won, its, ret, "")
             deficit = clearance_deficit(scene, v)

@@ -73,7 +73,7 @@ def waypoint_scene(scene: Scene, q: np.ndarray, tip: np.ndarray, clearance: floa
     """``scene`` with the start ``q`` ``(n_sections, 3)``, the clearance ``clearance`` [m]
     and, as its goal, ``tip`` ``(3,)`` [m] within :data:`TIP_ROOM` of the arm's greatest
     length: the IK problem of one pushed waypoint."""
-    room = TIP_ROOM * sum(sec.length[1] for sec in scene.robot.sections)
+    room = TIP_ROOM * scene.robot.max_length
     return dataclasses.replace(
         scene, goal=ReachGoal(tip, room), start=q,
         planner=dataclasses.replace(scene.planner, clearance=clearance))

@@ -487,7 +487,7 @@ def _read_planner(p: Reader | None, scale: float) -> PlannerOptions:
 def _warn_if_out_of_reach(scene: Scene) -> None:
     if not isinstance(scene.goal, ReachGoal):
         return
-    reach = sum(sec.length[1] for sec in scene.robot.sections)
+    reach = scene.robot.max_length
     distance = float(np.linalg.norm(scene.goal.position - scene.robot.T_world_base[:3, 3]))
     if distance > reach + scene.goal.tolerance:
         logger.warning("%s: the goal is %.3f m from the base, beyond the arm's longest "

@@ -138,7 +138,7 @@ def view_bounds(scene: Scene, points: np.ndarray) -> np.ndarray:
     :data:`VIEW_MARGIN` of the arm's longest reach of that -- so a 3 m floor does not
     shrink a 1 m arm to a few pixels, and the view is never mostly empty."""
     robot = scene.robot
-    reach = sum(sec.length[1] for sec in robot.sections)
+    reach = robot.max_length
     keep = [np.asarray(points, dtype=float).reshape(-1, 3), robot.T_world_base[None, :3, 3]]
     if isinstance(scene.goal, ReachGoal):
         keep.append(np.asarray(scene.goal.position, dtype=float)[None])

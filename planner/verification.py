@@ -414,7 +414,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-9):
         keyed.append(((-1, 0.0, 0, 0), Violation(ViolationKind.START, "the first waypoint "
                                                  "differs from the scene's start", 0)))
-    goal = _goal_violations(scene, path[-1], path.shape[0])
+    goal = goal_violations(scene, path[-1], path.shape[0])
     empty = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
     if options.first_violation and (keyed or goal[0]):
         return _finish([v for _, v in keyed], goal, empty)
@@ -630,7 +630,7 @@ def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]
 
 def _finish(violations: list[Violation], goal: tuple[list[Violation], tuple], stats: dict
             ) -> Verification:
-    """The verdict from the motion's violations, the goal's (:func:`_goal_violations`) and
+    """The verdict from the motion's violations, the goal's (:func:`goal_violations`) and
     the sampling statistics."""
     goal_violations, (tip_error, direction_error, wrap) = goal
     violations = violations + goal_violations
@@ -639,7 +639,7 @@ def _finish(violations: list[Violation], goal: tuple[list[Violation], tuple], st
                         stats["proven"], tip_error, direction_error, wrap, stats["samples"])
 
 
-def _goal_violations(scene: Scene, last: np.ndarray, K: int
+def goal_violations(scene: Scene, last: np.ndarray, K: int
                      ) -> tuple[list[Violation], tuple[float | None, float | None, float | None]]:
     """The goal's violations at the final configuration ``last`` ``(n_sections, 3)`` and
     ``(tip error [m], direction error [rad], wrap angle [rad])`` (None where n/a)."""

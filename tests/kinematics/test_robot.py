@@ -112,6 +112,14 @@ def _cm(block: dict) -> dict:
     return out
 
 
+def test_max_length_is_every_section_at_its_maximum():
+    block = example_block()
+    expected = sum(sec["length"]["max"] for sec in block["sections"])  # the file's metres
+    assert Robot.from_dict(block).max_length == pytest.approx(expected, rel=1e-15)
+    assert Robot.from_dict(_cm(example_block()), length_scale=0.01).max_length == \
+        pytest.approx(expected, rel=1e-12)
+
+
 def test_length_scale_scales_lengths_not_stiffness():
     si = example_block()
     si["base"]["position"] = [0.12, -0.03, 0.5]

@@ -13,9 +13,9 @@ from planner.ik import (
     IKStatus,
     _reach_seeds,
     _wrap_seeds,
+    goal_miss,
     out_of_reach,
     solve_ik,
-    tip_problem,
 )
 from planner.nlp import PlannerWorkspace
 from planner.scene import load_scene, scene_from_dict
@@ -312,7 +312,7 @@ def test_sqp_only_leaves_ipopt_out() -> None:
     assert accepted_goal(scene, a.solutions[0])
 
 
-def test_tip_problem_against_the_arc_tip() -> None:
+def test_goal_miss_against_the_arc_tip() -> None:
     """One arc in the x-z plane, s = 0.24 m, kappa = 5 /m: its tip is at ((1 - cos ks) / k,
     0, sin(ks) / k); a goal there is met, one 1.5 tolerances off it is not."""
     import math
@@ -321,9 +321,9 @@ def test_tip_problem_against_the_arc_tip() -> None:
     tip = [(1 - math.cos(k * s)) / k, 0.0, math.sin(k * s) / k]
     q = np.array([[s, k, 0.0]])
     scene = scene_from_dict(one_section(tip))
-    assert tip_problem(scene, q) is None
+    assert goal_miss(scene, q) is None
     off = scene_from_dict(one_section([tip[0], 1.5 * scene.goal.tolerance, tip[2]]))
-    why = tip_problem(off, q)
+    why = goal_miss(off, q)
     assert why is not None and why.startswith("goal: tip 0.0075 m from the goal")
 
 
