@@ -273,6 +273,86 @@ def box_segment_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray
     return np.sqrt(g[rows, j]), cand[rows, j]
 
 
+def segment_segment_closest(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of segment pairs ``p1 + s (q1 - p1)`` and ``p2 + t (q2 - p2)``, in
+    closed form (Ericson, *Real-Time Collision Detection*, 5.1.9; degenerate and parallel
+    segments included).
+
+    Args:
+        p1, q1, p2, q2: ``(N, 3)`` segment ends [m].
+
+    Returns:
+        ``(distance (N,), s (N,), t (N,))``: [m] and the fractions along each segment.
+    """
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    tiny = 1e-300
+    denom = a * e - b * b  # >= 0; 0 for parallel (or degenerate) segments
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where((denom > 1e-12 * a * e) & (a > tiny),
+                     np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
+        t = np.where(e > tiny, (b * s + f) / e, 0.0)
+        # t outside [0, 1] (or segment 2 a point): clamp t, then s is nearest to that point
+        again = ((t < 0.0) | (t > 1.0) | (e <= tiny)) & (a > tiny)
+        t = np.clip(t, 0.0, 1.0)
+        s = np.where(again, np.clip((b * t - c) / a, 0.0, 1.0), s)
+    gap = (p1 + s[:, None] * d1) - (p2 + t[:, None] * d2)
+    return np.linalg.norm(gap, axis=1), s, t
+
+
+def segment_triangle_distance(a: np.ndarray, b: np.ndarray, triangles: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact distance between segment-triangle pairs, in closed form.
+
+    Two disjoint convex sets, a segment and a triangle, are nearest either at an end of the
+    segment (point-triangle distance) or between the segment and an edge of the triangle
+    (segment-segment distance): at a pair of points interior to both, the segment would be
+    parallel to the triangle's plane, and then an end or an edge does as well. A segment
+    that crosses the triangle (Moller-Trumbore) is at distance 0 at the crossing.
+
+    Args:
+        a, b: ``(N, 3)`` segment ends [m]. triangles: ``(N, 3, 3)`` vertices [m], pair
+            ``i`` is segment ``i`` with triangle ``i``.
+
+    Returns:
+        ``(distance (N,), t (N,))``: [m] and the segment fraction of its nearest point.
+    """
+    tri = np.asarray(triangles, float)
+    n = tri.shape[0]
+    ends = trimesh.triangles.closest_point(np.concatenate([tri, tri]),
+                                           np.concatenate([a, b]))
+    cand_d = [np.linalg.norm(ends[:n] - a, axis=1), np.linalg.norm(ends[n:] - b, axis=1)]
+    cand_t = [np.zeros(n), np.ones(n)]
+    for k in range(3):
+        d, s, _ = segment_segment_closest(a, b, tri[:, k], tri[:, (k + 1) % 3])
+        cand_d.append(d)
+        cand_t.append(s)
+    # crossing: a + t (b - a) = v0 + u e1 + v e2 with u, v >= 0, u + v <= 1, t in [0, 1]
+    e1, e2, dirn = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], b - a
+    pvec = np.cross(dirn, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        tvec = a - tri[:, 0]
+        u = np.einsum("ij,ij->i", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1)
+        v = np.einsum("ij,ij->i", dirn, qvec) * inv
+        t = np.einsum("ij,ij->i", e2, qvec) * inv
+    cross = (np.abs(det) > 0.0) & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & \
+        (t >= 0.0) & (t <= 1.0)
+    cand_d.append(np.where(cross, 0.0, np.inf))
+    cand_t.append(np.where(cross, t, 0.0))
+    cd, ct = np.stack(cand_d), np.stack(cand_t)
+    j = cd.argmin(axis=0)
+    cols = np.arange(n)
+    return cd[j, cols], ct[j, cols]
+
+
 def segment_distance(shape: Shape, starts: np.ndarray,
                      ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Smallest signed distance from each segment to ``shape`` and where it occurs.
@@ -280,9 +360,10 @@ def segment_distance(shape: Shape, starts: np.ndarray,
     For a primitive (convex), ``t -> signed_distance(shape, a + t (b - a))`` is convex and
     golden-section search finds its minimum to ~1e-15 of the segment; a box's minimum
     outside it is found in closed form (:func:`box_segment_distance`), golden-section
-    search only for segments that enter it. For a mesh the
-    distance to each triangle is convex along the segment; the minimum over the triangles
-    is the exact unsigned distance, valid for segments that neither cross nor lie inside it.
+    search only for segments that enter it. For a mesh, the minimum over its triangles of
+    the closed-form segment-triangle distance (:func:`segment_triangle_distance`) is the
+    exact unsigned distance (0 for a segment that crosses the surface; a segment wholly
+    inside gets its distance to the surface, which the sign does not say).
 
     Args:
         starts, ends: ``(K, 3)`` world endpoints [m].
@@ -309,20 +390,18 @@ def segment_distance(shape: Shape, starts: np.ndarray,
         return d, t
     tri = shape.vertices[shape.faces]
     lo_t, hi_t = tri.min(axis=1), tri.max(axis=1)
-    dist, t_out = np.empty(a.shape[0]), np.empty(a.shape[0])
-    for k, (pa, pb) in enumerate(zip(to_local(shape, a), to_local(shape, b), strict=True)):
-        # Upper bound from three samples; keep triangles whose box is within it.
-        bound = closest_points_on_triangles(tri, np.stack([pa, 0.5 * (pa + pb), pb]))[0].min()
-        gap = np.maximum(np.maximum(lo_t - np.maximum(pa, pb), np.minimum(pa, pb) - hi_t), 0.0)
-        keep = np.flatnonzero(np.linalg.norm(gap, axis=1) <= bound)
-        sub = tri[keep]
-
-        def f(t: np.ndarray, sub: np.ndarray = sub, pa: np.ndarray = pa,
-              pb: np.ndarray = pb) -> np.ndarray:
-            p = pa + t[:, None] * (pb - pa)
-            return np.linalg.norm(trimesh.triangles.closest_point(sub, p) - p, axis=1)
-
-        t, d = golden_min(f, keep.size)
-        j = d.argmin()
-        dist[k], t_out[k] = d[j], t[j]
+    pa, pb = to_local(shape, a), to_local(shape, b)
+    n = pa.shape[0]
+    # Upper bound per segment from three of its points; keep the triangles whose box is
+    # within it (only those can hold the nearest point).
+    bound = closest_points_on_triangles(
+        tri, np.concatenate([pa, 0.5 * (pa + pb), pb]))[0].reshape(3, n).min(axis=0)
+    gap = np.maximum(np.maximum(lo_t[None] - np.maximum(pa, pb)[:, None],
+                                np.minimum(pa, pb)[:, None] - hi_t[None]), 0.0)
+    seg, face = np.nonzero(np.linalg.norm(gap, axis=2) <= bound[:, None] * (1 + 1e-9) + 1e-12)
+    d, t = segment_triangle_distance(pa[seg], pb[seg], tri[face])
+    dist, t_out = np.full(n, np.inf), np.zeros(n)
+    order = np.lexsort((d, seg))  # per segment, its nearest triangle first
+    first = order[np.r_[True, seg[order][1:] != seg[order][:-1]]]
+    dist[seg[first]], t_out[seg[first]] = d[first], t[first]
     return dist, t_out

@@ -35,7 +35,13 @@ from planner.collision import (
     refine_window,
 )
 from planner.geometry import Box, Capsule, Cylinder, Mesh, Sphere, pose_tuple
-from planner.sdf import closest_surface_points, segment_distance, signed_distance
+from planner.sdf import (
+    closest_surface_points,
+    segment_distance,
+    segment_segment_closest,
+    segment_triangle_distance,
+    signed_distance,
+)
 
 R_ARM = 0.02  # arm capsule radius [m] in the pair tests
 HALF = np.array([0.05, 0.08, 0.06])  # box half extents [m]
@@ -506,6 +512,89 @@ def test_segment_distance_to_a_box_against_dense_samples_of_the_segment():
             (np.abs(q) - size / 2).max(), 0.0)
         assert got == pytest.approx(d[i], abs=1e-9)
     assert (d > 0).any() and (d < 0).any()
+
+
+def test_segment_segment_closest_against_a_grid_of_both_fractions():
+    # Reference: the smallest distance over a 401 x 401 grid of (s, t), refined by a
+    # second grid around it; degenerate (point) and parallel pairs included.
+    rng = np.random.default_rng(31)
+    p1, q1 = rng.uniform(-0.1, 0.1, (40, 3)), rng.uniform(-0.1, 0.1, (40, 3))
+    p2, q2 = rng.uniform(-0.1, 0.1, (40, 3)), rng.uniform(-0.1, 0.1, (40, 3))
+    q1[0], q2[1], (q1[2], q2[2]) = p1[0], p2[1], (p1[2], p2[2])  # points
+    q2[3] = p2[3] + 2.0 * (q1[3] - p1[3])  # parallel
+    d, s, t = segment_segment_closest(p1, q1, p2, q2)
+    for i in range(40):
+        lo_s = lo_t = 0.0
+        width = 1.0
+        for _ in range(3):
+            g = np.linspace(0.0, 1.0, 401)
+            gs, gt = np.clip(lo_s + width * (g - 0.5) if width < 1 else g, 0, 1), \
+                np.clip(lo_t + width * (g - 0.5) if width < 1 else g, 0, 1)
+            x = p1[i] + gs[:, None, None] * (q1[i] - p1[i])
+            y = p2[i] + gt[None, :, None] * (q2[i] - p2[i])
+            dist = np.linalg.norm(x - y, axis=-1)
+            j, k = np.unravel_index(dist.argmin(), dist.shape)
+            lo_s, lo_t, width = gs[j], gt[k], 4.0 / 400 * width
+        assert d[i] == pytest.approx(dist.min(), abs=1e-9), i
+        gap = (p1[i] + s[i] * (q1[i] - p1[i])) - (p2[i] + t[i] * (q2[i] - p2[i]))
+        assert np.linalg.norm(gap) == pytest.approx(d[i], abs=1e-12)
+        assert 0.0 <= s[i] <= 1.0 and 0.0 <= t[i] <= 1.0
+
+
+def test_segment_triangle_distance_against_dense_samples_of_the_segment():
+    # Reference: trimesh's point-triangle distance at 20001 points of each segment (within
+    # |b - a| / 40000 of the true minimum), and 0 where a segment is built to cross.
+    rng = np.random.default_rng(32)
+    n = 80
+    tri = rng.uniform(-0.1, 0.1, (n, 3, 3))
+    a, b = rng.uniform(-0.15, 0.15, (n, 3)), rng.uniform(-0.15, 0.15, (n, 3))
+    w = rng.dirichlet(np.ones(3), 10)  # segments 0..9 pass through an interior point
+    inner = np.einsum("ij,ijk->ik", w, tri[:10])
+    normal = np.cross(tri[:10, 1] - tri[:10, 0], tri[:10, 2] - tri[:10, 0])
+    a[:10], b[:10] = inner + 0.3 * normal, inner - 0.7 * normal
+    b[10:13] = a[10:13]  # points
+    d, t = segment_triangle_distance(a, b, tri)
+    ts = np.linspace(0.0, 1.0, 20001)
+    for i in range(n):
+        p = a[i] + ts[:, None] * (b[i] - a[i])
+        ref = np.linalg.norm(trimesh.triangles.closest_point(np.repeat(tri[i:i + 1], ts.size, 0),
+                                                             p) - p, axis=1).min()
+        slack = np.linalg.norm(b[i] - a[i]) / 40000 + 1e-12
+        assert ref - slack <= d[i] <= ref + 1e-12, i
+    np.testing.assert_allclose(d[:10], 0.0, atol=1e-15)
+    np.testing.assert_allclose(t[:10], 0.3, atol=1e-9)  # the crossing's fraction
+    assert (d[10:] > 0.0).sum() > 40  # most random pairs are apart
+
+
+def _point_mesh_distance(mesh: trimesh.Trimesh, p: np.ndarray) -> np.ndarray:
+    tri = mesh.vertices[mesh.faces]
+    near = trimesh.triangles.closest_point(np.tile(tri, (len(p), 1, 1)),
+                                           np.repeat(p, len(tri), 0))
+    return np.linalg.norm(near - np.repeat(p, len(tri), 0), axis=1).reshape(len(p), -1).min(1)
+
+
+def test_segment_distance_to_a_mesh_against_dense_samples_of_the_segment():
+    # Reference: the exact point-mesh distance (trimesh's point-triangle distance to every
+    # face) at 501 points of each segment, and at the reported nearest point (so the
+    # distance is attained, and no sample is nearer); by, through and near the hole.
+    rng = np.random.default_rng(33)
+    T = rigid(rng)
+    torus = trimesh.creation.torus(major_radius=0.06, minor_radius=0.015,
+                                   major_sections=16, minor_sections=12)
+    mesh = Mesh.from_arrays("torus", torus.vertices, torus.faces, pose_tuple(T))
+    a = rng.uniform(-0.1, 0.1, (40, 3))
+    b = a + rng.normal(0.0, 0.05, (40, 3))
+    a[:5], b[:5] = rng.uniform(-0.01, 0.01, (5, 3)) + [0, 0, 0.05], [0, 0, -0.05]  # the hole
+    d, t = segment_distance(mesh, apply(T, a), apply(T, b))
+    ts = np.linspace(0.0, 1.0, 501)
+    for i in range(40):
+        p = a[i] + ts[:, None] * (b[i] - a[i])
+        ref = _point_mesh_distance(torus, p).min()
+        slack = np.linalg.norm(b[i] - a[i]) / 1000 + 1e-9
+        assert ref - slack <= d[i] <= ref + 1e-9, i
+        q = a[i] + t[i] * (b[i] - a[i])
+        assert _point_mesh_distance(torus, q[None])[0] == pytest.approx(d[i], abs=1e-9)
+    assert (d[:5] > 0.03).all()  # through the hole, clear of the tube
 
 
 # ---- arm capsules: sagitta and covering bound ----
