@@ -343,8 +343,9 @@ def segment_triangle_distance(a: np.ndarray, b: np.ndarray, triangles: np.ndarra
         qvec = np.cross(tvec, e1)
         v = np.einsum("ij,ij->i", dirn, qvec) * inv
         t = np.einsum("ij,ij->i", e2, qvec) * inv
-    cross = (np.abs(det) > 0.0) & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & \
-        (t >= 0.0) & (t <= 1.0)
+        # (a segment in the triangle's plane, det = 0, meets it at an end or an edge)
+        cross = (np.abs(det) > 0.0) & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & \
+            (t >= 0.0) & (t <= 1.0)
     cand_d.append(np.where(cross, 0.0, np.inf))
     cand_t.append(np.where(cross, t, 0.0))
     cd, ct = np.stack(cand_d), np.stack(cand_t)

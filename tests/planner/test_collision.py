@@ -553,7 +553,14 @@ def test_segment_triangle_distance_against_dense_samples_of_the_segment():
     normal = np.cross(tri[:10, 1] - tri[:10, 0], tri[:10, 2] - tri[:10, 0])
     a[:10], b[:10] = inner + 0.3 * normal, inner - 0.7 * normal
     b[10:13] = a[10:13]  # points
+    # segments 13..15 in the triangle's plane, through it, and 16..17 in the plane beside it
+    e1, e2 = tri[13:18, 1] - tri[13:18, 0], tri[13:18, 2] - tri[13:18, 0]
+    centre = tri[13:18].mean(axis=1)
+    a[13:18], b[13:18] = centre - e1 + 0.2 * e2, centre + e1 - 0.1 * e2
+    a[16:18], b[16:18] = tri[16:18, 0] - e1[3:] - e2[3:], tri[16:18, 0] - e1[3:] + 0.5 * e2[3:]
     d, t = segment_triangle_distance(a, b, tri)
+    np.testing.assert_allclose(d[13:16], 0.0, atol=1e-15)
+    assert (d[16:18] > 0.0).all()
     ts = np.linspace(0.0, 1.0, 20001)
     for i in range(n):
         p = a[i] + ts[:, None] * (b[i] - a[i])
