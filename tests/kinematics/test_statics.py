@@ -566,8 +566,10 @@ def test_residual_is_the_free_body_defect_for_any_efforts(mixed, load):
 
 @pytest.mark.parametrize("kind", ["square", "mixed"])
 def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
-    """:meth:`Statics.held_efforts` (closed form where ``A`` is square): every row it holds
-    balances the free body built in this file, and held / not held agrees with the LP."""
+    """:meth:`Statics.held_efforts` (closed form where ``A`` is square, block LPs of
+    ``BLOCK`` configurations where not: 40 of them, so the last block is padded): every row
+    it holds balances the free body built in this file with the least total force, and
+    held / not held agrees with each configuration's own LP."""
     if kind == "square":
         spec = {"sections": [cable_section(axial=3000.0, rest=0.22),
                              cable_section(angle=60.0, offset=0.011, axial=3000.0, rest=0.22,
@@ -586,11 +588,15 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
     assert efforts.shape == (40, statics.A.shape[1])
     held = np.isfinite(efforts).all(axis=1)
     assert held.any() and (~held).any()  # both outcomes exercised
+    force = statics.layout.force_per_unit
     for q, x, ok in zip(qs, efforts, held, strict=True):
-        assert ok == statics.min_efforts(q).feasible
+        single = statics.min_efforts(q)
+        assert ok == single.feasible
         if ok:
             defect = free_body_defects(spec, q, x, gravity, payload)
             assert np.abs(defect).max() < 1e-6
+            # the least total force, as one configuration's own LP finds it
+            assert force @ x == pytest.approx(force @ single.efforts, rel=1e-6, abs=1e-6)
     # unheld: the configurations the LP does not hold, with its messages
     unheld = statics.unheld(qs)
     assert [n for n, _ in unheld] == list(np.flatnonzero(~held))
