@@ -591,7 +591,8 @@ def test_segment_distance_to_a_mesh_against_dense_samples_of_the_segment():
     mesh = Mesh.from_arrays("torus", torus.vertices, torus.faces, pose_tuple(T))
     a = rng.uniform(-0.1, 0.1, (40, 3))
     b = a + rng.normal(0.0, 0.05, (40, 3))
-    a[:5], b[:5] = rng.uniform(-0.01, 0.01, (5, 3)) + [0, 0, 0.05], [0, 0, -0.05]  # the hole
+    a[:5] = rng.uniform(-0.01, 0.01, (5, 3)) + np.array([0.0, 0.0, 0.05])  # the hole
+    b[:5] = [0.0, 0.0, -0.05]
     d, t = segment_distance(mesh, apply(T, a), apply(T, b))
     ts = np.linspace(0.0, 1.0, 501)
     for i in range(40):
