@@ -667,13 +667,20 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     z_flat = ca.SX.sym("z", 3 * n)
     z = ca.reshape(z_flat, 3, n).T
     e = ca.SX.sym("e", ctx.nx)
-    rows, clear = _Rows(), _Rows()
-    q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
-                          goal_p=goal_p, margin_scale=extra[1], clearance_rows=clear)
-    n_free = len(rows.g)  # the rows before the clearance rows
-    rows.extend(clear)
+
+    def ik_rows(mesh_model: MeshModel | None = None) -> tuple[_Rows, _Rows, int, Any]:
+        rows, clear = _Rows(), _Rows()
+        q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
+                              goal_p=goal_p, margin_scale=extra[1], clearance_rows=clear,
+                              mesh_model=mesh_model)
+        n_free = len(rows.g)  # the rows before the clearance rows
+        rows.extend(clear)
+        if ctx.wrap:
+            _goal_rows(ctx, rows, q, pts, goal_p)
+        return rows, clear, n_free, q
+
+    rows, clear, n_free, q = ik_rows()
     if ctx.wrap:
-        _goal_rows(ctx, rows, q, pts, goal_p)
         cost = ca.sumsqr(z - start_z) + 1e-3 * ca.sumsqr(e)
         residuals = None
     else:
@@ -689,7 +696,10 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     x = ca.vertcat(z_flat, e)
     p = ca.vertcat(start_flat, clearance, slot_p, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
-    solver, stop = _nlpsol("ik", x, p, cost, g, options)
+    derivatives = None
+    if ctx.has_mesh and options.assembled_derivatives:
+        derivatives = {"hess_lag": _modelled_hessian(ctx, x, p, cost, g.numel(), ik_rows)}
+    solver, stop = _nlpsol("ik", x, p, cost, g, options, derivatives)
     # Not with a tip direction: the optimum then often sits on the direction cone, where
     # the hinge's Gauss-Newton model jumps and the SQP cycles (air-octor, reach-through-gap:
     # every solve ran out of iterations).
@@ -715,6 +725,30 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
         built.extra["clearance_slack"] = ca.Function("ik_clearance_slack", [x, p],
                                                      [ca.vertcat(g_c - lb_c, ub_c - g_c)])
     return built
+
+
+def _modelled_hessian(ctx: _Context, x: Any, p: Any, cost: Any, n_rows: int,
+                      rows_of: Callable[[MeshModel], tuple[_Rows, ...]]) -> ca.Function:
+    """IPOPT's ``hess_lag`` of a one-configuration NLP with meshes (the IK): the exact
+    Lagrangian Hessian, with the rows' mesh fields replaced by their :class:`MeshModel` s
+    about the configuration's own backbone points (same derivatives), whose field
+    gradients and Hessians come from :class:`planner.mesh_field.FieldDerivatives` in one
+    NumPy call per mesh (:func:`_mesh_data`) instead of CasADi's B-spline Hessians (~37 us
+    a point). ``rows_of(model)``: the rows, in the order of ``g``, built on ``model``;
+    ``x = (z row-major, e)``, the layout :func:`_mesh_data` reads."""
+    M, n_mesh = ctx.robot.n_sections * ctx.m, len(ctx.mesh_fns)
+    model = MeshModel(ca.SX.sym("p0", 3 * M), ca.SX.sym("grad", 3 * M * n_mesh),
+                      ca.SX.sym("hess", 9 * M * n_mesh))
+    g_model = ca.vertcat(*rows_of(model)[0].g)
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", n_rows)
+    lagrangian = lam_f * cost + ca.dot(lam_g, g_model)
+    hess = ca.Function("ik_hess_model", [x, p, lam_f, lam_g, model.p0, model.grad, model.hess],
+                       [ca.triu(ca.hessian(lagrangian, x)[0])])
+    data = _mesh_data(ctx, True)
+    xs, ps = ca.MX.sym("x", x.numel()), ca.MX.sym("p", p.numel())
+    lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_rows)
+    return ca.Function("hess_lag", [xs, ps, lf, lg], [hess(xs, ps, lf, lg, *data(xs))],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
 
 def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,

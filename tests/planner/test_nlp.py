@@ -158,6 +158,37 @@ def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
     assert ws.ik(moved).extra["ctx"].mesh_fns[0] is not ik.extra["ctx"].mesh_fns[0]
 
 
+
+def test_the_ik_hessian_with_meshes_is_casadis_own() -> None:
+    """With meshes the IK's ``hess_lag`` is built on the fields' local models
+    (:func:`planner.nlp._modelled_hessian`); it equals the Hessian CasADi derives through
+    the B-spline call nodes (``assembled_derivatives=False``), at random configurations
+    near two rocks, with random multipliers (mesh-major data: two meshes)."""
+    from planner.nlp import PlannerWorkspace, SolverOptions
+
+    doc = one_section([0.1, 0.0, 0.2], obstacles=[
+        {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
+         "position": [0.06, 0.0, 0.12], "rpy": [20, -10, 35]},
+        {"name": "rock-2", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
+         "position": [-0.05, 0.03, 0.15]}])
+    scene = scene_from_dict(doc, base_dir=MESHES)
+    fields: dict = {}
+    ws, ws_own = PlannerWorkspace(), PlannerWorkspace(SolverOptions(assembled_derivatives=False))
+    ws._fields = ws_own._fields = fields  # the same fields: only the derivatives differ
+    modelled = ws.ik(scene).solver.get_function("nlp_hess_l")
+    own = ws_own.ik(scene).solver.get_function("nlp_hess_l")
+    assert (modelled.name(), own.name()) == ("hess_lag", "nlp_hess_l")  # ours, CasADi's
+    rng = np.random.default_rng(6)
+    built = ws.ik(scene)
+    for _ in range(5):
+        x = rng.uniform(np.maximum(built.lbx, -1.0), np.minimum(built.ubx, 1.0))
+        p = rng.uniform(0.0, 1.0, modelled.size1_in(1))
+        lam_g = rng.normal(size=modelled.size1_in(3))
+        a = np.array(ca.DM(modelled(x, p, 1.3, lam_g)).full())
+        b = np.array(ca.DM(own(x, p, 1.3, lam_g)).full())
+        assert np.abs(b).max() > 0.0
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+
 @pytest.mark.parametrize("name", ["cluttered-reach", "octarm"])
 def test_initial_efforts_are_the_least_force_lps_scaled_into_range(name: str) -> None:
     """Batched (closed form where the statics matrix is square) against the LP of each
