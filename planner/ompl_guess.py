@@ -20,10 +20,14 @@ were valid (the valid set is a double cone in each section's ``(u_s, u_x, u_y)``
 Validity of a state, cheapest test first: inside the material and actuator-length limits
 (``robot.limit_violations`` empty); capsule-chain distance to every obstacle at least the
 scene's ``planner.clearance`` (a margin, not mere non-collision: the optimiser refines
-later); statically held (``Statics.min_efforts(q).feasible``) when every section has
-stiffness. The distance uses ``refine=False`` (FCL's GJK, up to ~0.35 mm optimistic for
-box and cylinder pairs) and no penetration depth: about 1 ms instead of 3 ms per clear
-state and 20 ms per overlapping one. Near a configuration found clear with room to spare
+later), except for a wrap goal's object, which is held to what
+:func:`planner.verification.verify` requires (its wrapping sections may touch it, the
+others keep the clearance less verify's slack, both less the chain's inflation: no goal
+that verify accepts is invalid here); statically held
+(``Statics.min_efforts(q).feasible``) when every section has stiffness. The distance
+uses ``refine=False`` (FCL's GJK, up to ~0.35 mm optimistic for box and cylinder pairs)
+and no penetration depth: about 1 ms instead of 3 ms per clear state and 20 ms per
+overlapping one. Near a configuration found clear with room to spare
 FCL is not asked at all (:class:`Validity`), and statics are decided in closed form where
 they can be: on octarm a state costs ~1.1 ms instead of 2.7 ms, and BIT*'s first
 solution came in 0.35 s instead of 0.65 s.
@@ -95,11 +99,12 @@ import numpy as np
 
 from kinematics import Statics
 from kinematics.robot import Robot
-from planner.arm_capsules import DEFAULT_TOLERANCE, arm_capsules
+from planner.arm_capsules import DEFAULT_TOLERANCE, ArmCapsules, arm_capsules
 from planner.collision import ArmObjects, CollisionWorld
 from planner.motion import displacement_bound
 from planner.polyline import even_along
-from planner.scene import Scene
+from planner.scene import Scene, WrapGoal
+from planner.verification import VerifyOptions
 
 logger = logging.getLogger(__name__)
 
@@ -234,32 +239,71 @@ class Validity:
     def __init__(self, scene: Scene, clearance: float | None = None):
         self.robot = scene.robot
         self.clearance = scene.planner.clearance if clearance is None else float(clearance)
-        self.world = CollisionWorld.from_shapes(scene.obstacles)
+        goal = scene.goal
+        wrapped = goal.object if isinstance(goal, WrapGoal) else None
+        self.world = CollisionWorld.from_shapes(
+            [o for o in scene.obstacles if o.name != wrapped])
+        #: a wrap goal's object, apart: its wrapping sections may touch it
+        self.wrapped = (None if wrapped is None
+                        else CollisionWorld.from_shapes([scene.obstacle(wrapped)]))
+        self.wrapping = (frozenset(k - 1 for k in goal.sections) if wrapped is not None
+                         else frozenset())
         robot = scene.robot
         self.statics = (Statics(robot, scene.gravity, scene.payload_mass)
                         if all(sec.stiffness is not None for sec in robot.sections) else None)
         self.checks = 0
         self.fcl_queries = 0
-        self._arm = ArmObjects()
+        self._arm, self._arm_wrapped = ArmObjects(), ArmObjects()
         self._clear = np.zeros((0, robot.n_sections, 3))
         self._room = np.zeros(0)
 
     def _keeps_clearance(self, q: np.ndarray) -> str | None:
-        """Why ``q`` is closer than the clearance to an obstacle, None when it is not."""
+        """Why ``q`` is closer than the clearance to an obstacle (or, wrapping sections,
+        inside the wrapped object), None when it is not."""
         if len(self._room) and np.any(
                 displacement_bound(self.robot, self._clear, q) <= self._room):
             return None
         self.fcl_queries += 1
-        c = self.world.capsule_clearance(arm_capsules(self.robot, q), refine=False,
-                                         depth=False, arm=self._arm)
-        if c.distance < self.clearance:
-            return (f"distance {c.distance:.4g} m to {c.obstacle} is below the clearance "
-                    f"{self.clearance:.4g} m")
-        room = c.distance - self.clearance - DEFAULT_TOLERANCE
+        caps = arm_capsules(self.robot, q)
+        room = math.inf
+        if len(self.world):
+            c = self.world.capsule_clearance(caps, refine=False, depth=False, arm=self._arm)
+            if c.distance < self.clearance:
+                return (f"distance {c.distance:.4g} m to {c.obstacle} is below the clearance "
+                        f"{self.clearance:.4g} m")
+            room = c.distance - self.clearance - DEFAULT_TOLERANCE
+        if self.wrapped is not None:
+            why, wrap_room = self._wrapped_clearance(caps)
+            if why is not None:
+                return why
+            room = min(room, wrap_room)
         if room > 0.0 and self.REMEMBERED > 0:
             self._clear = np.concatenate([self._clear, q[None]])[-self.REMEMBERED:]
             self._room = np.append(self._room, room)[-self.REMEMBERED:]
         return None
+
+    def _wrapped_clearance(self, caps: ArmCapsules) -> tuple[str | None, float]:
+        """The wrapped object, as :func:`planner.verification.verify` sees it: the other
+        sections keep ``clearance (1 - clearance_slack)`` of :class:`VerifyOptions`, the
+        wrapping ones may touch; the chain, up to :data:`DEFAULT_TOLERANCE` thicker than
+        the body, may come that much nearer (the IK's goals, at the junction of a wrapping
+        section with the section before it, are that near). Returns (why not, room):
+        ``room`` [m] is how far the body may move and still pass (the displacement test:
+        each distance less what it needs and the inflation)."""
+        n = self.robot.n_sections
+        required = self.clearance * (1.0 - VerifyOptions().clearance_slack)
+        room = math.inf
+        for k, lazy in enumerate(self.wrapped.section_clearances(caps, range(n),
+                                                                 arm=self._arm_wrapped)):
+            touch = k in self.wrapping
+            need = (0.0 if touch else required) - DEFAULT_TOLERANCE
+            d = lazy.lower if lazy.lower >= need else lazy.exact().distance
+            if d < need:
+                what = ("inside" if touch else "below the clearance from")
+                return (f"section {k + 1} is {what} the wrapped {lazy.exact().obstacle} "
+                        f"(distance {d:.4g} m)"), 0.0
+            room = min(room, d - need - DEFAULT_TOLERANCE)
+        return None, room
 
     def reasons(self, q: np.ndarray) -> list[str]:
         """Every reason ``q`` ``(n_sections, 3)`` is invalid, cheapest test first (stops at
@@ -269,7 +313,7 @@ class Validity:
         problems = self.robot.limit_violations(q)
         if problems:
             return problems
-        if len(self.world):
+        if len(self.world) or self.wrapped is not None:
             why = self._keeps_clearance(q)
             if why is not None:
                 return [why]

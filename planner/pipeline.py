@@ -406,19 +406,28 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                                 deadline=now + LEADER_SHARE * (clock.deadline - reserve - now))
         guesses.append(("nlp:leader", leader))
     if use_ompl:
+        from planner.ompl_guess import InvalidEndpointError  # lazy: optional stage
+
         if ompl_path is None:
-            from planner.ompl_guess import ompl_path as _ompl_path  # lazy: optional stage
+            from planner.ompl_guess import ompl_path as _ompl_path
 
             ompl_path = _ompl_path
         ompl_seeds = rng.integers(0, 2**31 - 1, OMPL_ATTEMPTS)
         for i, s in enumerate(ompl_seeds):
-            def make(s: int = int(s)) -> np.ndarray | None:
+            def make(s: int = int(s), label: str = f"nlp:ompl:{ompl_planner}:{i}"
+                     ) -> np.ndarray | None:
                 left = clock.deadline - time.perf_counter()
                 if left < OMPL_MIN_SECONDS / 4:
                     return None
                 budget = min(left, max(OMPL_MIN_SECONDS, left / 2))
-                return ompl_path(scene, q_goal, seed=s, time_limit=budget,
-                                 planner_name=ompl_planner, waypoints=K)
+                try:
+                    return ompl_path(scene, q_goal, seed=s, time_limit=budget,
+                                     planner_name=ompl_planner, waypoints=K)
+                except InvalidEndpointError as exc:
+                    # OMPL's validity test (a clearance margin on the start too) refuses
+                    # an endpoint that check_start and verify accept: no guess from it
+                    logger.warning("%s: no OMPL guess: %s", label, exc)
+                    return None
             guesses.append((f"nlp:ompl:{ompl_planner}:{i}", make))
     for label, make_guess in guesses:
         if clock.expired():

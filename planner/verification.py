@@ -319,7 +319,7 @@ class _Sample:
     """
 
     __slots__ = ("by_section", "d_lo", "i", "m_lo", "m_step", "nearest", "q", "refined",
-                 "seq", "t")
+                 "seq", "t", "touching")
 
     def __init__(self, seq: int, i: int, t: float, q: np.ndarray, parts: list[_Part],
                  n: int) -> None:
@@ -329,6 +329,8 @@ class _Sample:
             self.by_section[p.section].append(p)
         self.d_lo, self.m_lo = np.full(n, math.inf), np.full(n, math.inf)
         self.nearest = [""] * n
+        #: whether a section's smallest margin is a wrapping section's to the wrapped object
+        self.touching = np.zeros(n, bool)
         self.refined = np.zeros(n, bool)
         for k, group in enumerate(self.by_section):
             self._combine(k, [p.clearance.lower for p in group])
@@ -356,6 +358,7 @@ class _Sample:
         for part, c in zip(self.by_section[k], exact, strict=True):
             if c.distance - part.offset < margin:
                 margin, self.nearest[k] = c.distance - part.offset, c.obstacle or ""
+                self.touching[k] = not part.counts
         self.refined[k] = True
 
     def exact(self, sections: np.ndarray | None = None
@@ -366,12 +369,13 @@ class _Sample:
             self.refine(int(k))
         return self.d_lo, self.m_lo, self.nearest
 
-    def summary(self) -> tuple[float, float, str]:
-        """``(distance, margin, nearest)`` of the whole arm, refined: the smallest over
-        the sections (the nearest obstacle of the smallest margin)."""
+    def summary(self) -> tuple[float, float, str, int]:
+        """``(distance, margin, nearest, k)`` of the whole arm, refined: the smallest
+        distance and margin over the sections, ``k`` the 0-based section of the smallest
+        margin and ``nearest`` its obstacle."""
         distance, margin, nearest = self.exact()
         k = int(np.argmin(margin))
-        return float(distance.min()), float(margin[k]), nearest[k]
+        return float(distance.min()), float(margin[k]), nearest[k], k
 
 
 def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None, *,
@@ -447,10 +451,14 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
                     judge.parts(arm_capsules(robot, q, options.capsule_tolerance)), n)
         samples.append(s)
         if s.d_lo.min() < 0.0 or s.m_lo.min() < 0.0:  # a violation is possible: decide
-            distance, margin, nearest = s.summary()
+            distance, margin, nearest, k = s.summary()
             if distance < 0.0:
                 found((i, t, 2, s.seq), Violation(
                     ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t))
+            elif margin < 0.0 and s.touching[k]:  # it may touch the wrapped object only
+                found((i, t, 2, s.seq), Violation(
+                    ViolationKind.COLLISION, f"wrapping section {k + 1} enters {nearest} by "
+                    f"{-margin:.4g} m", i, t))
             elif margin < 0.0:
                 found((i, t, 2, s.seq), Violation(
                     ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "

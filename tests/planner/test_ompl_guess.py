@@ -8,6 +8,7 @@ goal bent to +y, and a ball placed where the straight configuration-space line p
 from __future__ import annotations
 
 import itertools
+import math
 import time
 
 import numpy as np
@@ -136,3 +137,45 @@ def test_remembered_clear_configurations_keep_the_verdicts() -> None:
     assert verdicts == [asking.reasons(q) for q in states]
     assert any(verdicts) and not all(verdicts)  # both outcomes
     assert remembering.fcl_queries < asking.fcl_queries / 2
+
+
+def _wrap_pole(pole_radius: float, sections: list[int]) -> Scene:
+    import yaml
+
+    with open("scenes/wrap-pole.yaml") as f:
+        spec = yaml.safe_load(f)
+    pole = next(o for o in spec["obstacles"] if o["name"] == "pole")
+    pole["radius"] = pole_radius
+    spec["goal"]["sections"] = sections
+    return scene_from_dict(spec)
+
+
+def test_a_wrap_goal_may_touch_its_object_as_verify_allows() -> None:
+    """A goal of the example wrap that verify accepts (the IK's: its wrapping sections
+    0-4 mm off the pole by :func:`wrap_measures`) is valid for OMPL too, as far as the pole
+    goes; with a pole 6 mm thicker, all sections wrapping, they enter it (invalid); with only
+    section 3 wrapping, section 2 (now bound to the clearance) is too near."""
+    from planner.ik import goal_problems, solve_ik
+    from planner.nlp import PlannerWorkspace
+    from planner.ompl_guess import Validity
+    from planner.sdf import signed_distance
+    from planner.verification import wrap_measures
+
+    sc = _wrap_pole(0.05, [2, 3])
+    ik = solve_ik(sc, PlannerWorkspace(), np.random.default_rng(0))
+    assert ik.found
+    q = ik.solutions[0]
+    assert goal_problems(sc, q) is None  # verify's verdict
+    angle, gap = wrap_measures(sc, q)
+    assert 0.0 < gap <= 0.004 and abs(angle) >= math.radians(300)
+    assert not [r for r in Validity(sc).reasons(q) if "pole" in r]
+    # every section wrapping a pole 6 mm thicker: they enter it by more than the chain's
+    # inflation (1 mm), which is all a wrapping section's chain may overlap
+    thick = _wrap_pole(0.056, [1, 2, 3])
+    pts, _ = thick.robot.backbone(q, 50)  # independent: the backbone's own distance
+    body = signed_distance(thick.obstacle("pole"), pts[0]) - thick.robot.sections[0].diameter / 2
+    assert body.min() < -0.002
+    assert any("section 1 is inside the wrapped pole" in r for r in Validity(thick).reasons(q))
+    one = _wrap_pole(0.05, [3])
+    assert any("section 2 is below the clearance from the wrapped pole" in r
+               for r in Validity(one).reasons(q))

@@ -93,3 +93,25 @@ def test_only_the_ompl_guess_leads_to_success() -> None:
     assert verify(scene, result.path).accepted
     # ... and it goes the long way round: some waypoint bends towards the third quadrant
     assert np.any((result.path[:, 0, 1] < 0) & (result.path[:, 0, 2] < 0))
+
+
+def test_an_endpoint_that_ompl_refuses_costs_its_guesses_not_the_plan(caplog) -> None:
+    """OMPL's validity is stricter than the plan's own start check (a clearance margin):
+    when ``ompl_path`` refuses an endpoint, the plan goes on without those guesses, says so
+    in the log, and reports the outcome of the others (here the straight line's failure)."""
+    from planner.ompl_guess import InvalidEndpointError
+
+    scene = _fin_scene()
+    calls = []
+
+    def refusing(scene_, q_goal, **kwargs):
+        calls.append(kwargs["seed"])
+        raise InvalidEndpointError("start", ["distance 0.01 m to fin is below the clearance"])
+
+    with caplog.at_level("WARNING", logger="planner.pipeline"):
+        result = plan(scene, ompl_path=refusing, use_leader=False, use_pushed=False)
+    assert calls  # every OMPL guess was asked for, and none raised out of plan
+    assert not result.success and result.status is PlanStatus.SOLVER_FAILED
+    assert result.seed is not None and result.seed.startswith("nlp:straight")
+    assert sum("no OMPL guess: invalid start configuration" in r.getMessage()
+               for r in caplog.records) == len(calls)

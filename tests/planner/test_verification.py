@@ -316,6 +316,42 @@ def test_wrap_measures_of_the_example_wrap():
     assert 0.0 < gap <= 0.004
 
 
+
+def test_a_wrapping_section_inside_its_object_is_a_collision_of_that_section():
+    """The example wrap's IK goal, around a pole 4 mm thicker and with every section
+    wrapping: they enter the pole, which they may only touch. verify names the deepest
+    section and its depth (within twice the capsules' tolerance of the backbone's, computed
+    here from the closed-form signed distance of the cylinder), where it said only the
+    other sections' distance before (none here, so "inf m from pole")."""
+    import yaml
+
+    from planner.ik import solve_ik
+    from planner.nlp import PlannerWorkspace
+    from planner.sdf import signed_distance
+
+    sc = load_scene("scenes/wrap-pole.yaml")
+    q = solve_ik(sc, PlannerWorkspace(), np.random.default_rng(0)).solutions[0]
+    with open("scenes/wrap-pole.yaml") as f:
+        spec = yaml.safe_load(f)
+    next(o for o in spec["obstacles"] if o["name"] == "pole")["radius"] = 0.054
+    spec["goal"]["sections"] = [1, 2, 3]
+    thick = scene_from_dict(spec)
+    pts, _ = thick.robot.backbone(q, 400)
+    depth = {k: -(signed_distance(thick.obstacle("pole"), pts[k]).min()
+                  - thick.robot.sections[k].diameter / 2) for k in (0, 1, 2)}
+    deepest = max(depth, key=depth.get)
+    assert depth[deepest] > 3e-4
+    v = verify(thick, np.stack([np.asarray(thick.start, float), q]))
+    hits = [x for x in v.violations if x.kind is ViolationKind.COLLISION and x.waypoint == 1
+            and x.t == 0.0]
+    assert len(hits) == 1, v.message
+    assert hits[0].detail.startswith(f"wrapping section {deepest + 1} enters pole by ")
+    reported = float(hits[0].detail.split(" by ")[1].split(" m")[0])
+    # the capsules contain the body (never less deep) and come within twice their radius
+    # tolerance of it (a chord inside the arc by the sagitta, its radius grown by as much)
+    tol = 2 * VerifyOptions().capsule_tolerance
+    assert depth[deepest] - 1e-5 <= reported <= depth[deepest] + tol + 1e-5
+
 # ---- the fast paths agree with the straightforward per-sample checks ----
 
 def _random_configs_of(robot: Robot, rng: np.random.Generator, n: int) -> np.ndarray:
