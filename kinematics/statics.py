@@ -218,6 +218,9 @@ class StaticsResult:
 
 #: Configurations per LP in :meth:`Statics.batch` when the efforts are not unique.
 BLOCK = 32
+#: Fewer configurations than this (a last, partial block) get an LP each: the padded block
+#: LP costs ~2 ms whatever its use, one configuration's LP ~0.65 ms (air-octor).
+BLOCK_MIN = 4
 
 
 class Statics:
@@ -337,8 +340,8 @@ class Statics:
         :data:`BLOCK` configurations at a time decides (block diagonal, its cost the sum
         of theirs: feasible iff each is, and then each block is that configuration's least
         force; where efforts tie, possibly another of the tied ones); a block that is not
-        feasible is decided configuration by configuration. air-octor's 115 samples of a
-        path: 75 -> 9 ms.
+        feasible is decided configuration by configuration, and so are fewer than
+        :data:`BLOCK_MIN`. air-octor's 115 samples of a path: 75 -> 9 ms.
         """
         qs = np.asarray(qs, dtype=float)
         verdicts = self._closed_form(qs)
@@ -351,7 +354,8 @@ class Statics:
 
     def _block_batch(self, qs: np.ndarray) -> list[StaticsResult]:
         """:meth:`batch` for a non-square ``A``: block LPs of :data:`BLOCK` configurations
-        (the last block padded with copies of its last one), then :meth:`min_efforts` for
+        (the last block padded with copies of its last one; one of fewer than
+        :data:`BLOCK_MIN` configurations goes one by one), then :meth:`min_efforts` for
         every configuration of a block that the joint LP does not hold."""
         for q in qs:
             self.robot.check_config(q)
@@ -373,6 +377,9 @@ class Statics:
         for k in range(0, N, BLOCK):
             bk_ = b[:, k:k + BLOCK]
             n_real = bk_.shape[1]
+            if n_real < BLOCK_MIN:
+                out += [self.min_efforts(q) for q in qs[k:k + n_real]]
+                continue
             rhs = np.concatenate([bk_, np.repeat(bk_[:, -1:], BLOCK - n_real, axis=1)],
                                  axis=1).T.ravel()
             sol = lp(g=cost, a=big, lba=rhs, uba=rhs, lbx=lbx, ubx=ubx)

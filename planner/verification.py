@@ -51,9 +51,11 @@ exactly at every sample, only cheaper):
 - Statics: when the statics matrix ``A`` is square and well conditioned the efforts are
   unique, ``x = A^-1 b(q)`` (``b`` evaluated for all samples at once), and a sample is held
   iff ``x`` is in range: decided in closed form outside a guard band around the bounds
-  (covering the LP's tolerances), by :meth:`kinematics.Statics.min_efforts` inside it and
-  whenever ``A`` is not square. Infeasible samples report the violations of that ``x``,
-  which is the LP's closest solution.
+  (covering the LP's tolerances), by :meth:`kinematics.Statics.min_efforts` inside it.
+  Infeasible samples report the violations of that ``x``, which is the LP's closest
+  solution. When ``A`` is not square (redundant actuators: four cables, cables and a
+  chamber), one LP decides 32 samples at once (:meth:`kinematics.Statics.batch`), and
+  only the samples of a block it does not hold get an LP each.
 """
 
 from __future__ import annotations

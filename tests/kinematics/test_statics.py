@@ -597,6 +597,11 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
             assert np.abs(defect).max() < 1e-6
             # the least total force, as one configuration's own LP finds it
             assert force @ x == pytest.approx(force @ single.efforts, rel=1e-6, abs=1e-6)
+    # 34: a full block and two configurations on their own (fewer than BLOCK_MIN)
+    part = statics.held_efforts(qs[:34])
+    np.testing.assert_array_equal(np.isfinite(part).all(axis=1), held[:34])
+    np.testing.assert_allclose(part[held[:34]] @ force, efforts[held][:int(held[:34].sum())]
+                               @ force, rtol=1e-6, atol=1e-6)
     # unheld: the configurations the LP does not hold, with its messages
     unheld = statics.unheld(qs)
     assert [n for n, _ in unheld] == list(np.flatnonzero(~held))
