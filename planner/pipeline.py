@@ -189,7 +189,8 @@ def _result(scene: Scene, workspace: PlannerWorkspace, status: PlanStatus, path:
         min_tension = math.nan
     v = verification
     return PlanResult(status, path, tips, lengths, efforts_a, tuple(names),
-                      min_clearance=v.min_clearance if v else math.nan,
+                      # a check stopped at its first violation measured part of the path
+                      min_clearance=v.min_clearance if v and v.complete else math.nan,
                       min_tension=min_tension, wrap_angle=v.wrap_angle if v else None,
                       tip_error=v.tip_error if v else None, seed=seed, timings=timings,
                       iterations=iterations, solver_status=solver_status, verification=v,

@@ -62,7 +62,9 @@ class PlanResult:
         efforts: ``(K, n_efforts)`` holding efforts per waypoint (tensions [N], chamber
             pressures [Pa]; NaN where statics were not modelled or infeasible).
         effort_names: names of the effort columns.
-        min_clearance: smallest obstacle distance found by verification [m].
+        min_clearance: smallest obstacle distance found by verification [m]; NaN when
+            there is no path or its check stopped at the first violation (the planner
+            judges so: the distance would be that of the part checked before).
         min_tension: smallest cable tension over the path [N] (NaN without cables).
         wrap_angle: achieved winding angle [rad] for a wrap goal, else None.
         tip_error: final tip distance from a reach goal [m], else None.
@@ -121,7 +123,9 @@ class PlanResult:
                 "violations": [{"kind": v.kind.name.lower(), "waypoint": v.waypoint,
                                 "t": v.t, "detail": v.detail}
                                for v in self.verification.violations],
-                "proven_clearance": self.verification.proven_clearance,
+                "complete": self.verification.complete,
+                "proven_clearance": (self.verification.proven_clearance
+                                     if self.verification.complete else None),
                 "samples": self.verification.samples,
             },
         }

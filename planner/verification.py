@@ -158,7 +158,10 @@ class Verification:
     (the wrapped object excluded for its wrapping sections); ``proven_clearance``: the
     smallest lower bound of that distance proven along the motion between samples [m];
     ``tip_error``: distance of the final tip from a reach goal [m]; ``wrap_angle``: achieved
-    winding angle [rad] of a wrap goal; ``samples``: configurations checked for collision.
+    winding angle [rad] of a wrap goal; ``samples``: configurations checked for collision;
+    ``complete``: whether those statistics cover the whole path (False when the check
+    stopped at its first violation, :attr:`VerifyOptions.first_violation`, or at its
+    deadline: then they cover only what was checked before, and say little of the path).
     """
 
     accepted: bool
@@ -169,6 +172,7 @@ class Verification:
     direction_error: float | None = None
     wrap_angle: float | None = None
     samples: int = 0
+    complete: bool = True
 
     @property
     def message(self) -> str:
@@ -413,7 +417,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
             not np.all(np.isfinite(path)):
         v = Violation(ViolationKind.SHAPE, f"expected a finite array (K, {n}, 3), got shape "
                       f"{path.shape}")
-        return Verification(False, (v,))
+        return Verification(False, (v,), complete=False)
     # Violations keyed by (waypoint, t, kind order, event): limits, statics, then collision
     # at the same point, each in the order found.
     keyed: list[tuple[tuple[int, float, int, int], Violation]] = []
@@ -423,7 +427,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     goal = goal_violations(scene, path[-1], path.shape[0])
     empty = {"samples": 0, "min_distance": math.inf, "proven": math.inf}
     if options.first_violation and (keyed or goal[0]):
-        return _finish([v for _, v in keyed], goal, empty)
+        return _finish([v for _, v in keyed], goal, empty, complete=False)
     judge = _Judge(scene, options, statics, worlds)
     spacing = options.sample_spacing or (scene.planner.clearance or 5e-3)
     travel = _Travel(section_displacement_bounds(robot, path[:-1], path[1:]))
@@ -431,7 +435,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     keyed += _limits_and_statics(judge, path, grid, options.limit_tolerance)
     if options.first_violation and keyed:
         keyed.sort(key=lambda kv: kv[0])
-        return _finish([v for _, v in keyed], goal, empty)
+        return _finish([v for _, v in keyed], goal, empty, complete=False)
     events = itertools.count()
     samples: list[_Sample] = []
     leaves: list[tuple[_Sample, _Sample, np.ndarray]] = []
@@ -499,6 +503,7 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
         prove(mid, ub, at_mid, at_b, depth - 1)
 
     total = travel.total
+    stopped = False
     try:
         u, prev = 0.0, sample(0, 0.0)
         while u < total:
@@ -510,11 +515,11 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
             prove(u, v, prev, end, options.max_bisections)
             u, prev = v, end
     except _Stop:
-        pass
+        stopped = True
     keyed.sort(key=lambda kv: kv[0])
     stats = {"samples": len(samples), "min_distance": _min_distance(samples),
              "proven": min([_min_proven(leaves), *failed])}
-    return _finish([v for _, v in keyed], goal, stats)
+    return _finish([v for _, v in keyed], goal, stats, complete=not stopped)
 
 
 def _grid(path: np.ndarray, bounds: np.ndarray, spacing: float) -> list[tuple[int, float]]:
@@ -638,15 +643,16 @@ def _statics_failures(statics: Statics, qs: np.ndarray) -> list[tuple[int, str]]
     return [(n, "; ".join(res.violations)) for n, res in statics.unheld(qs)]
 
 
-def _finish(violations: list[Violation], goal: tuple[list[Violation], tuple], stats: dict
-            ) -> Verification:
+def _finish(violations: list[Violation], goal: tuple[list[Violation], tuple], stats: dict,
+            *, complete: bool) -> Verification:
     """The verdict from the motion's violations, the goal's (:func:`goal_violations`) and
-    the sampling statistics."""
+    the sampling statistics (``complete``: see :class:`Verification`)."""
     goal_violations, (tip_error, direction_error, wrap) = goal
     violations = violations + goal_violations
     violations.sort(key=lambda v: (v.waypoint is not None, v.waypoint or 0, v.t))
     return Verification(not violations, tuple(violations), stats["min_distance"],
-                        stats["proven"], tip_error, direction_error, wrap, stats["samples"])
+                        stats["proven"], tip_error, direction_error, wrap, stats["samples"],
+                        complete)
 
 
 def goal_violations(scene: Scene, last: np.ndarray, K: int
@@ -660,27 +666,39 @@ def goal_violations(scene: Scene, last: np.ndarray, K: int
         T = robot.tip_transform(last)
         tip_error = float(np.linalg.norm(T[:3, 3] - goal.position))
         if tip_error > goal.tolerance:
-            violations.append(Violation(ViolationKind.GOAL, f"tip {tip_error:.4g} m from the "
-                                        f"goal, tolerance {goal.tolerance:.4g} m", K - 1))
+            got, limit = _apart(tip_error, goal.tolerance)
+            violations.append(Violation(ViolationKind.GOAL, f"tip {got} m from the goal, "
+                                        f"tolerance {limit} m", K - 1))
         if goal.direction is not None:
             cos = float(np.clip(T[:3, 2] @ goal.direction, -1.0, 1.0))
             direction_error = math.acos(cos)
             if direction_error > goal.direction_tolerance:
+                got, limit = _apart(math.degrees(direction_error),
+                                    math.degrees(goal.direction_tolerance))
                 violations.append(Violation(
-                    ViolationKind.GOAL, f"tip direction {math.degrees(direction_error):.3g} "
-                    f"deg off, tolerance {math.degrees(goal.direction_tolerance):.3g} deg",
+                    ViolationKind.GOAL, f"tip direction {got} deg off, tolerance {limit} deg",
                     K - 1))
     else:
         wrap, band = wrap_measures(scene, last)
         if abs(wrap) < goal.angle:
-            violations.append(Violation(ViolationKind.GOAL, f"winds {math.degrees(abs(wrap)):.4g}"
-                                        f" deg, at least {math.degrees(goal.angle):.4g} deg "
-                                        "required", K - 1))
+            got, limit = _apart(math.degrees(abs(wrap)), math.degrees(goal.angle))
+            violations.append(Violation(ViolationKind.GOAL, f"winds {got} deg, at least "
+                                        f"{limit} deg required", K - 1))
         if band > goal.gap + 1e-9:
-            violations.append(Violation(ViolationKind.GOAL, f"a wrapping section is "
-                                        f"{band:.4g} m from {goal.object}, gap {goal.gap:.4g} m",
-                                        K - 1))
+            got, limit = _apart(band, goal.gap)
+            violations.append(Violation(ViolationKind.GOAL, f"a wrapping section is {got} m "
+                                        f"from {goal.object}, gap {limit} m", K - 1))
     return violations, (tip_error, direction_error, wrap)
+
+
+def _apart(value: float, limit: float) -> tuple[str, str]:
+    """``value`` and the ``limit`` it breaks, to 4 significant digits or as many more as
+    tell them apart (a 20.004 deg error against a 20 deg tolerance reads "20.004")."""
+    for digits in range(4, 12):
+        a, b = f"{value:.{digits}g}", f"{limit:.{digits}g}"
+        if a != b:
+            return a, b
+    return a, b
 
 
 def wrap_measures(scene: Scene, q: np.ndarray, points_per_section: int = 64

@@ -86,6 +86,9 @@ def test_only_the_ompl_guess_leads_to_success() -> None:
     assert straight.status is PlanStatus.SOLVER_FAILED
     assert straight.seed is not None and straight.seed.startswith("nlp:straight")
     assert not verify(scene, straight.path).accepted
+    # the judge stopped at its first violation: no clearance is reported for that path
+    assert math.isnan(straight.min_clearance)
+    assert straight.to_dict()["verification"]["complete"] is False
     # with OMPL: the first RRTConnect guess, refined by the NLP, is accepted
     result = plan(scene, workspace=ws, use_leader=False, use_pushed=False)
     assert result.success, result.message

@@ -269,8 +269,10 @@ def test_stopping_at_the_first_violation_keeps_the_verdict():
         assert quick.accepted == full.accepted
         assert quick.samples <= full.samples
         assert {str(v) for v in quick.violations} <= {str(v) for v in full.violations}
+        assert full.complete  # a full check covers the path, accepted or not
         if not full.accepted:
             assert quick.violations
+            assert not quick.complete  # its statistics are of the part checked
         else:
             assert quick == full
     # the colliding motion: stopped on the approach to the box, before the full count
@@ -280,6 +282,21 @@ def test_stopping_at_the_first_violation_keeps_the_verdict():
     assert quick.violations[0].kind in {ViolationKind.CLEARANCE, ViolationKind.COLLISION}
     assert quick.samples < verify(sc, path).samples
 
+
+
+def test_a_goal_missed_by_a_hair_says_by_how_much():
+    """A tip direction 20.004 deg off a 20 deg tolerance: the message tells them apart
+    (one section bent by kappa s = 20.004 deg turns its tangent by that much, closed form).
+    """
+    theta = math.radians(20.004)
+    q = np.array([[0.2, theta / 0.2, 0.0]])
+    sc = scene([], start=q, goal_q=q, goal={
+        "kind": "reach", "position": tip(q).tolist(), "tolerance": 1e-3,
+        "direction": [0, 0, 1], "direction_tolerance": 20})
+    v = verify(sc, np.stack([q, q]))
+    assert [x.detail for x in v.violations] == [
+        "tip direction 20.004 deg off, tolerance 20 deg"]
+    assert v.direction_error == pytest.approx(theta, abs=1e-12)
 
 def test_a_prebuilt_statics_gives_the_same_verdict_and_must_match():
     from kinematics import Statics
