@@ -415,8 +415,9 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
             ompl_path = _ompl_path
         ompl_seeds = rng.integers(0, 2**31 - 1, OMPL_ATTEMPTS)
         for i, s in enumerate(ompl_seeds):
-            def make(s: int = int(s), label: str = f"nlp:ompl:{ompl_planner}:{i}"
-                     ) -> np.ndarray | None:
+            label = f"nlp:ompl:{ompl_planner}:{i}"
+
+            def make(s: int = int(s), label: str = label) -> np.ndarray | None:
                 left = clock.deadline - time.perf_counter()
                 if left < OMPL_MIN_SECONDS / 4:
                     return None
@@ -429,7 +430,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                     # an endpoint that check_start and verify accept: no guess from it
                     logger.warning("%s: no OMPL guess: %s", label, exc)
                     return None
-            guesses.append((f"nlp:ompl:{ompl_planner}:{i}", make))
+            guesses.append((label, make))
     for label, make_guess in guesses:
         if clock.expired():
             break

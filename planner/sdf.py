@@ -393,16 +393,21 @@ def segment_distance(shape: Shape, starts: np.ndarray,
     lo_t, hi_t = tri.min(axis=1), tri.max(axis=1)
     pa, pb = to_local(shape, a), to_local(shape, b)
     n = pa.shape[0]
-    # Upper bound per segment from three of its points; keep the triangles whose box is
-    # within it (only those can hold the nearest point).
-    bound = closest_points_on_triangles(
-        tri, np.concatenate([pa, 0.5 * (pa + pb), pb]))[0].reshape(3, n).min(axis=0)
-    gap = np.maximum(np.maximum(lo_t[None] - np.maximum(pa, pb)[:, None],
-                                np.minimum(pa, pb)[:, None] - hi_t[None]), 0.0)
-    seg, face = np.nonzero(np.linalg.norm(gap, axis=2) <= bound[:, None] * (1 + 1e-9) + 1e-12)
-    d, t = segment_triangle_distance(pa[seg], pb[seg], tri[face])
     dist, t_out = np.full(n, np.inf), np.zeros(n)
-    order = np.lexsort((d, seg))  # per segment, its nearest triangle first
-    first = order[np.r_[True, seg[order][1:] != seg[order][:-1]]]
-    dist[seg[first]], t_out[seg[first]] = d[first], t[first]
+    step = max(1, _CHUNK_PAIRS // max(tri.shape[0], 1))  # segments per chunk (memory)
+    for i in range(0, n, step):
+        ca_, cb = pa[i:i + step], pb[i:i + step]
+        m = ca_.shape[0]
+        # Upper bound per segment from three of its points; keep the triangles whose box
+        # is within it (only those can hold the nearest point).
+        bound = closest_points_on_triangles(
+            tri, np.concatenate([ca_, 0.5 * (ca_ + cb), cb]))[0].reshape(3, m).min(axis=0)
+        gap = np.maximum(np.maximum(lo_t[None] - np.maximum(ca_, cb)[:, None],
+                                    np.minimum(ca_, cb)[:, None] - hi_t[None]), 0.0)
+        seg, face = np.nonzero(np.linalg.norm(gap, axis=2)
+                               <= bound[:, None] * (1 + 1e-9) + 1e-12)
+        d, t = segment_triangle_distance(ca_[seg], cb[seg], tri[face])
+        order = np.lexsort((d, seg))  # per segment, its nearest triangle first
+        first = order[np.r_[True, seg[order][1:] != seg[order][:-1]]]
+        dist[i + seg[first]], t_out[i + seg[first]] = d[first], t[first]
     return dist, t_out

@@ -580,7 +580,7 @@ def _point_mesh_distance(mesh: trimesh.Trimesh, p: np.ndarray) -> np.ndarray:
     return np.linalg.norm(near - np.repeat(p, len(tri), 0), axis=1).reshape(len(p), -1).min(1)
 
 
-def test_segment_distance_to_a_mesh_against_dense_samples_of_the_segment():
+def test_segment_distance_to_a_mesh_against_dense_samples_of_the_segment(monkeypatch):
     # Reference: the exact point-mesh distance (trimesh's point-triangle distance to every
     # face) at 501 points of each segment, and at the reported nearest point (so the
     # distance is attained, and no sample is nearer); by, through and near the hole.
@@ -603,6 +603,13 @@ def test_segment_distance_to_a_mesh_against_dense_samples_of_the_segment():
         q = a[i] + t[i] * (b[i] - a[i])
         assert _point_mesh_distance(torus, q[None])[0] == pytest.approx(d[i], abs=1e-9)
     assert (d[:5] > 0.03).all()  # through the hole, clear of the tube
+    # in chunks of one segment (what bounds the memory of a large mesh): the same answers
+    import planner.sdf
+
+    monkeypatch.setattr(planner.sdf, "_CHUNK_PAIRS", 1)
+    d1, t1 = segment_distance(mesh, apply(T, a), apply(T, b))
+    np.testing.assert_array_equal(d1, d)
+    np.testing.assert_array_equal(t1, t)
 
 
 # ---- arm capsules: sagitta and covering bound ----
