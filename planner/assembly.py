@@ -56,7 +56,7 @@ class Scatter:
         """Register the structural nonzeros of ``values`` (column-major); returns their
         offset."""
         offset = self._size
-        self._values.append(values.nz[:] if values.nnz() else ca.MX(0, 1))
+        self._values.append(ca.vec(values.nz[:]) if values.nnz() else ca.MX(0, 1))
         self._size += values.nnz()
         return offset
 
@@ -127,7 +127,8 @@ class TrajectoryLayout:
     Variables: ``z_1 .. z_{K-1}`` (``3n`` each, row-major ``(n, 3)``), then the efforts
     at waypoints ``1 .. K-1`` and at the ``K-1`` midpoints (``nx`` each). Rows: the inner
     configurations' rows (waypoints ``1 .. K-2``, then midpoints ``0 .. K-2``; ``inner``
-    each), the final waypoint's (``last``), then the ``K-1`` step rows.
+    each), the final waypoint's (``last``), then the ``K-1`` step rows and the ``K-1`` tip
+    step rows.
     """
 
     K: int
@@ -142,7 +143,7 @@ class TrajectoryLayout:
 
     @property
     def n_rows(self) -> int:
-        return self.n_inner_configs * self.inner + self.last + self.K - 1
+        return self.n_inner_configs * self.inner + self.last + 2 * (self.K - 1)
 
     @property
     def n_inner_configs(self) -> int:
@@ -197,7 +198,8 @@ class TrajectoryParts:
     ``blocks``: the derivative blocks of the rows ``(v, slots, *params, *data) -> rows`` of
     an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
     ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
-    included); ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
+    included); ``tip_travel``: ``(z_i, z_{i+1}) (6n,) -> |dtip|^2``, the tip step rows'
+    function; ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
     terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
     ``e_way``, ``e_mid``: the effort variables; ``slots``: the input of the rows that
     follows ``v`` and differs between configurations (parameters, a column per inner
@@ -211,6 +213,7 @@ class TrajectoryParts:
     layout: TrajectoryLayout
     blocks: DerivativeBlocks
     segment: ca.Function
+    tip_travel: ca.Function
     constant: np.ndarray
     flat: list[Any]
     e_way: list[Any]
@@ -269,7 +272,22 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
         row, local = np.full(m, row0 + L.last + i), off + i * m + np.arange(m)
         acc.add_entries(local, row, L.z(i + 1), 1.0)
         acc.add_entries(local, row, L.z(i), -1.0)
+    # tip step rows: one (1, 6n) block per segment, over (z_i, z_{i+1})
+    jac_tip = block_jacobian(parts.tip_travel)
+    tip0 = row0 + L.last + K - 1
+
+    def place_tip(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
+        acc.add_entries(local, tip0 + i + r, np.r_[L.z(i), L.z(i + 1)][col])
+
+    acc.add_blocks(jac_tip.map(K - 1)(_segment_args(parts)), jac_tip.sparsity_out(0), K - 1,
+                   place_tip)
     return acc.matrix()
+
+
+def _segment_args(parts: TrajectoryParts) -> Any:
+    """``(6n, K - 1)``: ``(z_i, z_{i+1})`` of every segment, a column each."""
+    flat = parts.flat
+    return ca.horzcat(*[ca.vertcat(flat[i], flat[i + 1]) for i in range(parts.layout.K - 1)])
 
 
 def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
@@ -322,9 +340,9 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
         acc.add_entries(loc, za, za, 1.0)
         acc.add_entries(loc, zb, zb, 1.0)
         acc.add_entries(loc, za, zb, -1.0)
-    # cost: segment blocks and the constant quadratic
-    hess_seg = block_hessian(parts.segment)
-    Zab = ca.horzcat(*[ca.vertcat(parts.flat[i], parts.flat[i + 1]) for i in range(K - 1)])
+    # cost: segment blocks and the constant quadratic; tip step rows: segment blocks too
+    hess_seg, hess_tip = block_hessian(parts.segment), block_hessian(parts.tip_travel)
+    Zab = _segment_args(parts)
 
     def place_segment(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
         glob = np.r_[L.z(i), L.z(i + 1)]
@@ -333,5 +351,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
 
     acc.add_blocks(hess_seg.map(K - 1)(Zab, lam_f), hess_seg.sparsity_out(0), K - 1,
                    place_segment)
+    tip0 = first + K - 1
+    acc.add_blocks(hess_tip.map(K - 1)(Zab, ca.reshape(lam_g[tip0:tip0 + K - 1], 1, K - 1)),
+                   hess_tip.sparsity_out(0), K - 1, place_segment)
     acc.add_constant(parts.constant, lam_f)
     return acc.matrix()

@@ -631,7 +631,8 @@ def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any,
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    extra = sym.sym("extra", 2)  # step bound (trajectory only), margin scale
+    # step bound and tip step bound (trajectory only), margin scale (last)
+    extra = sym.sym("extra", 3)
     return start_flat, start_z, slot_p, clearance, obstacle_p, goal_p, extra
 
 
@@ -671,7 +672,7 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     def ik_rows(mesh_model: MeshModel | None = None) -> tuple[_Rows, _Rows, int, Any]:
         rows, clear = _Rows(), _Rows()
         q, pts = _config_rows(ctx, rows, z, e, slot_p, clearance, obstacle_p, final=True,
-                              goal_p=goal_p, margin_scale=extra[1], clearance_rows=clear,
+                              goal_p=goal_p, margin_scale=extra[2], clearance_rows=clear,
                               mesh_model=mesh_model)
         n_free = len(rows.g)  # the rows before the clearance rows
         rows.extend(clear)
@@ -855,8 +856,8 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     slots_inner, slots_last = slot_cols[:, :2 * K - 3], slot_cols[:, 2 * K - 3]
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    extra = sym.sym("extra", 2)  # step bound, margin scale
-    step, margin = extra[0], extra[1]
+    extra = sym.sym("extra", 3)  # step bound, tip step bound, margin scale
+    step, tip_step, margin = extra[0], extra[1], extra[2]
     E_way = [sym.sym(f"e{i}", ctx.nx) for i in range(1, K)]
     E_mid = [sym.sym(f"em{i}", ctx.nx) for i in range(K - 1)]
     rows = _Rows()
@@ -877,9 +878,12 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
-    # ---- step bound ----
+    # ---- step bounds: normalised, and the tip's in space ----
     for i in range(K - 1):
         rows.add(ca.sumsqr(Z[i + 1] - Z[i]) - step ** 2, -ca.inf, 0.0)
+    tip_travel = _tip_travel(ctx)
+    for i in range(K - 1):
+        rows.add(tip_travel(ca.vertcat(flat[i], flat[i + 1])) - tip_step ** 2, -ca.inf, 0.0)
     # ---- cost: segment terms (their own small Function: the cost's gradient never
     # sweeps the constraint rows), smoothness, effort regularisation ----
     segment = _segment_cost(ctx, weights, K)
@@ -903,7 +907,7 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
             blocks = DerivativeBlocks(*compile_functions(blocks.functions(),
                                                          options.cache_dir))
         parts = TrajectoryParts(
-            layout, blocks, segment, _constant_hessian(layout, weights), flat,
+            layout, blocks, segment, tip_travel, _constant_hessian(layout, weights), flat,
             E_way, E_mid, (slots_inner, slots_last), [clearance, obstacle_p, goal_p, margin],
             _mesh_data(ctx, False) if modelled else None,
             _mesh_data(ctx, True) if modelled else None)
@@ -996,6 +1000,17 @@ def _segment_cost(ctx: _Context, weights: CostWeights, K: int) -> ca.Function:
     return ca.Function("segment_cost", [zab], [cost])
 
 
+def _tip_travel(ctx: _Context) -> ca.Function:
+    """``(z_i, z_{i+1}) (6n,) -> |tip(z_{i+1}) - tip(z_i)|^2`` [m^2] (SX): the tip step
+    rows' function (see :func:`build_trajectory`)."""
+    n = ctx.robot.n_sections
+    zab = ca.SX.sym("zab", 6 * n)
+    za, zb = ca.reshape(zab[:3 * n], 3, n).T, ca.reshape(zab[3 * n:], 3, n).T
+    tip_a = ctx.robot.tip_transform(ctx.scaling.to_q(za))[:3, 3]
+    tip_b = ctx.robot.tip_transform(ctx.scaling.to_q(zb))[:3, 3]
+    return ca.Function("tip_travel", [zab], [ca.sumsqr(tip_b - tip_a)])
+
+
 def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndarray:
     """``(n_vars, n_vars)`` Hessian of the cost's quadratic terms: smoothness and the
     effort regularisation (see :func:`build_trajectory`)."""
@@ -1070,13 +1085,15 @@ def slot_configs(path: np.ndarray) -> np.ndarray:
 
 def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
                wrap_sign: float = 1.0,
-               step: float = 1.0, margin_scale: float = 1.0,
+               step: float = 1.0, tip_step: float | None = None, margin_scale: float = 1.0,
                clearance: float | None = None, goal_q: np.ndarray | None = None
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
     (``built.extra["ctx"].assign_slots(scene, slot_configs(path))`` of a trajectory; None
     for a problem without slots, such as every IK), ``step`` bounds the normalised step
-    between waypoints (trajectory), ``margin_scale`` is ``mu`` of the sample margins,
+    between waypoints (trajectory), ``tip_step`` [m] the tip's displacement between them
+    (trajectory; None: twice the arm's length, which no step exceeds),
+    ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`.
 
@@ -1090,7 +1107,9 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
     clearance = scene.planner.clearance if clearance is None else float(clearance)
     return np.concatenate([start_z.ravel(), [clearance], given,
                            dedicated_params(scene, built.key.slots),
-                           goal_params(scene, wrap_sign, goal_q), [step, margin_scale]])
+                           goal_params(scene, wrap_sign, goal_q),
+                           [step, 2.0 * scene.robot.max_length if tip_step is None
+                            else tip_step, margin_scale]])
 
 
 def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> np.ndarray:

@@ -33,6 +33,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -116,16 +117,41 @@ def check_start(scene: Scene, workspace: PlannerWorkspace, worlds: Worlds | None
     return None
 
 
-def step_bound(scene: Scene, guess: np.ndarray) -> float:
-    """The trajectory NLP's bound on a normalised step between waypoints for ``guess``
-    ``(K, n, 3)``: 2.5 times its largest step, at least a tenth of the range."""
+class StepBound(NamedTuple):
+    """The trajectory NLP's bounds on a step between waypoints: ``z``, the normalised
+    step; ``tip`` [m], the tip's displacement (in space)."""
+
+    z: float
+    tip: float
+
+    def halved(self) -> StepBound:
+        return StepBound(0.5 * self.z, 0.5 * self.tip)
+
+
+def step_bound(scene: Scene, guess: np.ndarray) -> StepBound:
+    """The trajectory NLP's step bounds for ``guess`` ``(K, n, 3)``: the normalised step at
+    most 2.5 times the guess's largest, and at least a tenth of the range; the tip's step
+    at most 2.5 times the guess's largest, and at least twice the largest section radius
+    plus the clearance.
+
+    Why the tip's: a normalised step of the same size moves the tip by very different
+    amounts across the workspace, and the NLP checks its rows at the waypoints and the
+    midpoints only. On mesh-clutter-0000 (suite) its path from the straight line jumped
+    the ring's 36 mm rim between waypoints 7 and 8 with a tip step of 0.15 m (the straight
+    line's steps are at most 0.05 m), and with half and a third of the normalised bound
+    it jumped it all the same (tip steps 0.22 and 0.33 m)."""
     Z = Scaling.of(scene.robot).to_z(guess)
     steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
-    return max(2.5 * float(steps.max()), 0.1)
+    tips = scene.robot.tip_transform(np.asarray(guess, float))[:, :3, 3]
+    tip_steps = np.linalg.norm(np.diff(tips, axis=0), axis=1)
+    radius = max(sec.diameter for sec in scene.robot.sections) / 2.0
+    return StepBound(max(2.5 * float(steps.max()), 0.1),
+                     max(2.5 * float(tip_steps.max()),
+                         2.0 * (radius + scene.planner.clearance)))
 
 
 def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
-            guess: np.ndarray, deadline: float, wrap_sign: float, step: float,
+            guess: np.ndarray, deadline: float, wrap_sign: float, step: StepBound,
             clearance: float | None = None, margin_scale: float = 1.0
             ) -> tuple[np.ndarray, dict, float]:
     """Trajectory NLP from ``guess`` ``(K, n, 3)`` with steps bounded by ``step``
@@ -150,7 +176,7 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     path, iterations = np.asarray(guess, float), 0
     for attempt in range(1 + SLOT_RETRIES):
         slots = ctx.assign_slots(scene, slot_configs(path))
-        p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step,
+        p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step.z, tip_step=step.tip,
                        clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
         x, stats, _ = solve(built, p, x, deadline)
         iterations += int(stats.get("iter_count", 0))
@@ -474,7 +500,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                                 won)
                     break
                 logger.info("%s: the path passes through an obstacle: steps halved", won)
-                step *= 0.5
+                step = step.halved()
                 start_path = np.asarray(g, float)
                 won = f"{won}:steps/2"
                 continue

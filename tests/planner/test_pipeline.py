@@ -296,7 +296,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     first_guess, step = calls[0]
     for i, (g, s) in enumerate(calls):
         np.testing.assert_array_equal(g, first_guess)  # always from the guess
-        assert s == pytest.approx(step / 2**i)
+        assert s.z == pytest.approx(step.z / 2**i) and s.tip == pytest.approx(step.tip / 2**i)
     assert result.seed == "nlp:straight" + ":steps/2" * pp.CLEARANCE_RETRIES
     assert result.message.endswith("; the path passes through ball)")  # said, not hidden
     calls.clear()
