@@ -16,7 +16,8 @@ structure makes that unnecessary:
 * the cost is a sum over segments of a function of ``(z_i, z_{i+1})`` (path, tip and
   actuator travel: one ``(6n)^2`` block per segment) plus a constant quadratic
   (smoothness, effort regularisation); the step rows ``|z_{i+1} - z_i|^2 <= step^2`` have
-  the Jacobian ``2 (z_{i+1} - z_i)`` and the Hessian ``2 [[I, -I], [-I, I]]``.
+  the Jacobian ``2 (z_{i+1} - z_i)`` and the Hessian ``2 [[I, -I], [-I, I]]``; the tip step
+  rows ``|tip(z_{i+1}) - tip(z_i)|^2`` are segment blocks like the cost's.
 
 :class:`Scatter` adds every block's nonzeros into the global sparse matrix with one
 constant sparse matrix product. The first waypoint (the start) is a parameter, not a

@@ -36,9 +36,11 @@ Trajectory cost (weights in :class:`CostWeights`): ``w_path sum |dz_i|^2`` (conf
 path length, squared normalised steps), ``w_smooth sum |z_{i+1} - 2 z_i + z_{i-1}|^2``,
 ``w_tip sum |dtip_i|^2 / L^2`` (tip path, ``L`` the longest arm) and ``w_cable sum |dl_i|^2
 / L^2`` (actuator travel). Constraints hold at every waypoint and at the midpoint of each
-segment; a step bound ``|dz_i|^2 <= step^2`` (a parameter) keeps the waypoints close enough
-for the midpoint checks to be representative; :func:`planner.verification.verify` judges the
-motion in between.
+segment; a step bound ``|dz_i|^2 <= step^2`` and a bound on the tip's displacement in
+space ``|tip(z_{i+1}) - tip(z_i)|^2 <= tip_step^2`` (both parameters, from the guess:
+:func:`planner.pipeline.step_bound`) keep the waypoints close enough for the midpoint
+checks to be representative; :func:`planner.verification.verify` judges the motion in
+between.
 """
 
 from __future__ import annotations
