@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
+import math
 import re
 
 import numpy as np
@@ -375,3 +376,57 @@ def test_a_solution_near_an_unslotted_obstacle_is_solved_again_with_its_slots(mo
     np.testing.assert_array_equal(x0_2, x1)  # warm: from the first solution
     assert stats_twice["iter_count"] > stats_once["iter_count"]
     assert twice.shape == once.shape
+
+
+def _arc_tip(q: np.ndarray) -> np.ndarray:
+    """Tip [m] of the chain of arcs ``q`` ``(n, 3)`` from the base at the origin, composed
+    by hand: each section a rotation ``Rz(phi) Ry(kappa s) Rz(-phi)`` and the chord
+    ``Rz(phi) ((1 - cos kappa s) / kappa, 0, sin(kappa s) / kappa)``."""
+    def rz(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def ry(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+    R, p = np.eye(3), np.zeros(3)
+    for s_k, kx, ky in q:
+        kappa, phi = math.hypot(kx, ky), math.atan2(ky, kx)
+        th = kappa * s_k
+        chord = (np.array([(1 - math.cos(th)) / kappa, 0.0, math.sin(th) / kappa])
+                 if kappa > 1e-12 else np.array([0.0, 0.0, s_k]))
+        p = p + R @ rz(phi) @ chord
+        R = R @ rz(phi) @ ry(th) @ rz(-phi)
+    return p
+
+
+def test_the_tip_step_bound_holds_the_nlp_path() -> None:
+    """The trajectory NLP keeps every tip step (arcs composed by hand) within the bound it
+    is given: step_bound's own for the detour, and a bound 0.95 times the largest step of
+    that solution, which the NLP then meets with every step at the bound (the detour's tip
+    path is ~11 of those steps long: 0.8 times is infeasible)."""
+    import planner.pipeline as pp
+    from planner.nlp import SolverOptions
+
+    scene, q0, qg = _detour_scene()
+    ws = PlannerWorkspace()
+    built = ws.trajectory(scene, 12)
+    guess = straight_line(q0, qg, 12)
+    bound = pp.step_bound(scene, guess)
+    guess_steps = np.linalg.norm(np.diff([_arc_tip(q) for q in guess], axis=0), axis=1)
+    radius = max(sec.diameter for sec in scene.robot.sections) / 2
+    assert bound.tip == pytest.approx(max(2.5 * guess_steps.max(),
+                                          2 * (radius + scene.planner.clearance)), rel=1e-9)
+    path, stats, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, bound)
+    assert stats["return_status"] == "Solve_Succeeded", stats["return_status"]
+    steps = np.linalg.norm(np.diff([_arc_tip(q) for q in path], axis=0), axis=1)
+    # the rows are |dtip|^2 - bound^2 <= 0, held to IPOPT's constraint tolerance
+    viol = SolverOptions().constr_viol_tol
+    assert steps.max() <= math.sqrt(bound.tip ** 2 + viol)
+    tight = pp.StepBound(bound.z, 0.95 * float(steps.max()))
+    path2, stats2, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, tight)
+    assert stats2["return_status"] == "Solve_Succeeded", stats2["return_status"]
+    steps2 = np.linalg.norm(np.diff([_arc_tip(q) for q in path2], axis=0), axis=1)
+    assert steps2.max() <= math.sqrt(tight.tip ** 2 + viol)
+    assert steps2.min() > 0.99 * tight.tip  # the bound is what holds them
