@@ -137,9 +137,9 @@ def step_bound(scene: Scene, guess: np.ndarray) -> StepBound:
     Why the tip's: a normalised step of the same size moves the tip by very different
     amounts across the workspace, and the NLP checks its rows at the waypoints and the
     midpoints only. On mesh-clutter-0000 (suite) its path from the straight line jumped
-    the ring's 36 mm rim between waypoints 7 and 8 with a tip step of 0.15 m (the straight
-    line's steps are at most 0.05 m), and with half and a third of the normalised bound
-    it jumped it all the same (tip steps 0.22 and 0.33 m)."""
+    the ring's 36 mm rim between waypoints 7 and 8 with a tip step of 0.15 m, and with
+    half and a third of the normalised bound it jumped it all the same (tip steps 0.22
+    and 0.33 m); with the tip's bound, the follow-the-leader guess's NLP went round it."""
     Z = Scaling.of(scene.robot).to_z(guess)
     steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
     tips = scene.robot.tip_transform(np.asarray(guess, float))[:, :3, 3]
