@@ -16,8 +16,8 @@ structure makes that unnecessary:
 * the cost is a sum over segments of a function of ``(z_i, z_{i+1})`` (path, tip and
   actuator travel: one ``(6n)^2`` block per segment) plus a constant quadratic
   (smoothness, effort regularisation); the step rows ``|z_{i+1} - z_i|^2 <= step^2`` have
-  the Jacobian ``2 (z_{i+1} - z_i)`` and the Hessian ``2 [[I, -I], [-I, I]]``; the tip step
-  rows ``|tip(z_{i+1}) - tip(z_i)|^2`` are segment blocks like the cost's.
+  the Jacobian ``2 (z_{i+1} - z_i)`` and the Hessian ``2 [[I, -I], [-I, I]]``; the travel
+  rows ``|p_j(z_{i+1}) - p_j(z_i)|^2`` are segment blocks like the cost's.
 
 :class:`Scatter` adds every block's nonzeros into the global sparse matrix with one
 constant sparse matrix product. The first waypoint (the start) is a parameter, not a
@@ -128,8 +128,8 @@ class TrajectoryLayout:
     Variables: ``z_1 .. z_{K-1}`` (``3n`` each, row-major ``(n, 3)``), then the efforts
     at waypoints ``1 .. K-1`` and at the ``K-1`` midpoints (``nx`` each). Rows: the inner
     configurations' rows (waypoints ``1 .. K-2``, then midpoints ``0 .. K-2``; ``inner``
-    each), the final waypoint's (``last``), then the ``K-1`` step rows and the ``K-1`` tip
-    step rows.
+    each), the final waypoint's (``last``), then the ``K-1`` step rows, then ``travel``
+    travel rows per segment (segment-major).
     """
 
     K: int
@@ -137,6 +137,7 @@ class TrajectoryLayout:
     nx: int
     inner: int
     last: int
+    travel: int
 
     @property
     def n_vars(self) -> int:
@@ -144,7 +145,7 @@ class TrajectoryLayout:
 
     @property
     def n_rows(self) -> int:
-        return self.n_inner_configs * self.inner + self.last + 2 * (self.K - 1)
+        return self.n_inner_configs * self.inner + self.last + (self.K - 1) * (1 + self.travel)
 
     @property
     def n_inner_configs(self) -> int:
@@ -199,7 +200,7 @@ class TrajectoryParts:
     ``blocks``: the derivative blocks of the rows ``(v, slots, *params, *data) -> rows`` of
     an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
     ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
-    included); ``tip_travel``: ``(z_i, z_{i+1}) (6n,) -> |dtip|^2``, the tip step rows'
+    included); ``travel``: ``(z_i, z_{i+1}) (6n,) -> (travel,)``, the travel rows'
     function; ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
     terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
     ``e_way``, ``e_mid``: the effort variables; ``slots``: the input of the rows that
@@ -214,7 +215,7 @@ class TrajectoryParts:
     layout: TrajectoryLayout
     blocks: DerivativeBlocks
     segment: ca.Function
-    tip_travel: ca.Function
+    travel: ca.Function
     constant: np.ndarray
     flat: list[Any]
     e_way: list[Any]
@@ -273,15 +274,15 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
         row, local = np.full(m, row0 + L.last + i), off + i * m + np.arange(m)
         acc.add_entries(local, row, L.z(i + 1), 1.0)
         acc.add_entries(local, row, L.z(i), -1.0)
-    # tip step rows: one (1, 6n) block per segment, over (z_i, z_{i+1})
-    jac_tip = block_jacobian(parts.tip_travel)
-    tip0 = row0 + L.last + K - 1
+    # travel rows: one (travel, 6n) block per segment, over (z_i, z_{i+1})
+    jac_travel = block_jacobian(parts.travel)
+    travel0 = row0 + L.last + K - 1
 
-    def place_tip(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
-        acc.add_entries(local, tip0 + i + r, np.r_[L.z(i), L.z(i + 1)][col])
+    def place_travel(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
+        acc.add_entries(local, travel0 + i * L.travel + r, np.r_[L.z(i), L.z(i + 1)][col])
 
-    acc.add_blocks(jac_tip.map(K - 1)(_segment_args(parts)), jac_tip.sparsity_out(0), K - 1,
-                   place_tip)
+    acc.add_blocks(jac_travel.map(K - 1)(_segment_args(parts)), jac_travel.sparsity_out(0),
+                   K - 1, place_travel)
     return acc.matrix()
 
 
@@ -341,8 +342,8 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
         acc.add_entries(loc, za, za, 1.0)
         acc.add_entries(loc, zb, zb, 1.0)
         acc.add_entries(loc, za, zb, -1.0)
-    # cost: segment blocks and the constant quadratic; tip step rows: segment blocks too
-    hess_seg, hess_tip = block_hessian(parts.segment), block_hessian(parts.tip_travel)
+    # cost: segment blocks and the constant quadratic; travel rows: segment blocks too
+    hess_seg, hess_travel = block_hessian(parts.segment), block_hessian(parts.travel)
     Zab = _segment_args(parts)
 
     def place_segment(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
@@ -352,8 +353,9 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
 
     acc.add_blocks(hess_seg.map(K - 1)(Zab, lam_f), hess_seg.sparsity_out(0), K - 1,
                    place_segment)
-    tip0 = first + K - 1
-    acc.add_blocks(hess_tip.map(K - 1)(Zab, ca.reshape(lam_g[tip0:tip0 + K - 1], 1, K - 1)),
-                   hess_tip.sparsity_out(0), K - 1, place_segment)
+    travel0, T = first + K - 1, L.travel
+    lam_travel = ca.reshape(lam_g[travel0:travel0 + T * (K - 1)], T, K - 1)
+    acc.add_blocks(hess_travel.map(K - 1)(Zab, lam_travel), hess_travel.sparsity_out(0), K - 1,
+                   place_segment)
     acc.add_constant(parts.constant, lam_f)
     return acc.matrix()

@@ -36,10 +36,10 @@ Trajectory cost (weights in :class:`CostWeights`): ``w_path sum |dz_i|^2`` (conf
 path length, squared normalised steps), ``w_smooth sum |z_{i+1} - 2 z_i + z_{i-1}|^2``,
 ``w_tip sum |dtip_i|^2 / L^2`` (tip path, ``L`` the longest arm) and ``w_cable sum |dl_i|^2
 / L^2`` (actuator travel). Constraints hold at every waypoint and at the midpoint of each
-segment; a step bound ``|dz_i|^2 <= step^2`` and a bound on the tip's displacement in
-space ``|tip(z_{i+1}) - tip(z_i)|^2 <= tip_step^2`` (both parameters, from the guess:
-:func:`planner.pipeline.step_bound`) keep the waypoints close enough for the midpoint
-checks to be representative; :func:`planner.verification.verify` judges the motion in
+segment; a step bound ``|dz_i|^2 <= step^2`` and a bound on every backbone sample's
+displacement in space ``|p_j(z_{i+1}) - p_j(z_i)|^2 <= travel^2`` (both parameters, from
+the guess: :func:`planner.pipeline.step_bound`) keep the waypoints close enough for the
+midpoint checks to be representative; :func:`planner.verification.verify` judges the motion in
 between.
 """
 
@@ -633,7 +633,7 @@ def _param_symbols(ctx: _Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any,
     clearance = sym.sym("clearance")
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    # step bound and tip step bound (trajectory only), margin scale (last)
+    # step bound and travel bound (trajectory only), margin scale (last)
     extra = sym.sym("extra", 3)
     return start_flat, start_z, slot_p, clearance, obstacle_p, goal_p, extra
 
@@ -858,8 +858,8 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     slots_inner, slots_last = slot_cols[:, :2 * K - 3], slot_cols[:, 2 * K - 3]
     obstacle_p = sym.sym("obstacles", ctx.n_prim * N_SHAPE_PARAMS)
     goal_p = sym.sym("goal", N_WRAP_PARAMS if ctx.wrap else N_REACH_PARAMS)
-    extra = sym.sym("extra", 3)  # step bound, tip step bound, margin scale
-    step, tip_step, margin = extra[0], extra[1], extra[2]
+    extra = sym.sym("extra", 3)  # step bound, travel bound, margin scale
+    step, travel_bound, margin = extra[0], extra[1], extra[2]
     E_way = [sym.sym(f"e{i}", ctx.nx) for i in range(1, K)]
     E_mid = [sym.sym(f"em{i}", ctx.nx) for i in range(K - 1)]
     rows = _Rows()
@@ -880,12 +880,12 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
-    # ---- step bounds: normalised, and the tip's in space ----
+    # ---- step bounds: normalised, and every backbone sample's travel in space ----
     for i in range(K - 1):
         rows.add(ca.sumsqr(Z[i + 1] - Z[i]) - step ** 2, -ca.inf, 0.0)
-    tip_travel = _tip_travel(ctx)
+    travel = _travel(ctx)
     for i in range(K - 1):
-        rows.add(tip_travel(ca.vertcat(flat[i], flat[i + 1])) - tip_step ** 2, -ca.inf, 0.0)
+        rows.add(travel(ca.vertcat(flat[i], flat[i + 1])) - travel_bound ** 2, -ca.inf, 0.0)
     # ---- cost: segment terms (their own small Function: the cost's gradient never
     # sweeps the constraint rows), smoothness, effort regularisation ----
     segment = _segment_cost(ctx, weights, K)
@@ -900,7 +900,8 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     g = ca.vertcat(*rows.g)
     derivatives: dict[str, ca.Function] = {}
     if options.assembled_derivatives:
-        layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0))
+        layout = TrajectoryLayout(K, n, ctx.nx, inner.size1_out(0), last.size1_out(0),
+                                  travel.size1_out(0))
         modelled = ctx.has_mesh  # the rows' mesh fields replaced by local models
         row_fns = ([_config_function(ctx, final=final, modelled=True)[0]
                     for final in (False, True)] if modelled else [inner, last])
@@ -909,7 +910,7 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
             blocks = DerivativeBlocks(*compile_functions(blocks.functions(),
                                                          options.cache_dir))
         parts = TrajectoryParts(
-            layout, blocks, segment, tip_travel, _constant_hessian(layout, weights), flat,
+            layout, blocks, segment, travel, _constant_hessian(layout, weights), flat,
             E_way, E_mid, (slots_inner, slots_last), [clearance, obstacle_p, goal_p, margin],
             _mesh_data(ctx, False) if modelled else None,
             _mesh_data(ctx, True) if modelled else None)
@@ -1002,15 +1003,17 @@ def _segment_cost(ctx: _Context, weights: CostWeights, K: int) -> ca.Function:
     return ca.Function("segment_cost", [zab], [cost])
 
 
-def _tip_travel(ctx: _Context) -> ca.Function:
-    """``(z_i, z_{i+1}) (6n,) -> |tip(z_{i+1}) - tip(z_i)|^2`` [m^2] (SX): the tip step
-    rows' function (see :func:`build_trajectory`)."""
+def _travel(ctx: _Context) -> ca.Function:
+    """``(z_i, z_{i+1}) (6n,) -> (M - 1,)``: ``|p_j(z_{i+1}) - p_j(z_i)|^2`` [m^2] of every
+    backbone sample but the base's (which never moves), SX: the travel rows' function (see
+    :func:`build_trajectory`)."""
     n = ctx.robot.n_sections
     zab = ca.SX.sym("zab", 6 * n)
     za, zb = ca.reshape(zab[:3 * n], 3, n).T, ca.reshape(zab[3 * n:], 3, n).T
-    tip_a = ctx.robot.tip_transform(ctx.scaling.to_q(za))[:3, 3]
-    tip_b = ctx.robot.tip_transform(ctx.scaling.to_q(zb))[:3, 3]
-    return ca.Function("tip_travel", [zab], [ca.sumsqr(tip_b - tip_a)])
+    pa, _ = ctx.robot.backbone(ctx.scaling.to_q(za), ctx.m)
+    pb, _ = ctx.robot.backbone(ctx.scaling.to_q(zb), ctx.m)
+    d = (pb - pa)[1:, :]
+    return ca.Function("travel", [zab], [ca.sum2(d * d)])
 
 
 def _constant_hessian(layout: TrajectoryLayout, weights: CostWeights) -> np.ndarray:
@@ -1087,14 +1090,14 @@ def slot_configs(path: np.ndarray) -> np.ndarray:
 
 def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
                wrap_sign: float = 1.0,
-               step: float = 1.0, tip_step: float | None = None, margin_scale: float = 1.0,
+               step: float = 1.0, travel: float | None = None, margin_scale: float = 1.0,
                clearance: float | None = None, goal_q: np.ndarray | None = None
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene``: ``slots`` of its configurations
     (``built.extra["ctx"].assign_slots(scene, slot_configs(path))`` of a trajectory; None
     for a problem without slots, such as every IK), ``step`` bounds the normalised step
-    between waypoints (trajectory), ``tip_step`` [m] the tip's displacement between them
-    (trajectory; None: twice the arm's length, which no step exceeds),
+    between waypoints (trajectory), ``travel`` [m] every backbone sample's displacement
+    between them (trajectory; None: twice the arm's length, which no step exceeds),
     ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`.
@@ -1110,8 +1113,8 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
     return np.concatenate([start_z.ravel(), [clearance], given,
                            dedicated_params(scene, built.key.slots),
                            goal_params(scene, wrap_sign, goal_q),
-                           [step, 2.0 * scene.robot.max_length if tip_step is None
-                            else tip_step, margin_scale]])
+                           [step, 2.0 * scene.robot.max_length if travel is None
+                            else travel, margin_scale]])
 
 
 def initial_efforts(statics: Statics | None, ctx: _Context, qs: np.ndarray) -> np.ndarray:

@@ -45,6 +45,7 @@ from planner.nlp import (
     Scaling,
     initial_efforts,
     parameters,
+    points_per_section,
     slot_configs,
     solve,
 )
@@ -119,35 +120,38 @@ def check_start(scene: Scene, workspace: PlannerWorkspace, worlds: Worlds | None
 
 class StepBound(NamedTuple):
     """The trajectory NLP's bounds on a step between waypoints: ``z``, the normalised
-    step; ``tip`` [m], the tip's displacement (in space)."""
+    step; ``travel`` [m], every backbone sample's displacement in space."""
 
     z: float
-    tip: float
+    travel: float
 
     def halved(self) -> StepBound:
-        return StepBound(0.5 * self.z, 0.5 * self.tip)
+        return StepBound(0.5 * self.z, 0.5 * self.travel)
 
 
 def step_bound(scene: Scene, guess: np.ndarray) -> StepBound:
     """The trajectory NLP's step bounds for ``guess`` ``(K, n, 3)``: the normalised step at
-    most 2.5 times the guess's largest, and at least a tenth of the range; the tip's step
-    at most 2.5 times the guess's largest, and at least twice the largest section radius
-    plus the clearance.
+    most 2.5 times the guess's largest, and at least a tenth of the range; every backbone
+    sample's displacement (the NLP's samples, :func:`planner.nlp.points_per_section`) at
+    most 2.5 times the largest of the guess's, and at least twice the largest section
+    radius plus the clearance.
 
-    Why the tip's: a normalised step of the same size moves the tip by very different
+    Why in space too: a normalised step of the same size moves the arm by very different
     amounts across the workspace, and the NLP checks its rows at the waypoints and the
     midpoints only. On mesh-clutter-0000 (suite) its path from the straight line jumped
     the ring's 36 mm rim between waypoints 7 and 8 with a tip step of 0.15 m, and with
     half and a third of the normalised bound it jumped it all the same (tip steps 0.22
-    and 0.33 m); with the tip's bound, the follow-the-leader guess's NLP went round it."""
-    Z = Scaling.of(scene.robot).to_z(guess)
+    and 0.33 m); bounding the tip's step alone, the middle of the distal section still
+    went through the rim (31 mm deep)."""
+    robot = scene.robot
+    Z = Scaling.of(robot).to_z(guess)
     steps = np.sqrt(((Z[1:] - Z[:-1]) ** 2).sum(axis=(1, 2)))
-    tips = scene.robot.tip_transform(np.asarray(guess, float))[:, :3, 3]
-    tip_steps = np.linalg.norm(np.diff(tips, axis=0), axis=1)
-    radius = max(sec.diameter for sec in scene.robot.sections) / 2.0
+    pts, _ = robot.backbone(np.asarray(guess, float), points_per_section(robot, scene.goal))
+    pts = pts.reshape(len(guess), -1, 3)
+    travel = np.linalg.norm(np.diff(pts, axis=0), axis=2)
+    radius = max(sec.diameter for sec in robot.sections) / 2.0
     return StepBound(max(2.5 * float(steps.max()), 0.1),
-                     max(2.5 * float(tip_steps.max()),
-                         2.0 * (radius + scene.planner.clearance)))
+                     max(2.5 * float(travel.max()), 2.0 * (radius + scene.planner.clearance)))
 
 
 def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
@@ -176,7 +180,7 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     path, iterations = np.asarray(guess, float), 0
     for attempt in range(1 + SLOT_RETRIES):
         slots = ctx.assign_slots(scene, slot_configs(path))
-        p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step.z, tip_step=step.tip,
+        p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step.z, travel=step.travel,
                        clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
         x, stats, _ = solve(built, p, x, deadline)
         iterations += int(stats.get("iter_count", 0))

@@ -297,7 +297,8 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     first_guess, step = calls[0]
     for i, (g, s) in enumerate(calls):
         np.testing.assert_array_equal(g, first_guess)  # always from the guess
-        assert s.z == pytest.approx(step.z / 2**i) and s.tip == pytest.approx(step.tip / 2**i)
+        assert s.z == pytest.approx(step.z / 2**i)
+        assert s.travel == pytest.approx(step.travel / 2**i)
     assert result.seed == "nlp:straight" + ":steps/2" * pp.CLEARANCE_RETRIES
     assert result.message.endswith("; the path passes through ball)")  # said, not hidden
     calls.clear()
@@ -401,32 +402,49 @@ def _arc_tip(q: np.ndarray) -> np.ndarray:
     return p
 
 
-def test_the_tip_step_bound_holds_the_nlp_path() -> None:
-    """The trajectory NLP keeps every tip step (arcs composed by hand) within the bound it
-    is given: step_bound's own for the detour, and a bound 0.95 times the largest step of
-    that solution, which the NLP then meets with every step at the bound (the detour's tip
-    path is ~11 of those steps long: 0.8 times is infeasible)."""
+def _travel_by_hand(path: np.ndarray, m: int) -> np.ndarray:
+    """``(K - 1,)``: the largest displacement [m] of any of ``m`` backbone samples per
+    section (arc fractions ``j / (m - 1)``) between neighbouring waypoints, each sample the
+    tip of the chain cut there (:func:`_arc_tip`)."""
+    def samples(q):
+        out = []
+        for k in range(len(q)):
+            for frac in np.linspace(0.0, 1.0, m):
+                cut = np.array(q[:k + 1], float)
+                cut[k, 0] *= frac
+                out.append(_arc_tip(cut))
+        return np.array(out)
+
+    pts = np.array([samples(q) for q in path])
+    return np.linalg.norm(np.diff(pts, axis=0), axis=2).max(axis=1)
+
+
+def test_the_travel_bound_holds_the_nlp_path() -> None:
+    """The trajectory NLP keeps every backbone sample's step (arcs composed by hand) within
+    the bound it is given: step_bound's own for the detour, and a bound 0.95 times the
+    largest step of that solution, which the NLP then reaches and keeps."""
     import planner.pipeline as pp
-    from planner.nlp import SolverOptions
+    from planner.nlp import SolverOptions, points_per_section
 
     scene, q0, qg = _detour_scene()
     ws = PlannerWorkspace()
     built = ws.trajectory(scene, 12)
+    m = points_per_section(scene.robot, scene.goal)
     guess = straight_line(q0, qg, 12)
     bound = pp.step_bound(scene, guess)
-    guess_steps = np.linalg.norm(np.diff([_arc_tip(q) for q in guess], axis=0), axis=1)
     radius = max(sec.diameter for sec in scene.robot.sections) / 2
-    assert bound.tip == pytest.approx(max(2.5 * guess_steps.max(),
-                                          2 * (radius + scene.planner.clearance)), rel=1e-9)
+    assert bound.travel == pytest.approx(max(2.5 * _travel_by_hand(guess, m).max(),
+                                             2 * (radius + scene.planner.clearance)),
+                                         rel=1e-9)
     path, stats, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, bound)
     assert stats["return_status"] == "Solve_Succeeded", stats["return_status"]
-    steps = np.linalg.norm(np.diff([_arc_tip(q) for q in path], axis=0), axis=1)
-    # the rows are |dtip|^2 - bound^2 <= 0, held to IPOPT's constraint tolerance
+    # the rows are |dp|^2 - bound^2 <= 0, held to IPOPT's constraint tolerance
     viol = SolverOptions().constr_viol_tol
-    assert steps.max() <= math.sqrt(bound.tip ** 2 + viol)
+    steps = _travel_by_hand(path, m)
+    assert steps.max() <= math.sqrt(bound.travel ** 2 + viol)
     tight = pp.StepBound(bound.z, 0.95 * float(steps.max()))
     path2, stats2, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, tight)
     assert stats2["return_status"] == "Solve_Succeeded", stats2["return_status"]
-    steps2 = np.linalg.norm(np.diff([_arc_tip(q) for q in path2], axis=0), axis=1)
-    assert steps2.max() <= math.sqrt(tight.tip ** 2 + viol)
-    assert steps2.min() > 0.99 * tight.tip  # the bound is what holds them
+    steps2 = _travel_by_hand(path2, m)
+    assert steps2.max() <= math.sqrt(tight.travel ** 2 + viol)
+    assert steps2.max() > 0.99 * tight.travel  # the bound is what holds it
