@@ -100,11 +100,11 @@ import numpy as np
 from kinematics import Statics
 from kinematics.robot import Robot
 from planner.arm_capsules import DEFAULT_TOLERANCE, ArmCapsules, arm_capsules
-from planner.collision import ArmObjects, CollisionWorld
+from planner.collision import ArmObjects
 from planner.motion import displacement_bound
 from planner.polyline import even_along
 from planner.scene import Scene, WrapGoal
-from planner.verification import VerifyOptions
+from planner.verification import VerifyOptions, Worlds
 
 logger = logging.getLogger(__name__)
 
@@ -239,15 +239,13 @@ class Validity:
     def __init__(self, scene: Scene, clearance: float | None = None):
         self.robot = scene.robot
         self.clearance = scene.planner.clearance if clearance is None else float(clearance)
+        # verify's worlds: the obstacles, and a wrap goal's object apart (its wrapping
+        # sections may touch it)
+        worlds = Worlds.of(scene)
+        self.world, self.wrapped = worlds.main, worlds.wrapped
         goal = scene.goal
-        wrapped = goal.object if isinstance(goal, WrapGoal) else None
-        self.world = CollisionWorld.from_shapes(
-            [o for o in scene.obstacles if o.name != wrapped])
-        #: a wrap goal's object, apart: its wrapping sections may touch it
-        self.wrapped = (None if wrapped is None
-                        else CollisionWorld.from_shapes([scene.obstacle(wrapped)]))
-        self.wrapping = (frozenset(k - 1 for k in goal.sections) if wrapped is not None
-                         else frozenset())
+        self.wrapping = (frozenset(k - 1 for k in goal.sections)
+                         if isinstance(goal, WrapGoal) else frozenset())
         robot = scene.robot
         self.statics = (Statics(robot, scene.gravity, scene.payload_mass)
                         if all(sec.stiffness is not None for sec in robot.sections) else None)
@@ -291,7 +289,7 @@ class Validity:
         ``room`` [m] is how far the body may move and still pass (the displacement test:
         each distance less what it needs and the inflation)."""
         n = self.robot.n_sections
-        required = self.clearance * (1.0 - VerifyOptions().clearance_slack)
+        required = VerifyOptions().required(self.clearance)
         room = math.inf
         for k, lazy in enumerate(self.wrapped.section_clearances(caps, range(n),
                                                                  arm=self._arm_wrapped)):

@@ -265,7 +265,7 @@ def clearance_deficit(scene: Scene, v: Verification) -> float | None:
     kinds = {x.kind for x in v.violations}
     if not kinds or not kinds <= {ViolationKind.CLEARANCE, ViolationKind.COLLISION}:
         return None
-    required = scene.planner.clearance * (1.0 - JUDGE.clearance_slack)
+    required = JUDGE.required(scene.planner.clearance)
     return max(required - min(v.min_clearance, v.proven_clearance), 0.0)
 
 

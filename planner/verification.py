@@ -149,6 +149,11 @@ class VerifyOptions:
         if not self.step_factor > 0.0:
             raise ValueError(f"step_factor must be positive, got {self.step_factor}")
 
+    def required(self, clearance: float) -> float:
+        """The distance [m] the motion must keep (proven) for a scene's ``clearance`` [m]:
+        ``clearance (1 - clearance_slack)``."""
+        return clearance * (1.0 - self.clearance_slack)
+
 
 @dataclass(frozen=True)
 class Verification:
@@ -274,7 +279,7 @@ class _Judge:
 
     @property
     def required(self) -> float:
-        return self.scene.planner.clearance * (1.0 - self.options.clearance_slack)
+        return self.options.required(self.scene.planner.clearance)
 
     def parts(self, caps: ArmCapsules) -> list[_Part]:
         """The clearance queries of one sample, one per section, in the order
