@@ -2,7 +2,7 @@
 per example scene, with and without OMPL seeds. Run: ``python benchmarks/plan_bench.py
 [--runs N] [--compile] [scene ...]``; prints a table (one shared workspace: solvers built
 once; ``--compile``: the IK's SQP and the trajectory NLP's derivative blocks compiled, see
-:mod:`planner.compiled`)."""
+:mod:`planner.nlp.compiled`)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.ik import solve_ik
-from planner.nlp import PlannerWorkspace, SolverOptions
+from planner.nlp.ik import solve_ik
+from planner.nlp.problems import PlannerWorkspace, SolverOptions
 from planner.pipeline import plan
-from planner.scene import load_scene
+from planner.scene.model import load_scene
 
 SCENES = ("reach-through-gap", "cluttered-reach", "air-octor", "octarm", "wrap-pole")
 

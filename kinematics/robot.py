@@ -44,7 +44,7 @@ class Actuation:
     Cables carry ``tension`` bounds [N]; chambers ``pressure`` bounds [Pa] and ``area``
     [m^2]. ``length`` [m] optionally bounds each actuator's length. ``speed`` [m/s]
     optionally bounds how fast each actuator's length may change (used to time a path,
-    :func:`planner.output.time_parameterise`); None means the consumer's default.
+    :func:`planner.output.trajectory.time_parameterise`); None means the consumer's default.
     """
 
     kind: ActuationKind

@@ -16,11 +16,11 @@ Units are SI (metres, radians, newtons, pascals); a path is an array of shape
 ``(K, n_sections, 3)`` of configurations ``(s, kx, ky)``.
 """
 
-from planner.collision import Clearance, CollisionCheck, CollisionWorld
-from planner.nlp import PlannerWorkspace
+from planner.geometry.world import Clearance, CollisionCheck, CollisionWorld
+from planner.nlp.problems import PlannerWorkspace
 from planner.pipeline import plan
 from planner.result import PlanResult, PlanStatus
-from planner.scene import (
+from planner.scene.model import (
     PlannerOptions,
     ReachGoal,
     Scene,
@@ -29,7 +29,7 @@ from planner.scene import (
     load_scene,
     scene_from_dict,
 )
-from planner.verification import Verification, VerifyOptions, Violation, ViolationKind, verify
+from planner.verification.judge import Verification, VerifyOptions, Violation, ViolationKind, verify
 
 __version__ = "0.1.0"
 

@@ -1,15 +1,16 @@
 """The planner facade: :func:`plan` runs start check -> IK -> guesses -> NLP -> verify.
 
-Flow: the start is checked (limits, collision via :class:`~planner.collision.CollisionWorld`,
+Flow: the start is checked (limits, collision via :class:`~planner.geometry.world.CollisionWorld`,
 statics via ``Statics.min_efforts``) -> ``INVALID_START``; goal-only IK
-(:mod:`planner.ik`) -> ``UNREACHABLE_GOAL`` when the goal is provably out of reach,
+(:mod:`planner.nlp.ik`) -> ``UNREACHABLE_GOAL`` when the goal is provably out of reach,
 ``SOLVER_FAILED`` when no start led to a goal configuration; the straight line from the start to
-the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.verify` accepts
+the IK goal resampled to K waypoints is the plan if :func:`~planner.verification.judge.verify`
+accepts
 it (seed ``"straight"``); else, for a reach goal, the straight line pushed clear
-(:mod:`planner.pushed`, ``"pushed"``) if verify accepts it; else the trajectory NLP from the
+(:mod:`planner.guesses.pushed`, ``"pushed"``) if verify accepts it; else the trajectory NLP from the
 straight line (``"nlp:straight"``); else, for
-a reach goal, from the follow-the-leader guess (:mod:`planner.leader`, ``"nlp:leader"``);
-else OMPL guesses (:func:`planner.ompl_guess.ompl_path`, seeds derived from ``seed``), each
+a reach goal, from the follow-the-leader guess (:mod:`planner.guesses.leader`, ``"nlp:leader"``);
+else OMPL guesses (:func:`planner.guesses.ompl_guess.ompl_path`, seeds derived from ``seed``), each
 refined by the NLP (``"nlp:ompl:<planner>:<i>"``). The NLP runs at the sample-margin scale
 the IK goal was found with; a candidate rejected for clearance alone is solved again from
 itself with more clearance (``":clearance+<r>"`` appended, :data:`CLEARANCE_RETRIES`), unless
@@ -37,9 +38,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from planner.ik import IKStatus, out_of_reach, solve_ik
-from planner.leader import leader_guess
-from planner.nlp import (
+from planner.guesses.leader import leader_guess
+from planner.guesses.pushed import pushed_line, waypoint_problem
+from planner.nlp.ik import IKStatus, out_of_reach, solve_ik
+from planner.nlp.problems import (
     BuiltProblem,
     PlannerWorkspace,
     Scaling,
@@ -49,11 +51,10 @@ from planner.nlp import (
     slot_configs,
     solve,
 )
-from planner.pushed import pushed_line, waypoint_problem
+from planner.nlp.slots import uncovered
 from planner.result import PlanResult, PlanStatus
-from planner.scene import ReachGoal, Scene, WrapGoal
-from planner.slots import uncovered
-from planner.verification import Verification, VerifyOptions, ViolationKind, Worlds, verify
+from planner.scene.model import ReachGoal, Scene, WrapGoal
+from planner.verification.judge import Verification, VerifyOptions, ViolationKind, Worlds, verify
 
 logger = logging.getLogger(__name__)
 
@@ -62,7 +63,7 @@ OMPL_ATTEMPTS = 3
 #: Each OMPL guess gets half the time left, at least this much [s] (worker start-up
 #: included) when that much is left; none is started with less than a quarter of it.
 OMPL_MIN_SECONDS = 2.0
-#: The pushed straight line (:mod:`planner.pushed`) may take this share of the time left
+#: The pushed straight line (:mod:`planner.guesses.pushed`) may take this share of the time left
 #: (less the reserve of the final check) before its IK solves stop.
 PUSHED_SHARE = 0.1
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
@@ -74,7 +75,7 @@ SLOT_RETRIES = 2
 #: IPOPT's return status when the deadline callback stopped it (the solve's deadline lies a
 #: reserve before the plan's: the plan ran out of time although its clock has not yet).
 STOPPED = "User_Requested_Stop"
-#: The follow-the-leader guess (:mod:`planner.leader`) may take this share of the time
+#: The follow-the-leader guess (:mod:`planner.guesses.leader`) may take this share of the time
 #: left before its IK solves stop.
 LEADER_SHARE = 1.0 / 3.0
 #: Configurations probed along a segment rejected for clearance (see :func:`tunnels`); a
@@ -132,7 +133,7 @@ class StepBound(NamedTuple):
 def step_bound(scene: Scene, guess: np.ndarray) -> StepBound:
     """The trajectory NLP's step bounds for ``guess`` ``(K, n, 3)``: the normalised step at
     most 2.5 times the guess's largest, and at least a tenth of the range; every backbone
-    sample's displacement (the NLP's samples, :func:`planner.nlp.points_per_section`) at
+    sample's displacement (the NLP's samples, :func:`planner.nlp.problems.points_per_section`) at
     most 2.5 times the largest of the guess's, and at least twice the largest section
     radius plus the clearance.
 
@@ -162,7 +163,7 @@ def _refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     (:func:`step_bound`) keeping ``clearance`` [m] (None: the scene's) with sample margins
     scaled by ``margin_scale``: ``(path, stats, seconds)``.
 
-    The obstacle slots are the guess's (:mod:`planner.slots`); when the solution comes
+    The obstacle slots are the guess's (:mod:`planner.nlp.slots`); when the solution comes
     closer than its need to an obstacle outside its slots, it is solved again from there
     with the slots taken at the solution, at most :data:`SLOT_RETRIES` times."""
     t0 = time.perf_counter()
@@ -301,17 +302,17 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
         workspace: per-process cache of built solvers (a fresh one when None: pass one in
             to reuse solvers across plans).
         use_ompl: try OMPL guesses after the straight line.
-        ompl_path: the OMPL guess function (default :func:`planner.ompl_guess.ompl_path`),
+        ompl_path: the OMPL guess function (default :func:`planner.guesses.ompl_guess.ompl_path`),
             called as ``ompl_path(scene, q_goal, seed=, time_limit=, planner_name=,
             waypoints=)``.
         keep_best: try every guess within the time limit and return the verified path of
             least :func:`path_cost` (default: the first verified path).
         ompl_planner: the OMPL geometric planner of the guesses, one of
-            :data:`planner.ompl_guess.PLANNERS`.
+            :data:`planner.guesses.ompl_guess.PLANNERS`.
         use_leader: for a reach goal, try the follow-the-leader guess
-            (:mod:`planner.leader`) after the straight line.
+            (:mod:`planner.guesses.leader`) after the straight line.
         use_pushed: for a reach goal, try the straight line pushed clear
-            (:mod:`planner.pushed`) as a path of its own after the straight line.
+            (:mod:`planner.guesses.pushed`) as a path of its own after the straight line.
 
     Raises:
         ValueError: an unknown or refused ``ompl_planner``.
@@ -321,7 +322,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     """
     t_start = time.perf_counter()
     if use_ompl:
-        from planner.ompl_guess import PLANNERS  # lazy: optional stage
+        from planner.guesses.ompl_guess import PLANNERS  # lazy: optional stage
 
         if ompl_planner not in PLANNERS:
             raise ValueError(f"unknown OMPL planner {ompl_planner!r}; choose one of "
@@ -424,7 +425,7 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
     last: tuple[np.ndarray, Verification, str, int, str, str] | None = None
     wrap_sign = 1.0
     if isinstance(scene.goal, WrapGoal):
-        from planner.verification import wrap_measures
+        from planner.verification.judge import wrap_measures
 
         wrap_sign = 1.0 if wrap_measures(scene, q_goal)[0] >= 0 else -1.0
     # ---- NLP from the straight line, then from OMPL guesses ----
@@ -437,10 +438,10 @@ def plan(scene: Scene, *, seed: int | None = None, time_limit: float | None = No
                                 deadline=now + LEADER_SHARE * (clock.deadline - reserve - now))
         guesses.append(("nlp:leader", leader))
     if use_ompl:
-        from planner.ompl_guess import InvalidEndpointError  # lazy: optional stage
+        from planner.guesses.ompl_guess import InvalidEndpointError  # lazy: optional stage
 
         if ompl_path is None:
-            from planner.ompl_guess import ompl_path as _ompl_path
+            from planner.guesses.ompl_guess import ompl_path as _ompl_path
 
             ompl_path = _ompl_path
         ompl_seeds = rng.integers(0, 2**31 - 1, OMPL_ATTEMPTS)

@@ -1,6 +1,6 @@
 """What a plan returns: :class:`PlanResult` and its :class:`PlanStatus`.
 
-``success`` is True only when :func:`planner.verification.verify` accepted the returned path.
+``success`` is True only when :func:`planner.verification.judge.verify` accepted the returned path.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.verification import Verification
+from planner.verification.judge import Verification
 
 
 def json_ready(x: Any) -> Any:

@@ -15,7 +15,7 @@ Modules, one job each:
 - :mod:`planner.bench.ompl_log`: OMPL benchmark logs for ``ompl_benchmark_statistics``
   and Planner Arena;
 - :mod:`planner.bench.report`: statistics, the Markdown summary, figures;
-- :mod:`planner.bench.cli`: the command.
+- :mod:`planner.cli.bench`: the command.
 
 Example (a tiny run of the shipped suite)::
 

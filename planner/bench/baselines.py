@@ -2,14 +2,14 @@
 
 Every configuration is a function ``(scene, *, seed, time_limit, workspace) -> Attempt``
 with the same wall-clock ``time_limit`` [s] for everything it does (IK included), and is
-judged by the same :func:`planner.verification.verify`:
+judged by the same :func:`planner.verification.judge.verify`:
 
 - ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, NLP
   from the straight line, follow-the-leader guess + NLP, OMPL guesses + NLP);
 - ``nlp-straight``: :func:`planner.plan` with ``use_ompl=False, use_leader=False,
   use_pushed=False`` (the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
-  simplification (:func:`planner.ompl_guess.ompl_solve`), then verify;
+  simplification (:func:`planner.guesses.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
   iteration cap).
 
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.scene import Scene
+from planner.scene.model import Scene
 
 #: Built-in configurations, in report order.
 PLANNERS: tuple[str, ...] = ("pipeline", "nlp-straight", "ompl-rrtconnect", "ompl-bitstar")
@@ -146,10 +146,10 @@ def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
              planner_name: str) -> Attempt:
     """IK goal configuration, one OMPL solve with what is left of ``time_limit``, verify
     (cut at the deadline like the pipeline's)."""
-    from planner.ik import IKStatus, solve_ik
-    from planner.ompl_guess import InvalidEndpointError, ompl_solve
+    from planner.guesses.ompl_guess import InvalidEndpointError, ompl_solve
+    from planner.nlp.ik import IKStatus, solve_ik
     from planner.pipeline import check_start
-    from planner.verification import verify
+    from planner.verification.judge import verify
 
     t0 = time.perf_counter()
     deadline = t0 + time_limit
@@ -244,7 +244,7 @@ def warm(scene: Scene, workspace: Any, solvers: tuple[str, ...] = ("ik", "trajec
     if "trajectory" in solvers:
         workspace.trajectory(scene, scene.planner.waypoints)
     if "pushed" in solvers:
-        from planner.pushed import waypoint_problem
+        from planner.guesses.pushed import waypoint_problem
 
         if (waypoints := waypoint_problem(scene)) is not None:
             workspace.ik(waypoints)

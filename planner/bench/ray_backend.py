@@ -1,7 +1,7 @@
 """Run benchmark tasks on a Ray cluster (optional: ``pip install 'tentacle-planner[ray]'``).
 
 Why Ray (not Dask): the workers must be *stateful* and long-lived -- each keeps a
-:class:`~planner.nlp.PlannerWorkspace` whose built CasADi/IPOPT solvers (seconds each) are
+:class:`~planner.nlp.problems.PlannerWorkspace` whose built CasADi/IPOPT solvers (seconds each) are
 reused across problems -- and a hung task must be killable without losing the rest. Ray
 actors are exactly that: ``jobs`` actors, one task at a time each, and ``ray.kill`` ends a
 hung actor's process (a fresh actor replaces it). Dask's actors are experimental, and a
@@ -43,7 +43,7 @@ class BenchActor:
     task being run."""
 
     def __init__(self, options: Any = None) -> None:
-        from planner.nlp import PlannerWorkspace
+        from planner.nlp.problems import PlannerWorkspace
 
         self.workspace = PlannerWorkspace(options)
         self.scene: Any = None
@@ -93,7 +93,7 @@ def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: i
     Uses the Ray session already initialised in this process if there is one; otherwise
     joins ``address`` (e.g. ``"ray://host:10001"`` or ``"auto"``) or starts a local cluster
     (``init_kwargs`` go to ``ray.init``), and shuts it down at the end. ``options``: the
-    actors' :class:`~planner.nlp.SolverOptions` (None: the defaults).
+    actors' :class:`~planner.nlp.problems.SolverOptions` (None: the defaults).
     """
     import ray
     from ray.exceptions import GetTimeoutError, RayActorError, RayError

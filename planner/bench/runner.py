@@ -2,7 +2,7 @@
 
 A :class:`Task` is one problem x one planner configuration. :func:`run_local` keeps
 ``jobs`` worker processes (``multiprocessing`` context ``spawn``), each with its own
-:class:`~planner.nlp.PlannerWorkspace` kept across tasks so built solvers stay warm, and
+:class:`~planner.nlp.problems.PlannerWorkspace` kept across tasks so built solvers stay warm, and
 hands each idle worker one task at a time. A worker first builds (or finds cached) the
 solvers of the task's scene structure -- not timed, at most ``warm_timeout`` s -- and says
 so; from then on it has ``time_limit + grace`` s, after which the parent kills it, records
@@ -111,7 +111,7 @@ def prepare(task: Task, workspace: Any) -> tuple[Any, float]:
     """Load ``task``'s scene and build (or find cached) its solvers: ``(scene, build
     seconds)``. Untimed: the run's clock starts after it."""
     from planner.bench.baselines import needs, warm
-    from planner.scene import load_scene
+    from planner.scene.model import load_scene
 
     solvers = needs(task.planner)  # fails early on a bad name
     scene = load_scene(task.scene_path)
@@ -157,8 +157,8 @@ def execute(task: Task, workspace: Any, started: Callable[[float], None] | None 
 def _worker_main(conn: Any, log_path: str | None, options: Any = None) -> None:
     """Entry point of a worker process: tasks in, ``("started", s)`` and ``("done",
     record)`` out, until it receives None. ``options``: the workspace's
-    :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
-    from planner.nlp import PlannerWorkspace
+    :class:`~planner.nlp.problems.SolverOptions` (None: the defaults)."""
+    from planner.nlp.problems import PlannerWorkspace
 
     root = logging.getLogger()
     root.handlers[:] = [logging.FileHandler(log_path) if log_path else logging.NullHandler()]
@@ -213,7 +213,7 @@ def run_local(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs:
               log_dir: str | Path | None = None, options: Any = None) -> None:
     """Run ``tasks`` on ``jobs`` long-lived worker processes; ``sink`` gets each record as
     it finishes (in completion order). See the module docstring for timeouts. ``options``:
-    the workers' :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
+    the workers' :class:`~planner.nlp.problems.SolverOptions` (None: the defaults)."""
     ctx = mp.get_context("spawn")
     pending = deque(tasks)
     if not pending:

@@ -28,7 +28,7 @@ scene file, path relative to the suite file) plus seeded random variations and a
 Amounts in metres are converted to the base scene's length unit. Why the discrete
 variants: a built NLP (~9 s for three sections) is keyed by the robot, the obstacle kinds
 in order (the IK's; a trajectory NLP slots its primitives), the mesh poses and the goal
-structure (:func:`planner.nlp.problem_key`), so a family keeps these fixed within a
+structure (:func:`planner.nlp.problems.problem_key`), so a family keeps these fixed within a
 *variant* (length scale x clutter count x mesh layout) and only moves what the NLP takes
 as parameters (primitive poses and sizes, the reach goal's position).
 
@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from planner.scene import ReachGoal, Scene, SceneError, WrapGoal, scene_from_dict
-from planner.scene_yaml import LocatedData, YamlError, parse_yaml
+from planner.scene.model import ReachGoal, Scene, SceneError, WrapGoal, scene_from_dict
+from planner.scene.reader import LocatedData, YamlError, parse_yaml
 
 logger = logging.getLogger(__name__)
 
@@ -382,16 +382,16 @@ def check_problem(scene: Scene, workspace: Any = None) -> list[str]:
     Start: inside the limits, collision free, statically held
     (:func:`planner.pipeline.check_start`) and at least ``planner.clearance`` from every
     obstacle (the OMPL baselines require that margin too). Goal plausibly reachable: not
-    beyond the fully extended arm (:func:`planner.ik.out_of_reach`); a reach point at least
+    beyond the fully extended arm (:func:`planner.nlp.ik.out_of_reach`); a reach point at least
     the tip radius plus the clearance outside every obstacle; a wrap object around which
     the wrapping sections can bend (curvature limit) and which they are long enough to
     wind ``angle`` around. These are necessary conditions, not a proof of a solution.
     """
     import fcl
 
-    from planner.collision import CollisionWorld, fcl_geometry, fcl_transform
-    from planner.ik import out_of_reach
-    from planner.nlp import PlannerWorkspace
+    from planner.geometry.world import CollisionWorld, fcl_geometry, fcl_transform
+    from planner.nlp.ik import out_of_reach
+    from planner.nlp.problems import PlannerWorkspace
     from planner.pipeline import check_start
 
     workspace = PlannerWorkspace() if workspace is None else workspace
@@ -614,7 +614,7 @@ def generate(suite: Suite, *, families: tuple[str, ...] | None = None, check: bo
              limit: int | None = None) -> Iterator[Problem]:
     """Every problem of ``suite`` (optionally only ``families``, the first ``limit`` of
     each), family by family in file order."""
-    from planner.nlp import PlannerWorkspace
+    from planner.nlp.problems import PlannerWorkspace
 
     workspace = PlannerWorkspace()  # only statics are built by the checks
     for fam in suite.families:

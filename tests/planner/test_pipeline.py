@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from plan_scenes import one_section
 
-from planner.nlp import PlannerWorkspace
+from planner.nlp.problems import PlannerWorkspace
 from planner.pipeline import clearance_deficit, path_cost, plan, straight_line, tunnels
 from planner.result import PlanStatus
-from planner.scene import load_scene, scene_from_dict
-from planner.verification import VerifyOptions, ViolationKind, verify
+from planner.scene.model import load_scene, scene_from_dict
+from planner.verification.judge import VerifyOptions, ViolationKind, verify
 
 SCENES = "scenes"
 
@@ -39,7 +39,7 @@ def test_octarm_plan_is_verified() -> None:
 
 
 def test_wrap_pole_plan_is_verified_and_winds_far_enough() -> None:
-    from planner.verification import wrap_measures
+    from planner.verification.judge import wrap_measures
 
     scene = load_scene(f"{SCENES}/wrap-pole.yaml")
     result = plan(scene, use_ompl=False)
@@ -227,7 +227,7 @@ def test_an_unknown_ompl_planner_is_refused_before_planning() -> None:
 
 
 def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
-    from planner.verification import Worlds
+    from planner.verification.judge import Worlds
 
     scene, q0, qg = _detour_scene()
     jump = np.stack([q0, qg])  # one segment, sweeping the tip through the ball
@@ -310,7 +310,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
 def _cluttered_detour(shift: float = 0.0):
     """The detour scene with three more balls out of the way (four primitives: more than
     the trajectory NLP's three slots), all four moved by ``shift`` [m] along y."""
-    from planner.geometry import pose_matrix, pose_tuple
+    from planner.geometry.shapes import pose_matrix, pose_tuple
 
     scene, q0, qg = _detour_scene()
     ball = scene.obstacles[0]
@@ -342,7 +342,7 @@ def test_a_solution_near_an_unslotted_obstacle_is_solved_again_with_its_slots(mo
     """When ``uncovered`` says a sample came near an obstacle outside its slots, the NLP is
     solved again from that solution (warm) with the slots taken there; iterations add up."""
     import planner.pipeline as pipeline
-    from planner.nlp import slot_configs
+    from planner.nlp.problems import slot_configs
 
     scene, q0, qg = _cluttered_detour()
     ws = PlannerWorkspace()
@@ -424,7 +424,7 @@ def test_the_travel_bound_holds_the_nlp_path() -> None:
     the bound it is given: step_bound's own for the detour, and a bound 0.95 times the
     largest step of that solution, which the NLP then reaches and keeps."""
     import planner.pipeline as pp
-    from planner.nlp import SolverOptions, points_per_section
+    from planner.nlp.problems import SolverOptions, points_per_section
 
     scene, q0, qg = _detour_scene()
     ws = PlannerWorkspace()

@@ -7,12 +7,12 @@ import math
 import numpy as np
 
 from kinematics import Robot
-from planner.ik import solve_ik
-from planner.nlp import PlannerWorkspace
+from planner.nlp.ik import solve_ik
+from planner.nlp.problems import PlannerWorkspace
 from planner.pipeline import plan, straight_line
 from planner.result import PlanStatus
-from planner.scene import scene_from_dict
-from planner.verification import verify
+from planner.scene.model import scene_from_dict
+from planner.verification.judge import verify
 
 #: Bending plane of the fin [deg]: start and goal are bent 55 deg either side of it.
 FIN_DIRECTION = 15.0
@@ -102,7 +102,7 @@ def test_an_endpoint_that_ompl_refuses_costs_its_guesses_not_the_plan(caplog) ->
     """OMPL's validity is stricter than the plan's own start check (a clearance margin):
     when ``ompl_path`` refuses an endpoint, the plan goes on without those guesses, says so
     in the log, and reports the outcome of the others (here the straight line's failure)."""
-    from planner.ompl_guess import InvalidEndpointError
+    from planner.guesses.ompl_guess import InvalidEndpointError
 
     scene = _fin_scene()
     calls = []

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from planner import scene_from_dict
 from planner.bench.baselines import needs, warm
-from planner.nlp import PlannerWorkspace
-from planner.pushed import waypoint_problem
+from planner.guesses.pushed import waypoint_problem
+from planner.nlp.problems import PlannerWorkspace
 
 SECTION = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.01,

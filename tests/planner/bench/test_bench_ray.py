@@ -14,7 +14,7 @@ import pytest
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 import ray
 
-from planner.cli import main
+from planner.cli.main import main
 
 SCENE = """\
 version: 1

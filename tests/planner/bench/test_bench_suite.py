@@ -17,8 +17,8 @@ from planner.bench.suite import (
     problem_yaml,
     write_problem,
 )
-from planner.scene import load_scene, scene_from_dict
-from planner.scene_yaml import parse_yaml
+from planner.scene.model import load_scene, scene_from_dict
+from planner.scene.reader import parse_yaml
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENES = ROOT / "scenes"

@@ -1,0 +1,3 @@
+"""The ``tentacle`` command line: ``check``, ``schema``, ``kin``, ``plan``, ``bench`` and
+``show``.
+"""

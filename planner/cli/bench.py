@@ -1,0 +1,222 @@
+"""``tentacle bench SUITE -o OUTDIR``: generate a suite's problems, run every planner
+configuration on every problem, write OMPL benchmark logs, a Markdown summary and plots.
+
+Layout of ``OUTDIR``: ``problems/<family>/<id>.yaml`` (every generated scene file) and
+``problems.jsonl`` (the manifest); ``results.jsonl`` (one record per problem x planner,
+appended as runs finish; ``--resume`` continues it); ``run.json`` (how it was run);
+``ompl/<family>.log`` (OMPL's benchmark log format, one experiment per family: feed them
+to ``ompl_benchmark_statistics`` for Planner Arena); ``summary.md`` and ``plots/*.png``;
+``logs/worker-*.log`` (the workers' log records).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import signal
+import sys
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, TextIO
+
+from planner.cli.args import int_at_least, seconds
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``tentacle bench``."""
+    from planner.bench.baselines import PLANNERS
+
+    p = subparsers.add_parser(
+        "bench", help="run a benchmark suite",
+        description="Generate the problems of a suite file, run every planner configuration "
+        "on each in worker processes with hard timeouts, and write results.jsonl, OMPL "
+        "benchmark logs, summary.md and plots into OUTDIR.")
+    p.add_argument("suite", metavar="SUITE", help="suite YAML file")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
+    p.add_argument("--jobs", type=int_at_least(1), default=1, metavar="N",
+                   help="worker processes (default 1)")
+    p.add_argument("--planners", nargs="+", default=list(PLANNERS), metavar="NAME",
+                   help=f"configurations to run (default: {' '.join(PLANNERS)}); "
+                   "module:function names a custom one")
+    p.add_argument("--time-limit", type=seconds(), default=None, metavar="S",
+                   help="seconds per run (default: the suite's time_limit)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local worker processes, or a Ray cluster (pip install "
+                   "'tentacle-planner[ray]')")
+    p.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="Ray cluster to join (default: start a local one)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue OUTDIR/results.jsonl: skip runs already recorded")
+    p.add_argument("--families", nargs="+", default=None, metavar="NAME",
+                   help="only these families")
+    p.add_argument("--limit", type=int_at_least(1), default=None, metavar="N",
+                   help="only the first N problems of each family")
+    p.add_argument("--grace", type=seconds(positive=False), default=None, metavar="S",
+                   help="seconds beyond the time limit before a run's worker is killed "
+                   "(default 60)")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the IK's and the trajectory NLP's derivatives with the C compiler "
+                   "(cached; see tentacle plan --compile); compile time counts as build time")
+    p.add_argument("--generate-only", action="store_true",
+                   help="write the problems and stop")
+    p.add_argument("--report-only", action="store_true",
+                   help="rebuild logs, summary and plots from OUTDIR/results.jsonl")
+    p.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from planner.bench.baselines import resolve
+    from planner.bench.runner import DEFAULT_GRACE, Progress, ResultsFile, Task
+    from planner.bench.suite import SuiteError, generate, load_suite, write_problem
+    from planner.cli.args import EXIT_INVALID_INPUT, EXIT_OK, EXIT_USAGE
+
+    for name in args.planners:
+        try:
+            resolve(name)
+        except ValueError as exc:
+            print(f"tentacle bench: {exc}", file=err)
+            return EXIT_USAGE
+    try:
+        suite = load_suite(args.suite)
+    except SuiteError as exc:
+        print(exc, file=err)
+        return EXIT_INVALID_INPUT
+    if args.families:
+        unknown = set(args.families) - {f.name for f in suite.families}
+        if unknown:
+            print(f"tentacle bench: no family {', '.join(sorted(unknown))} in {args.suite}",
+                  file=err)
+            return EXIT_USAGE
+    outdir = Path(args.output)
+    results = ResultsFile(outdir / "results.jsonl")
+    if args.report_only:
+        return _report(outdir, suite, results, out, err)
+    if results.path.exists() and not args.resume and not args.generate_only:
+        print(f"tentacle bench: {results.path} exists: pass --resume to continue it or "
+              "choose another OUTDIR", file=err)
+        return EXIT_USAGE
+    if args.backend == "ray" and not args.generate_only:
+        try:
+            import ray  # noqa: F401
+        except ImportError as exc:
+            print(f"tentacle bench: the ray backend needs Ray ({exc}); pip install "
+                  "'tentacle-planner[ray]'", file=err)
+            return EXIT_USAGE
+    time_limit = suite.time_limit if args.time_limit is None else args.time_limit
+    # ---- problems ----
+    outdir.mkdir(parents=True, exist_ok=True)
+    order = {f.name: i for i, f in enumerate(suite.families)}
+    problems = []
+    try:
+        for problem in generate(suite, families=tuple(args.families) if args.families
+                                else None, limit=args.limit):
+            path = write_problem(outdir, problem)
+            problems.append((problem, path))
+    except SuiteError as exc:
+        print(exc, file=err)
+        return EXIT_INVALID_INPUT
+    with (outdir / "problems.jsonl").open("w", encoding="utf-8") as fh:
+        for problem, path in problems:
+            fh.write(json.dumps({"id": problem.id, "family": problem.family,
+                                 "index": problem.index, "variant": problem.variant,
+                                 "seed": problem.seed, "draws": problem.attempts,
+                                 "file": str(path.relative_to(outdir))}) + "\n")
+    print(f"tentacle bench: {len(problems)} problems in {outdir / 'problems'}", file=err)
+    if args.generate_only:
+        return EXIT_OK
+    # ---- runs ----
+    # round robin over the families (problem 0 of each, then 1, ...): a batch stopped
+    # early has run the first problems of every family; workspaces keep every structure
+    problems.sort(key=lambda pp: (pp[0].index, order[pp[0].family]))
+    tasks = [Task(p.id, p.family, str(path), name, p.seed, time_limit)
+             for p, path in problems for name in args.planners]
+    done = results.done() if args.resume else set()
+    todo = [t for t in tasks if t.key not in done]
+    meta_path = outdir / "run.json"
+    meta = json.loads(meta_path.read_text()) if args.resume and meta_path.exists() else {}
+    meta.update({"suite": suite.name, "suite_file": str(args.suite), "seed": suite.seed,
+                 "time_limit": time_limit, "planners": list(args.planners),
+                 "jobs": args.jobs, "backend": args.backend, "host": platform.node(),
+                 "command": "tentacle " + " ".join(sys.argv[1:]) if sys.argv else "",
+                 "problems": len(problems)})
+    meta.setdefault("started", datetime.now(UTC).isoformat(timespec="seconds"))
+    meta_path.write_text(json.dumps(meta, indent=2))
+    print(f"tentacle bench: {len(tasks)} runs, {len(tasks) - len(todo)} already recorded, "
+          f"{len(todo)} to go ({args.jobs} job{'s' * (args.jobs != 1)}, {time_limit:g} s "
+          "each)", file=err)
+    progress = Progress(len(tasks), err, initial=len(tasks) - len(todo))
+
+    def sink(record: object) -> None:
+        results.append(record)  # type: ignore[arg-type]
+        progress.update(record)  # type: ignore[arg-type]
+
+    grace = DEFAULT_GRACE if args.grace is None else args.grace
+    t0 = time.perf_counter()
+    # a `kill` (SIGTERM) stops the batch like Ctrl-C: workers are ended, results kept
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        _run(args, todo, sink, grace, outdir)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        meta["seconds"] = float(meta.get("seconds", 0.0)) + time.perf_counter() - t0
+        meta_path.write_text(json.dumps(meta, indent=2))
+    progress.draw(final=True)
+    meta["finished"] = datetime.now(UTC).isoformat(timespec="seconds")
+    meta_path.write_text(json.dumps(meta, indent=2))
+    return _report(outdir, suite, results, out, err)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _run(args: argparse.Namespace, todo: list, sink: Callable, grace: float,
+         outdir: Path) -> None:
+    if args.backend == "ray":
+        from planner.bench.ray_backend import run_ray
+
+        run_ray(todo, sink, jobs=args.jobs, grace=grace, address=args.ray_address,
+                options=_options(args))
+    else:
+        from planner.bench.runner import run_local
+
+        run_local(todo, sink, jobs=args.jobs, grace=grace, log_dir=_logs(outdir),
+                  options=_options(args))
+
+
+def _options(args: argparse.Namespace) -> Any:
+    """The workers' solver options: the defaults, derivatives compiled with --compile."""
+    from planner.nlp.problems import SolverOptions
+
+    return SolverOptions(compile_derivatives=args.compile)
+
+
+def _logs(outdir: Path) -> Path:
+    path = outdir / "logs"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _report(outdir: Path, suite: object, results: object, out: TextIO, err: TextIO) -> int:
+    from planner.bench.ompl_log import write_logs
+    from planner.bench.report import summary_markdown, write_plots
+    from planner.cli.args import EXIT_OK, EXIT_USAGE
+
+    records = results.records()  # type: ignore[attr-defined]
+    if not records:
+        print(f"tentacle bench: no results in {outdir}", file=err)
+        return EXIT_USAGE
+    meta_path = outdir / "run.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    logs = write_logs(records, outdir / "ompl", suite_name=suite.name,  # type: ignore[attr-defined]
+                      seed=suite.seed, meta=meta)  # type: ignore[attr-defined]
+    text = summary_markdown(records, title=f"{suite.name}", meta=meta)  # type: ignore[attr-defined]
+    (outdir / "summary.md").write_text(text, encoding="utf-8")
+    plots = write_plots(records, outdir / "plots")
+    print(text, file=out)
+    print(f"tentacle bench: wrote {outdir / 'summary.md'}, {len(logs)} OMPL logs in "
+          f"{outdir / 'ompl'}, {len(plots)} plots", file=err)
+    return EXIT_OK

@@ -1,0 +1,92 @@
+"""Follow-the-leader initial guesses: the tip leads along the goal shape's own backbone.
+
+A continuum arm whose body follows its tip sweeps little more than the curve it finally
+occupies, and that curve is clear (the goal configuration was verified). So for the
+fractions ``f`` of :data:`FRACTIONS` of the goal backbone's arc length, a goal-only IK
+(:func:`planner.nlp.ik.solve_ik`) puts the tip at the backbone's point at ``f`` (within
+:data:`TOLERANCE`) with its tangent within :data:`ANGLE` of the backbone's there, under
+every constraint of the scene. The configurations found, chained start -> ... -> goal in
+the NLP's normalised coordinates and resampled to ``K`` waypoints evenly by length, are
+the guess; the trajectory NLP and ``verify`` judge it like any other.
+
+Measured on ``scenes/mesh-obstacles.yaml``, where the straight line cuts through the ring
+and the NLP from it jumps the rim between two of its samples: 3 of 5 leader points found
+(3.2 s); the NLP from the guess jumped the rim as well, and again from the guess with half
+the step bound (:mod:`planner.pipeline`) it went round (52 iterations); the plan took
+18.7-19.6 s, solver builds included (RRTConnect had found no path in 60 s, BIT* none in
+36 s).
+Reach goals only: the IK for a leader point is a reach problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+
+import numpy as np
+
+from planner.geometry.polyline import along, even_along
+from planner.nlp.ik import solve_ik
+from planner.nlp.problems import PlannerWorkspace, Scaling
+from planner.scene.model import ReachGoal, Scene
+
+logger = logging.getLogger(__name__)
+
+#: Fractions of the goal backbone's arc length the tip is led through.
+FRACTIONS: tuple[float, ...] = (0.55, 0.65, 0.75, 0.85, 0.95)
+#: Tip position tolerance [m] of a leader point.
+TOLERANCE = 0.005
+#: Tip tangent tolerance [rad] of a leader point.
+ANGLE = math.radians(30.0)
+#: IK starts per leader point.
+STARTS = 4
+#: Backbone samples per section used to measure the goal backbone.
+SAMPLES = 33
+
+
+def leader_targets(scene: Scene, q_goal: np.ndarray
+                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(point (3,) [m], unit tangent (3,))`` of the goal backbone of ``q_goal``
+    ``(n_sections, 3)`` at each fraction of :data:`FRACTIONS` of its arc length."""
+    pts, tangents = scene.robot.backbone(np.asarray(q_goal, float), SAMPLES)
+    pts, tangents = np.asarray(pts).reshape(-1, 3), np.asarray(tangents).reshape(-1, 3)
+    both = along(pts, np.asarray(FRACTIONS), np.hstack([pts, tangents]))
+    points, directions = both[:, :3], both[:, 3:]
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return list(zip(points, directions, strict=True))
+
+
+def resample(scene: Scene, configs: list[np.ndarray], waypoints: int) -> np.ndarray:
+    """``(waypoints, n_sections, 3)``: the polyline through ``configs`` (each ``(n_sections,
+    3)``) in normalised coordinates, sampled evenly by its length; ends kept exactly."""
+    scaling = Scaling.of(scene.robot)
+    Z = np.array([scaling.to_z(q) for q in configs])
+    G = even_along(Z.reshape(len(Z), -1), waypoints)
+    path = scaling.to_q(G.reshape(waypoints, *Z.shape[1:]))
+    path[0], path[-1] = configs[0], configs[-1]
+    return path
+
+
+def leader_guess(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
+                 waypoints: int, rng: np.random.Generator, deadline: float
+                 ) -> np.ndarray | None:
+    """The follow-the-leader guess ``(waypoints, n_sections, 3)`` from ``scene.start`` to
+    ``q_goal``, or None (not a reach goal, or no leader point found before ``deadline``
+    [s, ``time.perf_counter()``])."""
+    if not isinstance(scene.goal, ReachGoal):
+        return None
+    via = [np.asarray(scene.start, float)]
+    for point, tangent in leader_targets(scene, q_goal):
+        if time.perf_counter() > deadline:
+            break
+        led = dataclasses.replace(scene, goal=ReachGoal(point, TOLERANCE, tangent, ANGLE))
+        ik = solve_ik(led, workspace, rng, starts=STARTS, deadline=deadline)
+        if ik.found:
+            via.append(ik.solutions[0])
+    logger.info("follow-the-leader: %d of %d leader points found", len(via) - 1,
+                len(FRACTIONS))
+    if len(via) == 1:
+        return None
+    return resample(scene, [*via, np.asarray(q_goal, float)], waypoints)

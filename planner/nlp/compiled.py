@@ -1,0 +1,156 @@
+"""CasADi Functions generated as C, compiled with the system's C compiler and cached on disk.
+
+The trajectory NLP's per-configuration derivative blocks (:mod:`planner.nlp.assembly`) are SX
+Functions that CasADi's virtual machine evaluates once per configuration and iteration.
+Compiled, they are several times faster: on ``scenes/reach-through-gap.yaml`` (45
+configurations, one mesh) the mapped Hessian block took 16.5 ms in the virtual machine and
+3.4 ms compiled with ``gcc -O1`` (the Jacobian block 5.2 vs 1.6 ms); ``-O0`` gained almost
+nothing (13 ms), ``-O2`` no more than ``-O1`` for twice the compile time (25 vs 14 s).
+
+The IK's Gauss-Newton SQP is compiled the same way, as one library of its oracle and the
+functions ``sqpmethod`` evaluates (:func:`compile_library`, loaded back by ``nlpsol``):
+``solve_ik`` on cluttered-reach 14.5-16.6 vs 9.6 ms, for ~26 s of compile once.
+
+A compiled library is named by a hash of its functions (CasADi's serialisation), the
+compiler command and the CasADi version, and kept in :func:`cache_dir`: the first build of
+a problem structure pays the compile (the libraries of one build are compiled in
+parallel), later ones in any process load the library. A library is written under a
+temporary name and renamed into place, so concurrent processes never load a half-written
+file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import subprocess
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import casadi as ca
+
+logger = logging.getLogger(__name__)
+
+#: The compiler command (the C compiler on ``PATH``) and its flags.
+COMPILER = ("gcc", "-O1", "-shared", "-fPIC")
+#: CasADi's code-generator options (part of every library's key).
+_CODEGEN_OPTIONS = {"with_header": False}
+
+
+class CompileError(RuntimeError):
+    """The C compiler is missing or failed on generated code."""
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept: ``$TENTACLE_CACHE``, else
+    ``$XDG_CACHE_HOME/tentacle-planner``, else ``~/.cache/tentacle-planner``."""
+    if os.environ.get("TENTACLE_CACHE"):
+        return Path(os.environ["TENTACLE_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "tentacle-planner"
+
+
+def _source(name: str, fns: Sequence[ca.Function]) -> str:
+    """The C source of a library ``name`` holding ``fns`` (CasADi's code generator, no
+    main, no header)."""
+    gen = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
+    for fn in fns:
+        gen.add(fn)
+    return gen.dump()
+
+
+def library_path(fns: ca.Function | Sequence[ca.Function], directory: Path,
+                 name: str | None = None, *, cse: bool = False) -> Path:
+    """Where the compiled library of ``fns`` is kept in ``directory``: named ``name``
+    (default: the one function's name) and a hash of the functions (CasADi's
+    serialisation: cheaper than generating the source, so a cache hit costs little), the
+    compiler command, the CasADi version, the code-generator options and ``cse`` (see
+    :func:`compile_library`)."""
+    fns = [fns] if isinstance(fns, ca.Function) else list(fns)
+    name = fns[0].name() if name is None else name
+    digest = hashlib.sha256()
+    for part in (name, " ".join(COMPILER), ca.__version__, repr(_CODEGEN_OPTIONS),
+                 f"cse={cse}", *(fn.serialize() for fn in fns)):
+        digest.update(part.encode())
+        digest.update(b"\0")
+    return directory / f"{name}-{digest.hexdigest()[:20]}.so"
+
+
+def _directory(directory: Path | str | None) -> Path:
+    directory = cache_dir() if directory is None else Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    return directory
+
+
+def _compile(libraries: Sequence[tuple[str, Path, Callable[[], str]]], directory: Path
+             ) -> None:
+    """Compile each ``(name, path, source)`` whose ``path`` is missing, concurrently
+    (``source()`` generates the C source)."""
+    jobs = []
+    with tempfile.TemporaryDirectory(dir=directory) as tmp:
+        for name, path, source in libraries:
+            if path.exists():
+                continue
+            c_file = Path(tmp) / f"{name}.c"
+            c_file.write_text(source())
+            target = Path(tmp) / path.name
+            try:
+                proc = subprocess.Popen([*COMPILER, str(c_file), "-o", str(target), "-lm"],
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                        text=True)
+            except FileNotFoundError as exc:
+                raise CompileError(f"C compiler {COMPILER[0]!r} not found on PATH") from exc
+            jobs.append((name, path, target, proc))
+        for name, path, target, proc in jobs:
+            _, errors = proc.communicate()
+            if proc.returncode != 0:
+                raise CompileError(f"{COMPILER[0]} failed on {name}: "
+                                   f"{errors.strip()[-2000:]}")
+            os.replace(target, path)
+            logger.info("compiled %s -> %s", name, path)
+
+
+def compile_functions(fns: Sequence[ca.Function], directory: Path | str | None = None
+                      ) -> list[ca.Function]:
+    """``fns`` compiled (from the cache where there already): the same inputs, outputs and
+    values, evaluated as machine code. The missing libraries are compiled concurrently.
+
+    Raises:
+        CompileError: the compiler is not on ``PATH``, or it rejected a source (its
+            message included).
+    """
+    directory = _directory(directory)
+    paths = [library_path(fn, directory) for fn in fns]
+    _compile([(fn.name(), path, lambda fn=fn: _source(fn.name(), [fn]))
+              for fn, path in zip(fns, paths, strict=True)], directory)
+    return [ca.external(fn.name(), str(path)) for fn, path in zip(fns, paths, strict=True)]
+
+
+def compile_library(name: str, fns: Sequence[ca.Function],
+                    directory: Path | str | None = None, *, cse: bool = False) -> Path:
+    """One library named ``name`` holding ``fns``, compiled (or found in the cache): for
+    example an ``nlpsol``'s oracle ``nlp`` and the derivative Functions it evaluates,
+    loaded back with ``casadi.nlpsol(name, plugin, str(path), options)``. ``cse``: each
+    function goes through :func:`common_subexpressions` first (only when compiling).
+
+    Raises:
+        CompileError: as :func:`compile_functions`.
+    """
+    directory = _directory(directory)
+    path = library_path(fns, directory, name, cse=cse)
+
+    def source() -> str:
+        return _source(name, [common_subexpressions(f) for f in fns] if cse else fns)
+
+    _compile([(name, path, source)], directory)
+    return path
+
+
+def common_subexpressions(fn: ca.Function) -> ca.Function:
+    """``fn`` (an SX Function) rebuilt with CasADi's common-subexpression elimination: the
+    same values in fewer instructions (the IK's constraint Jacobian on cluttered-reach:
+    114 472 -> 106 879, its objective gradient 68 942 -> 49 014), so less C to compile."""
+    sx = fn.sx_in()
+    return ca.Function(fn.name(), sx, fn.call(sx), fn.name_in(), fn.name_out(), {"cse": True})

@@ -1,0 +1,1 @@
+"""Plan outputs: the timed trajectory written as JSON, CSV or NPZ."""

@@ -1,0 +1,97 @@
+"""Follow-the-leader guesses (planner/guesses/leader.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from plan_scenes import one_section
+
+from planner import scene_from_dict
+from planner.guesses.leader import FRACTIONS, TOLERANCE, leader_guess, leader_targets, resample
+from planner.nlp.problems import PlannerWorkspace, Scaling
+
+
+def _scene(goal: list[float] | None = None) -> object:
+    doc = one_section(goal or [0.05, 0.0, 0.18])
+    doc["goal"].update({"direction": [1, 0, 0], "direction_tolerance": 30})
+    return scene_from_dict(doc)
+
+
+def test_targets_lie_on_the_goal_arc_at_its_length_fractions() -> None:
+    # one arc in the x-z plane: s = 0.24 m, kappa = 5 /m; at arc length a its point is
+    # ((1 - cos(kappa a)) / kappa, 0, sin(kappa a) / kappa), its tangent (sin, 0, cos)
+    scene = _scene()
+    s, kappa = 0.24, 5.0
+    targets = leader_targets(scene, np.array([[s, kappa, 0.0]]))
+    assert len(targets) == len(FRACTIONS)
+    for f, (p, d) in zip(FRACTIONS, targets, strict=True):
+        a = kappa * f * s
+        # the samples' chords are shorter than the arc: points within a chord's sagitta
+        np.testing.assert_allclose(p, [(1 - math.cos(a)) / kappa, 0.0, math.sin(a) / kappa],
+                                   atol=2e-4)
+        np.testing.assert_allclose(d, [math.sin(a), 0.0, math.cos(a)], atol=2e-3)
+        assert np.linalg.norm(d) == pytest.approx(1.0)
+
+
+def test_resample_is_even_in_normalised_coordinates_and_keeps_the_ends() -> None:
+    scene = _scene()
+    configs = [np.array([[0.2, 0.0, 0.0]]), np.array([[0.25, 2.0, 0.0]]),
+               np.array([[0.2, 6.0, 1.0]])]
+    path = resample(scene, configs, 9)
+    assert path.shape == (9, 1, 3)
+    np.testing.assert_array_equal(path[0], configs[0])
+    np.testing.assert_array_equal(path[-1], configs[-1])
+    Z = Scaling.of(scene.robot).to_z(path).reshape(9, -1)
+    Zc = Scaling.of(scene.robot).to_z(np.array(configs)).reshape(3, -1)
+    legs = np.linalg.norm(np.diff(Zc, axis=0), axis=1)
+    du = legs.sum() / 8
+    steps = np.linalg.norm(np.diff(Z, axis=0), axis=1)
+    # even in length along the polyline: every step is du, but the one cutting the corner
+    assert np.sum(~np.isclose(steps, du, rtol=1e-9)) <= 1
+    assert np.all(steps <= du * (1 + 1e-9))
+    # every sample lies on one of the two legs
+    for z in Z:
+        on = [np.linalg.norm((z - Zc[k]) - np.clip(np.dot(z - Zc[k], Zc[k + 1] - Zc[k])
+                                                   / legs[k] ** 2, 0, 1) * (Zc[k + 1] - Zc[k]))
+              for k in range(2)]
+        assert min(on) < 1e-12
+
+
+def test_the_guess_leads_the_tip_along_the_goal_backbone() -> None:
+    from kinematics import Robot
+
+    section = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
+               "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
+                             "tension": {"min": 0, "max": 50}},
+               "stiffness": {"bending": 0.05, "axial": 3000.0, "rest_length": 0.2}}
+    q_goal = np.array([[0.18, 4.0, 0.0], [0.18, 4.0, 0.0]])  # held by the cables
+    T = Robot.from_dict({"sections": [section, section]}).tip_transform(q_goal)
+    scene = scene_from_dict({
+        "version": 1, "name": "lead", "robot": {"sections": [section, section]},
+        "start": [{"length": 0.195}, {"length": 0.195}],
+        "goal": {"kind": "reach", "position": T[:3, 3].tolist(),
+                 "direction": T[:3, 2].tolist()}})
+    path = leader_guess(scene, PlannerWorkspace(), q_goal, 12, np.random.default_rng(0),
+                        deadline=math.inf)
+    assert path is not None and path.shape == (12, 2, 3)
+    np.testing.assert_array_equal(path[0], scene.start)
+    np.testing.assert_array_equal(path[-1], q_goal)
+    # the tip passes within the leader tolerance of most leader points (those whose IK
+    # found a configuration); the straight line passes none of them
+    def passed(p: np.ndarray) -> int:
+        tips = scene.robot.tip_transform(resample(scene, list(p), 400))[:, :3, 3]
+        return sum(np.min(np.linalg.norm(tips - x, axis=1)) <= TOLERANCE + 1e-6
+                   for x, _ in leader_targets(scene, q_goal))
+
+    assert passed(path) >= 3
+    assert passed(np.stack([scene.start, q_goal])) == 0
+
+
+def test_no_guess_for_a_wrap_goal() -> None:
+    from planner import load_scene
+
+    scene = load_scene("scenes/wrap-pole.yaml")
+    assert leader_guess(scene, PlannerWorkspace(), scene.start, 5,
+                        np.random.default_rng(0), deadline=math.inf) is None
