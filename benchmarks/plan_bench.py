@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.ik import solve_ik
-from planner.nlp.problems import PlannerWorkspace, SolverOptions
 from planner.pipeline import plan
 from planner.scene.model import load_scene
 

@@ -1,8 +1,9 @@
 """Named CasADi functions of one robot: tip pose, Jacobians, actuator lengths.
 
 :class:`RobotFunctions` is the per-process workspace built from an immutable
-:class:`~kinematics.robot.Robot`; build it once and call its functions many times. The
-Jacobians are by algorithmic differentiation of the one arc definition.
+:class:`~kinematics.description.RobotDescription` (a :class:`~kinematics.robot.Robot` is
+one); build it once and call its functions many times. The Jacobians are by algorithmic
+differentiation of the one arc definition.
 
 Velocity convention: ``J(q)`` maps ``q_dot`` (``3 n`` entries, row-major over ``(s, kx,
 ky)`` per section) to the tip's velocity in the world frame ``[v; omega]`` (6,): ``v`` is
@@ -18,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from kinematics.chain import tip_transform
-from kinematics.robot import Robot
+from kinematics.description import RobotDescription
 from kinematics.routing import route_lengths
 
 
@@ -45,7 +46,7 @@ class RobotFunctions:
             (``n x 3N``), built on demand by :meth:`batched`.
     """
 
-    def __init__(self, robot: Robot):
+    def __init__(self, robot: RobotDescription):
         self.robot = robot
         n = robot.n_sections
         q = ca.SX.sym("q", n, 3)

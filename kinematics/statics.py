@@ -33,7 +33,7 @@ import numpy as np
 from kinematics import backend as bk
 from kinematics.arc import arc_transform_xy
 from kinematics.chain import section_frames, section_params
-from kinematics.robot import ActuationKind, Robot
+from kinematics.description import ActuationKind, RobotDescription
 
 #: Point masses per section used to model its distributed mass.
 MASS_POINTS = 4
@@ -60,7 +60,7 @@ class EffortLayout:
         return float(np.nanmin(values)) if np.isfinite(values).any() else float("nan")
 
 
-def effort_layout(robot: Robot) -> EffortLayout:
+def effort_layout(robot: RobotDescription) -> EffortLayout:
     """Unknowns of ``A x = b``: the actuators, then the central chambers."""
     names, units, lo, hi, fpu = [], [], [], [], []
     for name, k in zip(robot.actuator_names(), _actuator_section(robot), strict=True):
@@ -88,11 +88,11 @@ def effort_layout(robot: Robot) -> EffortLayout:
                         np.array(fpu, float), robot.n_actuators, central)
 
 
-def _actuator_section(robot: Robot) -> list[int]:
+def _actuator_section(robot: RobotDescription) -> list[int]:
     return [k for k, sec in enumerate(robot.sections) for _ in range(sec.actuation.count)]
 
 
-def statics_matrix(robot: Robot) -> np.ndarray:
+def statics_matrix(robot: RobotDescription) -> np.ndarray:
     """The constant ``A`` of ``A x = b(q)``: ``(3 n_sections, nx)``, rows per section
     ``(moment x, moment y, axial)``."""
     layout = effort_layout(robot)
@@ -114,7 +114,7 @@ def statics_matrix(robot: Robot) -> np.ndarray:
     return A
 
 
-def _require_stiffness(robot: Robot) -> None:
+def _require_stiffness(robot: RobotDescription) -> None:
     missing = [k + 1 for k, sec in enumerate(robot.sections) if sec.stiffness is None]
     if missing:
         raise ValueError(f"statics need stiffness for every section; missing in section(s) "
@@ -122,7 +122,7 @@ def _require_stiffness(robot: Robot) -> None:
 
 
 def statics_rhs(
-    robot: Robot, q: Any, gravity: Any = None, payload_mass: float = 0.0
+    robot: RobotDescription, q: Any, gravity: Any = None, payload_mass: float = 0.0
 ) -> Any:
     """``b(q)`` of ``A x = b(q)``: ``(3 n_sections,)`` NumPy or a CasADi column.
 
@@ -162,7 +162,7 @@ def _cross(a: Any, b: Any) -> Any:
     return ca.cross(a, b) if bk.is_symbolic(a, b) else np.cross(a, b)
 
 
-def _point_loads(robot: Robot, q: Any, frames: list[Any], gravity: Any,
+def _point_loads(robot: RobotDescription, q: Any, frames: list[Any], gravity: Any,
                  payload_mass: float) -> list[tuple[tuple[int, float], Any, Any]]:
     """``[((section, arc fraction), world point (3,), weight force (3,) [N]), ...]``."""
     if gravity is None:
@@ -219,7 +219,7 @@ class StaticsResult:
 #: Configurations per LP in :meth:`Statics.batch` when the efforts are not unique.
 BLOCK = 32
 #: Fewer configurations than this (a last, partial block) get an LP each: the padded block
-#: LP costs ~2 ms whatever its use, one configuration's LP ~0.65 ms (air-octor).
+#: LP costs the same whatever its use, several times one configuration's LP.
 BLOCK_MIN = 4
 
 
@@ -234,7 +234,7 @@ class Statics:
             times 1e-6 by default.
     """
 
-    def __init__(self, robot: Robot, gravity: Any = None, payload_mass: float = 0.0,
+    def __init__(self, robot: RobotDescription, gravity: Any = None, payload_mass: float = 0.0,
                  tol: float = 1e-6):
         _require_stiffness(robot)
         self.robot = robot
@@ -341,7 +341,7 @@ class Statics:
         of theirs: feasible iff each is, and then each block is that configuration's least
         force; where efforts tie, possibly another of the tied ones); a block that is not
         feasible is decided configuration by configuration, and so are fewer than
-        :data:`BLOCK_MIN`. air-octor's 115 samples of a path: 75 -> 9 ms.
+        :data:`BLOCK_MIN`.
         """
         qs = np.asarray(qs, dtype=float)
         verdicts = self._closed_form(qs)

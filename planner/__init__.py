@@ -1,12 +1,13 @@
 """tentacle-planner: optimisation-based whole-arm motion planning for continuum robots.
 
 The public API: scenes (:func:`load_scene`, :func:`scene_from_dict`), the planner
-(:func:`plan` -> :class:`PlanResult`), the independent judge (:func:`verify`) and the
-collision world the plans are judged by. Example::
+(:func:`plan` with :class:`PlanOptions` -> :class:`PlanResult` and its
+:class:`PlanStatus`), the independent judge (:func:`verify`) and the collision world the
+plans are judged by. Everything else can move between versions. Example::
 
     >>> import planner
     >>> scene = planner.load_scene("scenes/octarm.yaml")          # doctest: +SKIP
-    >>> result = planner.plan(scene, seed=0)                       # doctest: +SKIP
+    >>> result = planner.plan(scene, planner.PlanOptions(seed=0))  # doctest: +SKIP
     >>> result.success, result.status.name                         # doctest: +SKIP
     (True, 'SOLVED')
     >>> planner.verify(scene, result.path).accepted                # doctest: +SKIP
@@ -17,7 +18,8 @@ Units are SI (metres, radians, newtons, pascals); a path is an array of shape
 """
 
 from planner.geometry.world import Clearance, CollisionCheck, CollisionWorld
-from planner.nlp.problems import PlannerWorkspace
+from planner.nlp import PlannerWorkspace
+from planner.options import PlanOptions
 from planner.pipeline import plan
 from planner.result import PlanResult, PlanStatus
 from planner.scene.model import (
@@ -29,7 +31,7 @@ from planner.scene.model import (
     load_scene,
     scene_from_dict,
 )
-from planner.verification.judge import Verification, VerifyOptions, Violation, ViolationKind, verify
+from planner.verification import Verification, VerifyOptions, Violation, ViolationKind, verify
 
 __version__ = "0.1.0"
 
@@ -37,6 +39,7 @@ __all__ = [
     "Clearance",
     "CollisionCheck",
     "CollisionWorld",
+    "PlanOptions",
     "PlanResult",
     "PlanStatus",
     "PlannerOptions",

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.verification.judge import Verification
+from planner.verification import Verification
 
 
 def json_ready(x: Any) -> Any:

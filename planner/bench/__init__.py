@@ -2,9 +2,12 @@
 
 Modules, one job each:
 
-- :mod:`planner.bench.suite`: suite files, seeded problem generation, well-posedness
+- :mod:`planner.bench.suite`: suite files and seeded problem generation
   (:func:`~planner.bench.suite.load_suite`, :func:`~planner.bench.suite.generate`,
-  :func:`~planner.bench.suite.check_problem`, :func:`~planner.bench.suite.write_problem`);
+  :func:`~planner.bench.suite.write_problem`);
+- :mod:`planner.bench.draw`: one seeded draw of a problem's scene mapping from its family;
+- :mod:`planner.bench.wellposed`: the well-posedness check of a drawn problem
+  (:func:`~planner.bench.wellposed.check_problem`);
 - :mod:`planner.bench.baselines`: the planner configurations compared and the record of
   a run (:data:`~planner.bench.baselines.PLANNERS`, :class:`~planner.bench.baselines.RunRecord`,
   :class:`~planner.bench.baselines.BenchStatus`);

@@ -6,8 +6,8 @@ judged by the same :func:`planner.verification.judge.verify`:
 
 - ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, NLP
   from the straight line, follow-the-leader guess + NLP, OMPL guesses + NLP);
-- ``nlp-straight``: :func:`planner.plan` with ``use_ompl=False, use_leader=False,
-  use_pushed=False`` (the NLP from the straight-line guess only);
+- ``nlp-straight``: :func:`planner.plan` with :data:`NLP_STRAIGHT` (``use_ompl``, ``use_leader``,
+  ``use_pushed`` off: the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
   simplification (:func:`planner.guesses.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.options import PlanOptions
 from planner.scene.model import Scene
 
 #: Built-in configurations, in report order.
@@ -125,21 +126,27 @@ def _from_plan(result: Any) -> Attempt:
                    result.iterations, result.seed, result.message)
 
 
+#: The options of the ``pipeline`` configuration: :func:`planner.plan`'s defaults.
+PIPELINE = PlanOptions()
+#: The options of ``nlp-straight``: the NLP from the straight-line guess only.
+NLP_STRAIGHT = PlanOptions(use_pushed=False, use_leader=False, use_ompl=False)
+
+
 def run_pipeline(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -> Attempt:
-    """The full pipeline, :func:`planner.plan`."""
+    """The full pipeline, :func:`planner.plan` with :data:`PIPELINE`."""
     from planner.pipeline import plan
 
-    return _from_plan(plan(scene, seed=seed, time_limit=time_limit, workspace=workspace))
+    return _from_plan(plan(scene, PIPELINE.replace(seed=seed, time_limit=time_limit),
+                           workspace=workspace))
 
 
 def run_nlp_straight(scene: Scene, *, seed: int, time_limit: float, workspace: Any
                      ) -> Attempt:
-    """The NLP from the straight-line guess only (``plan(..., use_ompl=False,
-    use_leader=False, use_pushed=False)``)."""
+    """The NLP from the straight-line guess only (:data:`NLP_STRAIGHT`)."""
     from planner.pipeline import plan
 
-    return _from_plan(plan(scene, seed=seed, time_limit=time_limit, workspace=workspace,
-                           use_ompl=False, use_leader=False, use_pushed=False))
+    return _from_plan(plan(scene, NLP_STRAIGHT.replace(seed=seed, time_limit=time_limit),
+                           workspace=workspace))
 
 
 def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
@@ -149,7 +156,7 @@ def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
     from planner.guesses.ompl_guess import InvalidEndpointError, ompl_solve
     from planner.nlp.ik import IKStatus, solve_ik
     from planner.pipeline import check_start
-    from planner.verification.judge import verify
+    from planner.verification import verify
 
     t0 = time.perf_counter()
     deadline = t0 + time_limit

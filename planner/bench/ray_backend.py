@@ -1,11 +1,11 @@
 """Run benchmark tasks on a Ray cluster (optional: ``pip install 'tentacle-planner[ray]'``).
 
 Why Ray (not Dask): the workers must be *stateful* and long-lived -- each keeps a
-:class:`~planner.nlp.problems.PlannerWorkspace` whose built CasADi/IPOPT solvers (seconds each) are
-reused across problems -- and a hung task must be killable without losing the rest. Ray
-actors are exactly that: ``jobs`` actors, one task at a time each, and ``ray.kill`` ends a
-hung actor's process (a fresh actor replaces it). Dask's actors are experimental, and a
-Dask task cannot be cancelled once it runs on a worker thread.
+:class:`~planner.nlp.PlannerWorkspace` whose built CasADi/IPOPT solvers (slow to
+build) are reused across problems -- and a hung task must be killable without losing the
+rest. Ray actors are exactly that: ``jobs`` actors, one task at a time each, and
+``ray.kill`` ends a hung actor's process (a fresh actor replaces it). Dask's actors are
+experimental, and a Dask task cannot be cancelled once it runs on a worker thread.
 
 Semantics match :func:`planner.bench.runner.run_local`: an actor first loads the scene and
 builds its solvers (untimed, ``warm_timeout``), then runs the configuration with
@@ -43,7 +43,7 @@ class BenchActor:
     task being run."""
 
     def __init__(self, options: Any = None) -> None:
-        from planner.nlp.problems import PlannerWorkspace
+        from planner.nlp import PlannerWorkspace
 
         self.workspace = PlannerWorkspace(options)
         self.scene: Any = None
@@ -93,10 +93,9 @@ def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: i
     Uses the Ray session already initialised in this process if there is one; otherwise
     joins ``address`` (e.g. ``"ray://host:10001"`` or ``"auto"``) or starts a local cluster
     (``init_kwargs`` go to ``ray.init``), and shuts it down at the end. ``options``: the
-    actors' :class:`~planner.nlp.problems.SolverOptions` (None: the defaults).
+    actors' :class:`~planner.nlp.SolverOptions` (None: the defaults).
     """
     import ray
-    from ray.exceptions import GetTimeoutError, RayActorError, RayError
 
     pending = deque(tasks)
     if not pending:
@@ -108,66 +107,108 @@ def run_ray(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: i
             kw["num_cpus"] = jobs
         kw.update(init_kwargs or {})
         ray.init(address=address, **kw)
-    remote = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(BenchActor)
-    slots = [_Slot(remote.remote(options)) for _ in range(min(jobs, len(pending)))]
+    pool = _Pool(min(jobs, len(pending)), sink, grace, warm_timeout, options)
+    try:
+        while pending or pool.busy():
+            pool.fill(pending)
+            pool.collect()
+            pool.expire()
+    finally:
+        pool.close()
+        if own:
+            ray.shutdown()
 
-    def fail(slot: _Slot, status: BenchStatus, message: str) -> None:
+
+class _Pool:
+    """The actors of :func:`run_ray` and their tasks: each slot warms, then runs, one task
+    at a time; a failed or overdue actor is killed and replaced by a fresh one."""
+
+    def __init__(self, size: int, sink: Callable[[RunRecord], None], grace: float,
+                 warm_timeout: float, options: Any) -> None:
+        import ray
+
+        self.sink, self.grace, self.warm_timeout, self.options = (sink, grace, warm_timeout,
+                                                                  options)
+        self.remote = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(BenchActor)
+        self.slots = [_Slot(self.remote.remote(options)) for _ in range(size)]
+
+    def busy(self) -> bool:
+        return any(s.task is not None for s in self.slots)
+
+    def fill(self, pending: deque[Task]) -> None:
+        """Give every idle slot the next pending task (its warm-up first)."""
+        for s in self.slots:
+            if s.task is None and pending:
+                s.task = pending.popleft()
+                s.phase, s.started = "warm", time.perf_counter()
+                s.deadline = s.started + self.warm_timeout
+                s.ref = s.actor.warm.remote(asdict(s.task))
+
+    def collect(self) -> None:
+        """Wait (at most until the nearest deadline, and 1 s) for a result and handle every
+        ready one: a warm-up starts the run, a run's record goes to the sink."""
+        import ray
+        from ray.exceptions import GetTimeoutError, RayActorError, RayError
+
+        busy = [s for s in self.slots if s.task is not None]
+        now = time.perf_counter()
+        timeout = max(0.0, min(min(s.deadline for s in busy) - now, 1.0))
+        ready, _ = ray.wait([s.ref for s in busy], num_returns=1, timeout=timeout)
+        ready_ids = set(ready)
+        for s in busy:
+            if s.ref not in ready_ids:
+                continue
+            try:
+                value = ray.get(s.ref, timeout=0)
+            except (RayActorError, GetTimeoutError) as exc:
+                self.fail(s, BenchStatus.CRASH, f"Ray actor died: {type(exc).__name__}")
+                continue
+            except RayError as exc:
+                self.fail(s, BenchStatus.ERROR, f"Ray task failed: {exc}"[:500])
+                continue
+            task = s.task
+            assert task is not None
+            if s.phase == "warm":
+                s.phase, s.started = "run", time.perf_counter()
+                s.deadline = s.started + task.time_limit + self.grace
+                s.ref = s.actor.run.remote(asdict(task))
+            else:
+                self.sink(RunRecord.from_dict(value))
+                s.task, s.ref = None, None
+
+    def expire(self) -> None:
+        """Record ``timeout`` for, and replace, every actor past its deadline."""
+        now = time.perf_counter()
+        for s in self.slots:
+            if s.task is not None and now > s.deadline:
+                what = "run" if s.phase == "run" else "solver build"
+                logger.warning("%s on %s: %s timed out, actor killed", s.task.planner,
+                               s.task.problem, what)
+                self.fail(s, BenchStatus.TIMEOUT, f"{what} exceeded its limit; actor killed")
+
+    def fail(self, slot: _Slot, status: BenchStatus, message: str) -> None:
+        """Record ``status`` for the slot's task, kill its actor and start a fresh one."""
+        import ray
+        from ray.exceptions import RayError
+
         task = slot.task
         assert task is not None
-        sink(failure(status, planner=task.planner, problem=task.problem, family=task.family,
-                     seed=task.seed, time_limit=task.time_limit,
-                     seconds=time.perf_counter() - slot.started, message=message))
+        self.sink(failure(status, planner=task.planner, problem=task.problem,
+                          family=task.family, seed=task.seed, time_limit=task.time_limit,
+                          seconds=time.perf_counter() - slot.started, message=message))
         try:
             ray.kill(slot.actor, no_restart=True)
         except RayError:
             pass
-        slot.actor, slot.task, slot.ref = remote.remote(options), None, None
+        slot.actor, slot.task, slot.ref = self.remote.remote(self.options), None, None
 
-    try:
-        while pending or any(s.task is not None for s in slots):
-            for s in slots:
-                if s.task is None and pending:
-                    s.task = pending.popleft()
-                    s.phase, s.started = "warm", time.perf_counter()
-                    s.deadline = s.started + warm_timeout
-                    s.ref = s.actor.warm.remote(asdict(s.task))
-            busy = [s for s in slots if s.task is not None]
-            now = time.perf_counter()
-            timeout = max(0.0, min(min(s.deadline for s in busy) - now, 1.0))
-            ready, _ = ray.wait([s.ref for s in busy], num_returns=1, timeout=timeout)
-            ready_ids = set(ready)
-            for s in busy:
-                if s.ref not in ready_ids:
-                    continue
-                try:
-                    value = ray.get(s.ref, timeout=0)
-                except (RayActorError, GetTimeoutError) as exc:
-                    fail(s, BenchStatus.CRASH, f"Ray actor died: {type(exc).__name__}")
-                    continue
-                except RayError as exc:
-                    fail(s, BenchStatus.ERROR, f"Ray task failed: {exc}"[:500])
-                    continue
-                task = s.task
-                assert task is not None
-                if s.phase == "warm":
-                    s.phase, s.started = "run", time.perf_counter()
-                    s.deadline = s.started + task.time_limit + grace
-                    s.ref = s.actor.run.remote(asdict(task))
-                else:
-                    sink(RunRecord.from_dict(value))
-                    s.task, s.ref = None, None
-            now = time.perf_counter()
-            for s in slots:
-                if s.task is not None and now > s.deadline:
-                    what = "run" if s.phase == "run" else "solver build"
-                    logger.warning("%s on %s: %s timed out, actor killed", s.task.planner,
-                                   s.task.problem, what)
-                    fail(s, BenchStatus.TIMEOUT, f"{what} exceeded its limit; actor killed")
-    finally:
-        for s in slots:
+    def close(self) -> None:
+        """Kill every actor."""
+        import ray
+        from ray.exceptions import RayError
+
+        for s in self.slots:
             try:
                 ray.kill(s.actor, no_restart=True)
             except RayError:
                 pass
-        if own:
-            ray.shutdown()

@@ -2,7 +2,7 @@
 
 A :class:`Task` is one problem x one planner configuration. :func:`run_local` keeps
 ``jobs`` worker processes (``multiprocessing`` context ``spawn``), each with its own
-:class:`~planner.nlp.problems.PlannerWorkspace` kept across tasks so built solvers stay warm, and
+:class:`~planner.nlp.PlannerWorkspace` kept across tasks so built solvers stay warm, and
 hands each idle worker one task at a time. A worker first builds (or finds cached) the
 solvers of the task's scene structure -- not timed, at most ``warm_timeout`` s -- and says
 so; from then on it has ``time_limit + grace`` s, after which the parent kills it, records
@@ -36,7 +36,8 @@ from planner.bench.baselines import BenchStatus, RunRecord, failure
 logger = logging.getLogger(__name__)
 
 #: Seconds beyond a task's time limit before its worker is killed (a kill loses the
-#: worker's warm solvers, and some planners overrun their deadline by tens of seconds).
+#: worker's warm solvers, and a planner may overrun its deadline: a solve or a verify that
+#: does not stop at it).
 DEFAULT_GRACE = 60.0
 #: Seconds a worker may spend building the solvers of a new structure.
 DEFAULT_WARM_TIMEOUT = 300.0
@@ -157,8 +158,8 @@ def execute(task: Task, workspace: Any, started: Callable[[float], None] | None 
 def _worker_main(conn: Any, log_path: str | None, options: Any = None) -> None:
     """Entry point of a worker process: tasks in, ``("started", s)`` and ``("done",
     record)`` out, until it receives None. ``options``: the workspace's
-    :class:`~planner.nlp.problems.SolverOptions` (None: the defaults)."""
-    from planner.nlp.problems import PlannerWorkspace
+    :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
+    from planner.nlp import PlannerWorkspace
 
     root = logging.getLogger()
     root.handlers[:] = [logging.FileHandler(log_path) if log_path else logging.NullHandler()]
@@ -213,7 +214,7 @@ def run_local(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs:
               log_dir: str | Path | None = None, options: Any = None) -> None:
     """Run ``tasks`` on ``jobs`` long-lived worker processes; ``sink`` gets each record as
     it finishes (in completion order). See the module docstring for timeouts. ``options``:
-    the workers' :class:`~planner.nlp.problems.SolverOptions` (None: the defaults)."""
+    the workers' :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
     ctx = mp.get_context("spawn")
     pending = deque(tasks)
     if not pending:

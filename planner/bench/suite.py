@@ -1,4 +1,4 @@
-"""Benchmark suites: the suite file, seeded problem generation, well-posedness.
+"""Benchmark suites: the suite file and the seeded generation of its problems.
 
 A suite file (YAML, strict like scene files: unknown keys are errors, every error is
 ``file:line: field.path: message``) lists scene *families*. A family is a base scene (a
@@ -26,19 +26,21 @@ scene file, path relative to the suite file) plus seeded random variations and a
         mesh_layouts: 2                     # mesh poses drawn per layout, not per problem
 
 Amounts in metres are converted to the base scene's length unit. Why the discrete
-variants: a built NLP (~9 s for three sections) is keyed by the robot, the obstacle kinds
-in order (the IK's; a trajectory NLP slots its primitives), the mesh poses and the goal
-structure (:func:`planner.nlp.problems.problem_key`), so a family keeps these fixed within a
-*variant* (length scale x clutter count x mesh layout) and only moves what the NLP takes
-as parameters (primitive poses and sizes, the reach goal's position).
+variants: a built NLP (slow to build, so reused across problems) is keyed by the robot,
+the obstacle kinds in order (the IK's; a trajectory NLP slots its primitives), the mesh
+poses and the goal structure (:func:`planner.nlp.problem_key`), so a family
+keeps these fixed within a *variant* (length scale x clutter count x mesh layout) and only
+moves what the NLP takes as parameters (primitive poses and sizes, the reach goal's
+position).
 
 Problem ``i`` of a family has the id ``<family>-<i:04d>`` and variant ``i mod V``; its
 random draws come from ``SeedSequence(suite seed, (crc32(family), i, attempt))``, and the
 planners' seed from :func:`planner_seed` -- never from the order of a run, so results do
-not depend on ``--jobs``. A draw that is not well posed (:func:`check_problem`: the start
-is in collision, outside a limit, not held or closer than the clearance to an obstacle;
-the goal is out of reach, inside an obstacle, or a wrap that the sections cannot make) is
-redrawn with the next ``attempt``, at most :data:`MAX_ATTEMPTS` times.
+not depend on ``--jobs``. A draw (:func:`planner.bench.draw.draw_problem`) that is not
+well posed (:func:`planner.bench.wellposed.check_problem`: the start is in collision,
+outside a limit, not held or closer than the clearance to an obstacle; the goal is out of
+reach, inside an obstacle, or a wrap that the sections cannot make) is redrawn with the
+next ``attempt``, at most :data:`MAX_ATTEMPTS` times.
 """
 
 from __future__ import annotations
@@ -47,24 +49,23 @@ import copy
 import logging
 import math
 import os
-import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from planner.scene.model import ReachGoal, Scene, SceneError, WrapGoal, scene_from_dict
+from planner.bench.draw import DrawError, draw_problem, text_key
+from planner.bench.spec import Clutter, Family, Jitter, Problem, Suite
+from planner.bench.wellposed import check_problem
+from planner.scene.model import SceneError, scene_from_dict
 from planner.scene.reader import LocatedData, YamlError, parse_yaml
 
 logger = logging.getLogger(__name__)
 
 #: Redraws of one problem before the family is declared ill posed.
 MAX_ATTEMPTS = 60
-#: Metres per scene length unit.
-UNIT_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 _SUITE_KEYS = ("version", "name", "seed", "time_limit", "families")
 _FAMILY_KEYS = ("name", "base", "count", "length_scales", "obstacles", "goal", "fixed",
                 "fixed_pose", "clutter", "mesh_layouts", "description")
@@ -84,112 +85,11 @@ class SuiteError(ValueError):
 
 
 # ---- the suite description (immutable) ----
-@dataclass(frozen=True)
-class Jitter:
-    """Uniform perturbation half-widths: ``position`` [m] per axis, ``size`` (fraction of
-    each size, radius or length), ``yaw`` [deg] about world z (added to ``rpy[2]``)."""
-
-    position: float = 0.0
-    size: float = 0.0
-    yaw: float = 0.0
-
-
-@dataclass(frozen=True)
-class Clutter:
-    """Extra obstacles: ``counts`` (discrete variants), ``kind`` (sphere, box, mesh),
-    ``size`` ``(lo, hi)``: radius or box half extent [m]; for a mesh the file's scale
-    factor is ``size / 100`` (meshes modelled in centimetres, like
-    ``scenes/meshes/rock.stl``, whose extent is taken as ~5 cm for the keep-out); sampling
-    ``region`` ``(min (3,), max (3,))`` [m, world]; ``keep_out`` distances [m] from the
-    base's z axis and from the goal; ``file``: the mesh (absolute; relative to the suite
-    file in the suite file). Mesh clutter is drawn per mesh layout, primitives per
-    problem."""
-
-    counts: tuple[int, ...] = (0,)
-    kind: str = "sphere"
-    size: tuple[float, float] = (0.01, 0.03)
-    region: tuple[tuple[float, ...], tuple[float, ...]] = ((0, 0, 0), (0, 0, 0))
-    keep_out_axis: float = 0.0
-    keep_out_goal: float = 0.0
-    file: str | None = None
-
-
-@dataclass(frozen=True)
-class Family:
-    """A base scene (``base``: absolute path), its variations and ``count`` problems."""
-
-    name: str
-    base: Path
-    count: int
-    length_scales: tuple[float, ...] = (1.0,)
-    obstacles: Jitter = Jitter()
-    goal: Jitter = Jitter()
-    fixed: tuple[str, ...] = ()
-    fixed_pose: tuple[str, ...] = ()
-    clutter: Clutter | None = None
-    mesh_layouts: int = 1
-    description: str = ""
-
-    @property
-    def variants(self) -> int:
-        """Number of structural variants (length scale x clutter count x mesh layout)."""
-        counts = len(self.clutter.counts) if self.clutter else 1
-        return len(self.length_scales) * counts * self.mesh_layouts
-
-    def variant(self, v: int) -> tuple[float, int, int]:
-        """``(length scale, clutter count, mesh layout)`` of variant ``v``."""
-        counts = self.clutter.counts if self.clutter else (0,)
-        layout = v % self.mesh_layouts
-        v //= self.mesh_layouts
-        count = counts[v % len(counts)]
-        v //= len(counts)
-        return self.length_scales[v % len(self.length_scales)], count, layout
-
-
-@dataclass(frozen=True)
-class Suite:
-    """A parsed suite file: ``families`` in file order; ``source`` the file as given."""
-
-    name: str
-    seed: int
-    time_limit: float
-    families: tuple[Family, ...]
-    source: str = ""
-
-    @property
-    def size(self) -> int:
-        return sum(f.count for f in self.families)
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One generated problem: its scene as a plain mapping (``doc``, in the base scene's
-    units, mesh paths absolute until written) and where it came from."""
-
-    id: str
-    family: str
-    index: int
-    variant: int
-    seed: int
-    attempts: int
-    doc: dict = field(repr=False, compare=False)
-    scene: Scene = field(repr=False, compare=False)
-
-
-# ---- seeds ----
-def _crc(text: str) -> int:
-    return zlib.crc32(text.encode("utf-8"))
-
-
 def planner_seed(suite_seed: int, problem_id: str) -> int:
     """The planners' seed of a problem: a function of the suite seed and the id only."""
-    state = np.random.SeedSequence(int(suite_seed), spawn_key=(_crc(problem_id), 0xB3)
+    state = np.random.SeedSequence(int(suite_seed), spawn_key=(text_key(problem_id), 0xB3)
                                    ).generate_state(1)[0]
     return int(state) % (2**31 - 1)
-
-
-def _rng(suite_seed: int, *key: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence(int(suite_seed), spawn_key=key))
 
 
 # ---- parsing ----
@@ -375,211 +275,7 @@ def _load_base(path: Path) -> dict:
         raise SceneError(exc.message, file=str(path), line=exc.line) from None
 
 
-# ---- well-posedness ----
-def check_problem(scene: Scene, workspace: Any = None) -> list[str]:
-    """Why ``scene`` is not a well-posed benchmark problem (empty when it is).
-
-    Start: inside the limits, collision free, statically held
-    (:func:`planner.pipeline.check_start`) and at least ``planner.clearance`` from every
-    obstacle (the OMPL baselines require that margin too). Goal plausibly reachable: not
-    beyond the fully extended arm (:func:`planner.nlp.ik.out_of_reach`); a reach point at least
-    the tip radius plus the clearance outside every obstacle; a wrap object around which
-    the wrapping sections can bend (curvature limit) and which they are long enough to
-    wind ``angle`` around. These are necessary conditions, not a proof of a solution.
-    """
-    import fcl
-
-    from planner.geometry.world import CollisionWorld, fcl_geometry, fcl_transform
-    from planner.nlp.ik import out_of_reach
-    from planner.nlp.problems import PlannerWorkspace
-    from planner.pipeline import check_start
-
-    workspace = PlannerWorkspace() if workspace is None else workspace
-    why = check_start(scene, workspace)
-    if why is not None:
-        return [f"start: {why}"]
-    problems: list[str] = []
-    robot, clearance = scene.robot, scene.planner.clearance
-    world = CollisionWorld.from_shapes(scene.obstacles)
-    if len(world):
-        d = float(world.min_distance(robot, scene.start).distance)
-        if d < clearance:
-            problems.append(f"start: {d * 1e3:.1f} mm from an obstacle, below the clearance "
-                            f"{clearance * 1e3:.1f} mm")
-    if out_of_reach(scene):
-        problems.append("goal: beyond the fully extended arm")
-    goal = scene.goal
-    if isinstance(goal, ReachGoal):
-        r_tip = robot.sections[-1].diameter / 2
-        probe = fcl.CollisionObject(fcl.Sphere(r_tip), fcl.Transform(np.asarray(
-            goal.position, float)))
-        for shape in scene.obstacles:
-            obj = fcl.CollisionObject(fcl_geometry(shape), fcl_transform(shape.pose))
-            d = fcl.distance(probe, obj, fcl.DistanceRequest(), fcl.DistanceResult())
-            if d < clearance:
-                problems.append(f"goal: the tip would be {max(d, 0.0) * 1e3:.1f} mm from "
-                                f"{shape.name}, below the clearance")
-    elif isinstance(goal, WrapGoal):
-        problems += _wrap_problems(scene, goal)
-    return problems
-
-
-def _wrap_problems(scene: Scene, goal: WrapGoal) -> list[str]:
-    from kinematics.limits import curvature_limit
-
-    obj = scene.obstacle(goal.object)
-    radius = getattr(obj, "radius", None)
-    if radius is None:
-        return []
-    out = []
-    secs = [scene.robot.sections[k - 1] for k in goal.sections]
-    r_min = max(radius + sec.diameter / 2 for sec in secs)
-    for k, sec in zip(goal.sections, secs, strict=True):
-        lo, hi = sec.length
-        kmax = float(curvature_limit(0.5 * (lo + hi), lo, hi, sec.diameter))
-        if kmax * (radius + sec.diameter / 2) < 1.0:
-            out.append(f"goal: section {k} cannot bend to the wrap radius "
-                       f"{(radius + sec.diameter / 2) * 1e3:.1f} mm (curvature limit "
-                       f"{kmax:.1f} 1/m)")
-    total = sum(sec.length[1] for sec in secs)
-    if total < goal.angle * r_min:
-        out.append(f"goal: the wrapping sections ({total:.3f} m) are too short to wind "
-                   f"{math.degrees(goal.angle):.0f} deg around radius {r_min:.3f} m")
-    return out
-
-
 # ---- generation ----
-class _DrawError(ValueError):
-    """A random draw that cannot make a problem (counts as an ill-posed attempt)."""
-
-
-def _size_keys(kind: str) -> tuple[str, ...]:
-    return {"box": ("size",), "sphere": ("radius",), "cylinder": ("radius", "length"),
-            "capsule": ("radius", "length"), "mesh": ()}[kind]
-
-
-def _scale_lengths(doc: dict, factor: float) -> None:
-    """Scale every section's length range, rest length, actuator lengths and start."""
-    if factor == 1.0:
-        return
-    for sec in doc["robot"]["sections"]:
-        sec["length"] = {k: v * factor for k, v in sec["length"].items()}
-        if "stiffness" in sec and "rest_length" in sec["stiffness"]:
-            sec["stiffness"]["rest_length"] *= factor
-        act = sec.get("actuation", {})
-        if "length" in act:
-            act["length"] = {k: v * factor for k, v in act["length"].items()}
-    for row in doc["start"]:
-        row["length"] = row["length"] * factor
-        if "curvature" in row:
-            row["curvature"] = row["curvature"] / factor
-
-
-def _jitter_pose(ob: dict, rng: np.random.Generator, jit: Jitter, unit: float) -> None:
-    if jit.position > 0:
-        pos = np.asarray(ob.get("position", [0, 0, 0]), float)
-        ob["position"] = (pos + rng.uniform(-1, 1, 3) * jit.position / unit).tolist()
-    if jit.yaw > 0 and "quaternion" not in ob:
-        rpy = list(ob.get("rpy", [0.0, 0.0, 0.0]))
-        rpy[2] = float(rpy[2]) + float(rng.uniform(-1, 1)) * jit.yaw
-        ob["rpy"] = rpy
-
-
-def _jitter_size(ob: dict, rng: np.random.Generator, jit: Jitter) -> None:
-    if jit.size <= 0:
-        return
-    for key in _size_keys(ob["kind"]):
-        value = ob[key]
-        if isinstance(value, list):
-            ob[key] = [v * (1 + float(rng.uniform(-1, 1)) * jit.size) for v in value]
-        else:
-            ob[key] = value * (1 + float(rng.uniform(-1, 1)) * jit.size)
-
-
-def _clutter_items(fam: Family, rng: np.random.Generator, count: int, unit: float,
-                   goal_m: np.ndarray | None, base_m: np.ndarray) -> list[dict]:
-    c = fam.clutter
-    assert c is not None
-    lo, hi = np.asarray(c.region[0]), np.asarray(c.region[1])
-    items: list[dict] = []
-    for _ in range(200 * count):
-        if len(items) == count:
-            break
-        p = rng.uniform(lo, hi)
-        size = float(rng.uniform(*c.size))
-        reach = size if c.kind != "mesh" else 0.05 * size  # a rock is ~5 cm at scale 1
-        if np.hypot(*(p - base_m)[:2]) < c.keep_out_axis + reach:
-            continue
-        if goal_m is not None and np.linalg.norm(p - goal_m) < c.keep_out_goal + reach:
-            continue
-        name = f"clutter{len(items)}"  # CasADi names: no "-"
-        pos = (p / unit).tolist()
-        if c.kind == "sphere":
-            items.append({"name": name, "kind": "sphere", "radius": size / unit,
-                          "position": pos})
-        elif c.kind == "box":
-            items.append({"name": name, "kind": "box", "size": [2 * size / unit] * 3,
-                          "position": pos,
-                          "rpy": [0.0, 0.0, float(rng.uniform(0, 90))]})
-        else:
-            items.append({"name": name, "kind": "mesh", "file": c.file,
-                          "scale": 0.01 * size / unit, "position": pos,
-                          "rpy": rng.uniform(0, 360, 3).tolist()})
-    if len(items) < count:
-        raise _DrawError(f"clutter: placed {len(items)} of {count} obstacles in the region "
-                         "outside the keep-out distances")
-    return items
-
-
-def _round(x: Any) -> Any:
-    if isinstance(x, float):
-        return round(x, 7)
-    if isinstance(x, list):
-        return [_round(v) for v in x]
-    if isinstance(x, dict):
-        return {k: _round(v) for k, v in x.items()}
-    return x
-
-
-def _draw(fam: Family, base: dict, suite_seed: int, index: int, attempt: int) -> tuple[
-        dict, int]:
-    """One candidate scene mapping of problem ``index`` (mesh paths absolute)."""
-    variant = index % fam.variants
-    scale, count, layout = fam.variant(variant)
-    doc = copy.deepcopy(base)
-    unit = UNIT_METRES[doc.get("units", {}).get("length", "m")]
-    fam_key = _crc(fam.name)
-    rng = _rng(suite_seed, fam_key, index, attempt)
-    layout_rng = _rng(suite_seed, fam_key, 0xA11, layout)
-    _scale_lengths(doc, scale)
-    doc["name"] = f"{fam.name}-{index:04d}"
-    for ob in doc.get("obstacles", []):
-        if ob["kind"] == "mesh":
-            ob["file"] = str((fam.base.parent / ob["file"]).resolve())
-        if ob["name"] in fam.fixed:
-            continue
-        # mesh poses are baked into the NLP: drawn per layout, not per problem
-        pose_rng = layout_rng if ob["kind"] == "mesh" else rng
-        if ob["name"] not in fam.fixed_pose and (ob["kind"] != "mesh" or layout > 0):
-            _jitter_pose(ob, pose_rng, fam.obstacles, unit)
-        if ob["kind"] != "mesh":
-            _jitter_size(ob, rng, fam.obstacles)
-    goal = doc["goal"]
-    goal_m = None
-    if goal["kind"] == "reach":
-        if fam.goal.position > 0:
-            goal["position"] = (np.asarray(goal["position"], float) + rng.uniform(-1, 1, 3)
-                                * fam.goal.position / unit).tolist()
-        goal_m = np.asarray(goal["position"], float) * unit
-    if fam.clutter and count:
-        base_m = np.asarray(doc.get("robot", {}).get("base", {}).get("position", [0, 0, 0]),
-                            float) * unit
-        crng = layout_rng if fam.clutter.kind == "mesh" else rng
-        doc.setdefault("obstacles", []).extend(
-            _clutter_items(fam, crng, count, unit, goal_m, base_m))
-    return _round(doc), variant
-
-
 def generate_family(suite: Suite, fam: Family, *, check: bool = True,
                     workspace: Any = None) -> Iterator[Problem]:
     """The problems of one family, in index order (see the module docstring).
@@ -593,9 +289,9 @@ def generate_family(suite: Suite, fam: Family, *, check: bool = True,
         for attempt in range(MAX_ATTEMPTS):
             pid = f"{fam.name}-{index:04d}"
             try:
-                doc, variant = _draw(fam, base, suite.seed, index, attempt)
+                doc, variant = draw_problem(fam, base, suite.seed, index, attempt)
                 scene = scene_from_dict(doc, fam.base.parent, source=pid)
-            except (SceneError, _DrawError) as exc:
+            except (SceneError, DrawError) as exc:
                 reasons = [str(exc)]
                 continue
             reasons = check_problem(scene, workspace) if check else []
@@ -614,7 +310,7 @@ def generate(suite: Suite, *, families: tuple[str, ...] | None = None, check: bo
              limit: int | None = None) -> Iterator[Problem]:
     """Every problem of ``suite`` (optionally only ``families``, the first ``limit`` of
     each), family by family in file order."""
-    from planner.nlp.problems import PlannerWorkspace
+    from planner.nlp import PlannerWorkspace
 
     workspace = PlannerWorkspace()  # only statics are built by the checks
     for fam in suite.families:

@@ -67,48 +67,85 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
+class _Stop(Exception):
+    """Ends ``tentacle bench`` with exit code ``code`` (its message already printed)."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
 def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from planner.bench.runner import ResultsFile
+    from planner.cli.args import EXIT_OK
+
+    try:
+        suite = _checked_suite(args, err)
+        outdir = Path(args.output)
+        results = ResultsFile(outdir / "results.jsonl")
+        if args.report_only:
+            return _report(outdir, suite, results, out, err)
+        _check_run(args, results, err)
+        problems = _write_problems(args, suite, outdir, err)
+    except _Stop as stop:
+        return stop.code
+    if args.generate_only:
+        return EXIT_OK
+    _run_batch(args, suite, problems, results, outdir, err)
+    return _report(outdir, suite, results, out, err)
+
+
+def _checked_suite(args: argparse.Namespace, err: TextIO) -> Any:
+    """The suite of ``args.suite``, once every planner name and family is known."""
     from planner.bench.baselines import resolve
-    from planner.bench.runner import DEFAULT_GRACE, Progress, ResultsFile, Task
-    from planner.bench.suite import SuiteError, generate, load_suite, write_problem
-    from planner.cli.args import EXIT_INVALID_INPUT, EXIT_OK, EXIT_USAGE
+    from planner.bench.suite import SuiteError, load_suite
+    from planner.cli.args import EXIT_INVALID_INPUT, EXIT_USAGE
 
     for name in args.planners:
         try:
             resolve(name)
         except ValueError as exc:
             print(f"tentacle bench: {exc}", file=err)
-            return EXIT_USAGE
+            raise _Stop(EXIT_USAGE) from None
     try:
         suite = load_suite(args.suite)
     except SuiteError as exc:
         print(exc, file=err)
-        return EXIT_INVALID_INPUT
+        raise _Stop(EXIT_INVALID_INPUT) from None
     if args.families:
         unknown = set(args.families) - {f.name for f in suite.families}
         if unknown:
             print(f"tentacle bench: no family {', '.join(sorted(unknown))} in {args.suite}",
                   file=err)
-            return EXIT_USAGE
-    outdir = Path(args.output)
-    results = ResultsFile(outdir / "results.jsonl")
-    if args.report_only:
-        return _report(outdir, suite, results, out, err)
+            raise _Stop(EXIT_USAGE)
+    return suite
+
+
+def _check_run(args: argparse.Namespace, results: Any, err: TextIO) -> None:
+    """Refuse to overwrite results without ``--resume``, and the ray backend without Ray."""
+    from planner.cli.args import EXIT_USAGE
+
     if results.path.exists() and not args.resume and not args.generate_only:
         print(f"tentacle bench: {results.path} exists: pass --resume to continue it or "
               "choose another OUTDIR", file=err)
-        return EXIT_USAGE
+        raise _Stop(EXIT_USAGE)
     if args.backend == "ray" and not args.generate_only:
         try:
             import ray  # noqa: F401
         except ImportError as exc:
             print(f"tentacle bench: the ray backend needs Ray ({exc}); pip install "
                   "'tentacle-planner[ray]'", file=err)
-            return EXIT_USAGE
-    time_limit = suite.time_limit if args.time_limit is None else args.time_limit
-    # ---- problems ----
+            raise _Stop(EXIT_USAGE) from None
+
+
+def _write_problems(args: argparse.Namespace, suite: Any, outdir: Path, err: TextIO
+                    ) -> list[tuple[Any, Path]]:
+    """Generate the problems, write their scene files and ``problems.jsonl``: ``(problem,
+    scene file)`` pairs in generation order."""
+    from planner.bench.suite import SuiteError, generate, write_problem
+    from planner.cli.args import EXIT_INVALID_INPUT
+
     outdir.mkdir(parents=True, exist_ok=True)
-    order = {f.name: i for i, f in enumerate(suite.families)}
     problems = []
     try:
         for problem in generate(suite, families=tuple(args.families) if args.families
@@ -117,7 +154,7 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             problems.append((problem, path))
     except SuiteError as exc:
         print(exc, file=err)
-        return EXIT_INVALID_INPUT
+        raise _Stop(EXIT_INVALID_INPUT) from None
     with (outdir / "problems.jsonl").open("w", encoding="utf-8") as fh:
         for problem, path in problems:
             fh.write(json.dumps({"id": problem.id, "family": problem.family,
@@ -125,9 +162,17 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                                  "seed": problem.seed, "draws": problem.attempts,
                                  "file": str(path.relative_to(outdir))}) + "\n")
     print(f"tentacle bench: {len(problems)} problems in {outdir / 'problems'}", file=err)
-    if args.generate_only:
-        return EXIT_OK
-    # ---- runs ----
+    return problems
+
+
+def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, Path]],
+               results: Any, outdir: Path, err: TextIO) -> None:
+    """Run every (problem, planner) not yet in ``results``, appending records as they
+    finish; ``run.json`` records how (and for how long) the batch ran."""
+    from planner.bench.runner import DEFAULT_GRACE, Progress, Task
+
+    time_limit = suite.time_limit if args.time_limit is None else args.time_limit
+    order = {f.name: i for i, f in enumerate(suite.families)}
     # round robin over the families (problem 0 of each, then 1, ...): a batch stopped
     # early has run the first problems of every family; workspaces keep every structure
     problems.sort(key=lambda pp: (pp[0].index, order[pp[0].family]))
@@ -150,7 +195,7 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     progress = Progress(len(tasks), err, initial=len(tasks) - len(todo))
 
     def sink(record: object) -> None:
-        results.append(record)  # type: ignore[arg-type]
+        results.append(record)
         progress.update(record)  # type: ignore[arg-type]
 
     grace = DEFAULT_GRACE if args.grace is None else args.grace
@@ -166,7 +211,6 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     progress.draw(final=True)
     meta["finished"] = datetime.now(UTC).isoformat(timespec="seconds")
     meta_path.write_text(json.dumps(meta, indent=2))
-    return _report(outdir, suite, results, out, err)
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -189,7 +233,7 @@ def _run(args: argparse.Namespace, todo: list, sink: Callable, grace: float,
 
 def _options(args: argparse.Namespace) -> Any:
     """The workers' solver options: the defaults, derivatives compiled with --compile."""
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     return SolverOptions(compile_derivatives=args.compile)
 

@@ -177,13 +177,11 @@ def _cmd_kin(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 # ---- plan ----
 def _ompl_planner(text: str) -> str:
-    from planner.guesses.ompl_guess import PLANNERS, REFUSED_PLANNERS
+    from planner.options import ompl_planner_problem
 
-    if text in REFUSED_PLANNERS:
-        raise argparse.ArgumentTypeError(f"{text} is not supported: {REFUSED_PLANNERS[text]}")
-    if text not in PLANNERS:
-        raise argparse.ArgumentTypeError(f"unknown OMPL planner {text!r}; choose one of "
-                                         f"{', '.join(PLANNERS)}")
+    why = ompl_planner_problem(text)
+    if why is not None:
+        raise argparse.ArgumentTypeError(why)
     return text
 
 
@@ -312,18 +310,20 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             print(f"tentacle plan: -o {problem}", file=err)
             return EXIT_INVALID_INPUT
 
+    from planner.nlp import PlannerWorkspace, SolverOptions
     from planner.nlp.compiled import CompileError
-    from planner.nlp.problems import PlannerWorkspace, SolverOptions
+    from planner.options import PlanOptions
     from planner.pipeline import plan
 
     began = time.perf_counter()
-    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=args.compile))
+    options = PlanOptions(seed=args.seed, time_limit=args.time_limit, keep_best=args.keep_best,
+                          use_pushed=not args.no_pushed, use_leader=not args.no_leader,
+                          use_ompl=not args.no_ompl, ompl_planner=args.ompl_planner,
+                          compile=args.compile)
+    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=options.compile))
     try:
         with _stdout_to_stderr():
-            result = plan(scene, seed=args.seed, time_limit=args.time_limit,
-                          keep_best=args.keep_best, ompl_planner=args.ompl_planner,
-                          workspace=workspace, use_ompl=not args.no_ompl,
-                          use_leader=not args.no_leader, use_pushed=not args.no_pushed)
+            result = plan(scene, options, workspace=workspace)
     except CompileError as exc:
         print(f"tentacle plan: --compile: {exc}", file=err)
         return EXIT_INTERNAL

@@ -50,8 +50,8 @@ def sagitta(kappa: float | np.ndarray, h: float | np.ndarray) -> np.ndarray:
 
     Computed as ``2 sin^2(kappa h / 4) / kappa`` (no cancellation), ``0`` when straight.
     Broadcasts; returns a float array of the broadcast shape (for two scalars a NumPy
-    scalar, computed with :mod:`math`: :func:`chords_for_tolerance` asks per section of
-    every capsule chain, where NumPy's overhead on scalars was ~10 us a call).
+    scalar, computed with :mod:`math`, which costs less than NumPy on scalars:
+    :func:`chords_for_tolerance` asks once per section of every capsule chain).
     """
     if np.ndim(kappa) == 0 and np.ndim(h) == 0:
         k, length = float(kappa), float(h)

@@ -17,17 +17,16 @@ differential of the rotation exponential has norm <= 1) and angular speed at mos
 ``kappa_i |ds_i| + s_i |dk_i|``; every point distal to it lies within ``D_i + r`` of that
 tip (a straight distance is at most the arc length along the backbone, plus the radius).
 A point inside section ``i`` itself is bounded by the same terms with ``D_i = 0``, so by
-them as written. (An earlier bound used the whole arm's length for every ``D_i``: valid,
-but about twice as loose on three sections.) So the body at any ``t`` in ``[t_1, t_2]``
-lies within ``bound * |t_2 - t_1|`` of the body at ``t_1``
-(Hausdorff), and any distance to an obstacle changes by at most that much.
+them as written. So the body at any ``t`` in ``[t_1, t_2]`` lies within
+``bound * |t_2 - t_1|`` of the body at ``t_1`` (Hausdorff), and any distance to an obstacle
+changes by at most that much.
 
 Per section (:func:`section_displacement_bounds`): the points of sections ``1..k`` depend
 on those sections only, so the same sum over ``i <= k`` with ``D_i`` the length of the
 sections ``i+1..k`` and ``r`` their largest radius bounds how far any point of the first
-``k`` sections moves. The base section of a three-section arm typically moves a tenth of
-what the tip does; :func:`planner.verification.judge.verify` proves each section's clearance
-with its own bound.
+``k`` sections moves. The base section typically moves far less than the tip;
+:func:`planner.verification.judge.verify` proves each section's clearance with its own
+bound.
 """
 
 from __future__ import annotations

@@ -9,12 +9,6 @@ every constraint of the scene. The configurations found, chained start -> ... ->
 the NLP's normalised coordinates and resampled to ``K`` waypoints evenly by length, are
 the guess; the trajectory NLP and ``verify`` judge it like any other.
 
-Measured on ``scenes/mesh-obstacles.yaml``, where the straight line cuts through the ring
-and the NLP from it jumps the rim between two of its samples: 3 of 5 leader points found
-(3.2 s); the NLP from the guess jumped the rim as well, and again from the guess with half
-the step bound (:mod:`planner.pipeline`) it went round (52 iterations); the plan took
-18.7-19.6 s, solver builds included (RRTConnect had found no path in 60 s, BIT* none in
-36 s).
 Reach goals only: the IK for a leader point is a reach problem.
 """
 
@@ -24,12 +18,15 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
+from planner.context import Candidate, PlanContext
 from planner.geometry.polyline import along, even_along
+from planner.nlp import PlannerWorkspace, Scaling
 from planner.nlp.ik import solve_ik
-from planner.nlp.problems import PlannerWorkspace, Scaling
 from planner.scene.model import ReachGoal, Scene
 
 logger = logging.getLogger(__name__)
@@ -44,6 +41,8 @@ ANGLE = math.radians(30.0)
 STARTS = 4
 #: Backbone samples per section used to measure the goal backbone.
 SAMPLES = 33
+#: The guess's IK solves may take this share of the time left before the solve deadline.
+SHARE = 1.0 / 3.0
 
 
 def leader_targets(scene: Scene, q_goal: np.ndarray
@@ -90,3 +89,20 @@ def leader_guess(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
     if len(via) == 1:
         return None
     return resample(scene, [*via, np.asarray(q_goal, float)], waypoints)
+
+
+@dataclass(frozen=True)
+class FollowTheLeader:
+    """The follow-the-leader guess (reach goals), a seed of the trajectory NLP; its IK
+    solves may take :data:`SHARE` of the time left."""
+
+    name: str = "leader"
+
+    def propose(self, ctx: PlanContext) -> Iterator[Candidate]:
+        if not isinstance(ctx.scene.goal, ReachGoal):
+            return
+        assert ctx.q_goal is not None
+        path = leader_guess(ctx.scene, ctx.workspace, ctx.q_goal, ctx.waypoints, ctx.rng,
+                            deadline=ctx.clock.share(SHARE))
+        if path is not None:
+            yield Candidate(path, self.name)

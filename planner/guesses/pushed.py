@@ -2,41 +2,26 @@
 
 Where the straight line from the start to the goal configuration hits an obstacle, most of
 it is still where a good path goes. So each interior waypoint ``q_k`` of the straight line
-over ``K`` waypoints is replaced by a goal-only IK solution (:func:`planner.nlp.ik.solve_ik`)
-for a reach goal at that waypoint's tip position, within :data:`TIP_ROOM` of the arm's
-greatest length, under every constraint of the scene and with the clearance raised by
-:data:`EXTRA_CLEARANCE` (the straight moves between two pushed waypoints dip a little
-closer than the waypoints themselves). Each IK is the Gauss-Newton SQP alone (``sqp_only``:
-where it fails, IPOPT would take ~0.25 s per waypoint on gap-reach, and the trajectory NLP
-follows anyway), and its solution is not judged on its own (``judge=False``: 3-5 ms each
-on a loaded machine, 60 % of a waypoint's time; the whole path is judged). Each IK
-starts from, and is pulled towards (the IK's small pull towards the scene's start), the
-previous pushed waypoint moved one step along the line, so that neighbours go round an
-obstacle on the same side. Where nothing needs pushing, the straight line comes back as it
-is (the SQP without the clearance rows ends on each of its waypoints, and they keep those
-rows); after a push, the offset of the arm's redundant freedom carries forward (only the
-tip is pulled back to the line) and the last move, to the goal, takes it back. The path is
-the ``K`` waypoints themselves, not resampled: a resampled polyline would cut its corners.
+over ``K`` waypoints is replaced by a goal-only IK solution
+(:func:`planner.nlp.ik.solve_ik`) for a reach goal at that waypoint's tip position, within
+:data:`TIP_ROOM` of the arm's greatest length, under every constraint of the scene and with
+the clearance raised by :data:`EXTRA_CLEARANCE` (the straight moves between two pushed
+waypoints dip a little closer than the waypoints themselves). Each IK is the Gauss-Newton
+SQP alone (``sqp_only``: where it fails, the trajectory NLP follows anyway, so IPOPT's
+longer search is not worth its time), and its solution is not judged on its own
+(``judge=False``: the whole path is judged). Each IK starts from, and is pulled towards
+(the IK's small pull towards the scene's start), the previous pushed waypoint moved one
+step along the line, so that neighbours go round an obstacle on the same side. Where
+nothing needs pushing, the straight line comes back as it is (the SQP without the clearance
+rows ends on each of its waypoints, and they keep those rows); after a push, the offset of
+the arm's redundant freedom carries forward (only the tip is pulled back to the line) and
+the last move, to the goal, takes it back. The path is the ``K`` waypoints themselves, not
+resampled: a resampled polyline would cut its corners.
 
-Measured on the 9 of the first 120 cluttered-reach suite problems whose straight line is
-not free (one run each): every pushed path accepted by ``verify``; the plans took 0.10-0.27
-s instead of 0.6-5 s through the trajectory NLP, and their tips travel 1.07-1.09 times as
-far as the NLP's paths'. Variants on those 9: 5 pushed points resampled to 12 waypoints, 7
-accepted (corners cut); twice the clearance instead of 1.5 times, none (the first waypoint,
-next to the table the base stands on, finds nothing). Trying the scene's own clearance
-where 1.5 times found nothing rescued no path (9 cluttered-reach, 9 gap-reach and 5
-air-octor problems), so it is not done. Pushed independently from the straight line's own
-waypoints, neighbours passed a 10 mm ball of a two-section arm on opposite sides (a jump
-``verify`` rejects); chained, they pass it on one side, but there the moves between them
-still come 0.5-1.3 mm too close, and the trajectory NLP is left to solve it.
-
-The price is the path: the NLP smooths and shortens a detour, a pushed line does not. In
-the whole suite on e3b4774 (1040 runs, against the NLP of the same problems in the same
-run): air-octor 41 of its 66 solved plans pushed, its plans a median 0.62 times as long in
-time, the pushed plans' tips travelling a median 1.13 (at most 1.16) times as far and
-OMPL's smoothness measure of their tip paths 18 times the NLP's (cluttered-reach 1.08 and
-11 times, gap-reach 1.11 and 30 times). ``keep_best`` (or ``use_pushed=False``) gives the
-NLP's path where it is found in time.
+Pushing waypoints independently from the straight line's own waypoints lets neighbours
+pass an obstacle on opposite sides (a jump the judge rejects); chained, they pass it on one
+side. The price is the path: the NLP smooths and shortens a detour, a pushed line does not;
+``keep_best`` (or ``use_pushed=False``) gives the NLP's path where it is found in time.
 
 Reach goals only: every pushed waypoint is a reach problem.
 """
@@ -46,11 +31,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
+from planner.context import Candidate, PlanContext
+from planner.nlp import PlannerWorkspace
 from planner.nlp.ik import solve_ik
-from planner.nlp.problems import PlannerWorkspace
 from planner.scene.model import ReachGoal, Scene
 
 logger = logging.getLogger(__name__)
@@ -59,13 +47,17 @@ logger = logging.getLogger(__name__)
 #: the sections' maximum lengths) from the straight line's tip there.
 TIP_ROOM = 0.1
 #: A pushed waypoint keeps the scene's clearance plus this fraction of it, and at least
-#: :data:`EXTRA_CLEARANCE_MIN` [m] more (measured on cluttered-reach: 1.5 times the 5 mm
-#: clearance accepted 9 of 9 paths, twice it none: the base sits on the table).
+#: :data:`EXTRA_CLEARANCE_MIN` [m] more: the straight moves between pushed waypoints dip
+#: closer than the waypoints, and much more leaves the first waypoints, near the base's
+#: support, no room.
 EXTRA_CLEARANCE = 0.5
 EXTRA_CLEARANCE_MIN = 1.0e-3
 #: IK starts per pushed waypoint (the first is the previous pushed waypoint moved one step;
-#: on 6 gap-reach and 9 cluttered-reach problems, 2 starts pushed no more lines clear).
+#: more starts push no more lines clear).
 STARTS = 1
+#: The pushed line's IK solves may take this share of the time left before the solve
+#: deadline.
+SHARE = 0.1
 
 
 def waypoint_scene(scene: Scene, q: np.ndarray, tip: np.ndarray, clearance: float
@@ -112,3 +104,26 @@ def pushed_line(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,
         path.append(ik.solutions[0])
     return np.array([*path, goal])
 
+
+
+@dataclass(frozen=True)
+class PushedLine:
+    """The straight line pushed clear, judged as a path of its own (reach goals with more
+    than two waypoints). Its waypoints' IK problem is built once per structure and charged
+    to the clock; its solves may take :data:`SHARE` of the time left."""
+
+    name: str = "pushed"
+
+    def propose(self, ctx: PlanContext) -> Iterator[Candidate]:
+        scene, K = ctx.scene, ctx.waypoints
+        if K <= 2 or not isinstance(scene.goal, ReachGoal) or ctx.clock.expired():
+            return
+        assert ctx.q_goal is not None
+        ctx.build(lambda: ctx.workspace.ik(waypoint_problem(scene)))
+        # its own generator, one draw of the plan's: later draws do not depend on how many
+        # of its solves the deadline let run
+        rng = np.random.default_rng(int(ctx.rng.integers(2**63)))
+        path = pushed_line(scene, ctx.workspace, ctx.q_goal, K, rng,
+                           deadline=ctx.clock.share(SHARE))
+        if path is not None:
+            yield Candidate(path, self.name)

@@ -2,9 +2,8 @@
 
 IPOPT needs the constraint Jacobian and the Hessian of the Lagrangian ``lam_f grad^2 f +
 sum_r lam_r grad^2 g_r`` (upper triangle) at every iteration. CasADi derives both from the
-whole expression graph by colouring, which costs many sweeps of the graph per evaluation:
-on ``scenes/cluttered-reach.yaml`` (three sections, 24 waypoints) 0.60 s of CPU per
-Hessian and 0.1 s per Jacobian, against 4 ms for the constraints themselves. The NLP's
+whole expression graph by colouring, which costs many sweeps of the graph per evaluation
+(the Hessian costs orders of magnitude more than the constraints themselves). The NLP's
 structure makes that unnecessary:
 
 * every configuration (waypoint ``i``, or the midpoint of waypoints ``i`` and ``i + 1``)

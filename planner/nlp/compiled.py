@@ -2,14 +2,13 @@
 
 The trajectory NLP's per-configuration derivative blocks (:mod:`planner.nlp.assembly`) are SX
 Functions that CasADi's virtual machine evaluates once per configuration and iteration.
-Compiled, they are several times faster: on ``scenes/reach-through-gap.yaml`` (45
-configurations, one mesh) the mapped Hessian block took 16.5 ms in the virtual machine and
-3.4 ms compiled with ``gcc -O1`` (the Jacobian block 5.2 vs 1.6 ms); ``-O0`` gained almost
-nothing (13 ms), ``-O2`` no more than ``-O1`` for twice the compile time (25 vs 14 s).
+Compiled, they are several times faster. They are compiled with ``-O1``: ``-O0`` gains
+little over the virtual machine, and ``-O2`` gains no more than ``-O1`` for a longer
+compile.
 
 The IK's Gauss-Newton SQP is compiled the same way, as one library of its oracle and the
-functions ``sqpmethod`` evaluates (:func:`compile_library`, loaded back by ``nlpsol``):
-``solve_ik`` on cluttered-reach 14.5-16.6 vs 9.6 ms, for ~26 s of compile once.
+functions ``sqpmethod`` evaluates (:func:`compile_library`, loaded back by ``nlpsol``),
+for a compile once per problem structure.
 
 A compiled library is named by a hash of its functions (CasADi's serialisation), the
 compiler command and the CasADi version, and kept in :func:`cache_dir`: the first build of
@@ -150,7 +149,6 @@ def compile_library(name: str, fns: Sequence[ca.Function],
 
 def common_subexpressions(fn: ca.Function) -> ca.Function:
     """``fn`` (an SX Function) rebuilt with CasADi's common-subexpression elimination: the
-    same values in fewer instructions (the IK's constraint Jacobian on cluttered-reach:
-    114 472 -> 106 879, its objective gradient 68 942 -> 49 014), so less C to compile."""
+    same values in fewer instructions, so less C to compile."""
     sx = fn.sx_in()
     return ca.Function(fn.name(), sx, fn.call(sx), fn.name_in(), fn.name_out(), {"cse": True})

@@ -8,32 +8,25 @@ in the mesh's own frame, and fits a tensor-product cubic B-spline through the sa
 (not-a-knot, interpolating: ``C2`` inside the grid box). :func:`mesh_distance_function`
 wraps it as a ``casadi.Function`` of a world point with exact first and second derivatives.
 :class:`FieldDerivatives` computes the same gradients and Hessians in NumPy for many points
-at once (810 points: 7.3-8 ms against 30 ms through CasADi's B-spline), for the trajectory
-NLP's Hessian (:func:`planner.nlp.problems._mesh_data`).
+at once (a fraction of the cost of CasADi's B-spline derivatives), for the NLPs' Hessians
+(:func:`planner.nlp.context.mesh_data`).
 
 Defaults: spacing ``h`` = largest extent / :data:`CELLS_PER_EXTENT` (40), margin
 ``max(MARGIN_CELLS h, MIN_MARGIN)`` = ``max(4 h, 4 cm)`` so that the planner's clearance
 band (arm radius + clearance, about 2.5 cm) lies inside the grid; at most
 :data:`MAX_GRID_POINTS` (80^3) nodes, the spacing grows to fit.
 
-Accuracy (measured, not proven): max ``|interpolated - exact|`` on 6000 random points with
-``|d| < 3 cm`` around the meshes of ``scenes/mesh-obstacles.yaml`` at the defaults was
-0.35 h (ring, h = 4.4 mm: 1.5 mm, reached inside the 18 mm-radius tube near its medial
-axis, where the exact SDF has a kink), 0.23 h (rock, h = 2.5 mm: 0.56 mm) and 0.31 h (pipe,
-h = 4 mm: 1.2 mm); outside the mesh (``d > 0``) at most 0.18 h (0.07 h for ring and pipe,
-0.3 mm; the lumpy rock has concave parts, hence a medial axis outside). Documented bound:
-**0.4 h in the band, 0.25 h outside** (the tests check it). Gradients off the medial axis
-agree with those of the exact SDF to a few per cent (median). Build times at the defaults,
-on a 2-core machine: ring (768 faces, 60x60x28 nodes) 0.9 s, rock (320 faces, 74x69x62)
-1.5 s, pipe (256 faces, 46x46x61) 0.6 s (6.5, 9.8 and 4.1 s in the same run with the
-earlier per-block loop; same node values); the B-spline fit itself takes < 0.05 s.
-:attr:`MeshField.error_estimate` records a similar measurement made at build time.
+Accuracy (an empirical bound, not a proof): ``|interpolated - exact|`` is at most
+**0.4 h in the band, 0.25 h outside** the mesh (the tests check it); the largest errors lie
+near the medial axis, where the exact SDF has a kink. Gradients off the medial axis agree
+with those of the exact SDF to a few per cent. :attr:`MeshField.error_estimate` records
+the error measured at build time.
 
 Sampling is exact but pruned, coarse to fine over blocks of 16^3, 8^3, 4^3 and 2^3 cells
 and then the nodes: a block (centre ``c``, radius ``r``) keeps only the candidate triangles
 of its parent with ``dist(c, f) <= dist(c, mesh) + 2 r``, the only ones that can hold a
-node's nearest point, so each node tests a handful of triangles (about 9 on average for
-the example meshes instead of all of them; the node values equal
+node's nearest point, so each node tests a handful of triangles instead of all of them
+(the node values equal
 :func:`planner.geometry.sdf.signed_distance` to ~1e-16 m). The point-triangle distance is computed
 in each face's own 2D frame, vectorised over all the pairs of a level (no Python loop per
 block). The sign is propagated between neighbouring nodes that cannot be separated by the
@@ -61,7 +54,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 import trimesh
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import make_interp_spline
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -130,7 +123,7 @@ class MeshField:
         """The spline alone: ``3x1`` shape-frame point inside the grid box -> value [m]
         (an MX B-spline; extrapolates polynomially outside, so clamp first)."""
         return ca.Function.bspline(
-            f"spline_{_identifier(self.name)}", [k.tolist() for k in self.knots],
+            f"spline_{identifier(self.name)}", [k.tolist() for k in self.knots],
             self.coefficients.ravel(order="F").tolist(), [3, 3, 3], 1, {})
 
     def function(self, name: str | None = None) -> ca.Function:
@@ -149,11 +142,11 @@ class MeshField:
         s_smooth = ca.sqrt(sq + delta**2) - delta  # <= s, smooth at 0
         outer = ca.sqrt(ca.fmax(inner, 0.0) ** 2 + sq + 2.0 * m * s_smooth + 1e-30)
         d = ca.if_else(sq > 0.0, outer, inner)
-        return ca.Function(name or f"sdf_{_identifier(self.name)}", [x], [d], ["p"], ["d"],
+        return ca.Function(name or f"sdf_{identifier(self.name)}", [x], [d], ["p"], ["d"],
                            {"never_inline": True})
 
 
-def _identifier(name: str) -> str:
+def identifier(name: str) -> str:
     """``name`` as a CasADi Function name (a C identifier): other characters become ``_``
     (obstacle names such as ``rock-1`` are valid in scenes)."""
     out = re.sub(r"[^0-9A-Za-z_]", "_", name)
@@ -460,128 +453,3 @@ def _error_check(fld: MeshField, tri: np.ndarray, seed: int) -> float:
     spline = fld.local_function().map(len(pts))
     approx = np.asarray(spline(pts.T)).ravel()
     return float(np.max(np.abs(approx - sign * dist)))
-
-
-class FieldDerivatives:
-    """Gradient and Hessian of :meth:`MeshField.function` at many world points at once, in
-    NumPy: the spline's bases per axis (SciPy's ``BSpline``), its 4 x 4 x 4 coefficients
-    per point gathered and contracted, and outside the grid box the chain rule through
-    ``sqrt(max(S(q), 0)^2 + s^2 + 2 m s~)`` (``s~`` the smoothed ``s`` of the Function).
-    The same values as CasADi's derivatives of the Function (tested), several times faster
-    than its B-spline's for hundreds of points.
-    """
-
-    def __init__(self, fld: MeshField) -> None:
-        self._field = fld
-        self._bases = []
-        for t in fld.knots:
-            b0 = BSpline(t, np.eye(len(t) - 4), 3)  # evaluated inside the grid box only
-            self._bases.append((np.asarray(t), len(t) - 4, b0, b0.derivative(1),
-                                b0.derivative(2)))
-        T = pose_matrix(fld.pose)
-        self._R, self._t = T[:3, :3], T[:3, 3]
-        self._margin = float(np.min(fld.margin))
-        self._delta = 1e-6 * fld.spacing
-        self._functions: dict[int, FieldDerivativesCallback] = {}
-
-    def function(self, n_points: int) -> ca.Function:
-        """These derivatives as a CasADi Function of ``n_points`` points (a
-        :class:`FieldDerivativesCallback`, made once per count and kept alive here)."""
-        if n_points not in self._functions:
-            self._functions[n_points] = FieldDerivativesCallback(
-                f"derivatives_{_identifier(self._field.name)}_{n_points}", self, n_points)
-        return self._functions[n_points]
-
-    def _spline(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The spline's value ``(N,)``, gradient ``(N, 3)`` and Hessian ``(N, 3, 3)`` at
-        shape-frame points ``q`` ``(N, 3)`` inside the grid box."""
-        idx, bases = [], []
-        for k, (t, n, *b) in enumerate(self._bases):
-            x = q[:, k]
-            span = np.clip(np.searchsorted(t, x, side="right") - 1, 3, n - 1)
-            cols = span[:, None] + np.arange(-3, 1)[None]
-            bases.append([np.take_along_axis(f(x), cols, axis=1) for f in b])
-            idx.append(cols)
-        c = self._field.coefficients[idx[0][:, :, None, None], idx[1][:, None, :, None],
-                                     idx[2][:, None, None, :]]  # (N, 4, 4, 4)
-        bx, by, bz = bases
-        n_pts = q.shape[0]
-        # Contract z, then y, then x, for the 10 derivative orders (i, j, k) needed.
-        cz = [np.matmul(c.reshape(n_pts, 16, 4), bz[k][:, :, None]).reshape(n_pts, 4, 4)
-              for k in range(3)]
-        cyz = {(j, k): np.matmul(cz[k], by[j][:, :, None])[:, :, 0]
-               for j, k in ((0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (0, 2))}
-
-        def term(i: int, j: int, k: int) -> np.ndarray:
-            return (cyz[j, k] * bx[i]).sum(axis=1)
-
-        grad = np.stack([term(1, 0, 0), term(0, 1, 0), term(0, 0, 1)], axis=1)
-        hess = np.empty((n_pts, 3, 3))
-        for (a, b), order in {(0, 0): (2, 0, 0), (1, 1): (0, 2, 0), (2, 2): (0, 0, 2),
-                              (0, 1): (1, 1, 0), (0, 2): (1, 0, 1),
-                              (1, 2): (0, 1, 1)}.items():
-            hess[:, a, b] = hess[:, b, a] = term(*order)
-        return term(0, 0, 0), grad, hess
-
-    def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(gradient (N, 3), Hessian (N, 3, 3))`` [1/m, 1/m^2] at world points ``(N, 3)``
-        [m]."""
-        fld = self._field
-        p = (np.asarray(points, float).reshape(-1, 3) - self._t) @ self._R
-        q = np.clip(p, fld.origin, fld.upper)
-        free = (p > fld.origin) & (p < fld.upper)  # axes not clamped (dq/dp = 1)
-        w = p - q
-        sq = (w * w).sum(axis=1)
-        value, gs, hs = self._spline(q)
-        g_loc, h_loc = gs.copy(), hs.copy()
-        out = sq > 0.0
-        if out.any():
-            m, delta = self._margin, self._delta
-            pos = (value[out] > 0.0)[:, None]
-            f = free[out].astype(float)
-            u = np.where(pos[:, 0], value[out], 0.0)
-            du = pos * f * gs[out]  # (K, 3)
-            d2u = pos[:, :, None] * (f[:, :, None] * f[:, None, :]) * hs[out]
-            wo, r = w[out], np.sqrt(sq[out] + delta ** 2)
-            clamped = 1.0 - f
-            F = u ** 2 + sq[out] + 2.0 * m * (r - delta) + 1e-30
-            dF = 2.0 * u[:, None] * du + 2.0 * wo + 2.0 * m * wo / r[:, None]
-            eye = np.eye(3)[None]
-            d2F = (2.0 * du[:, :, None] * du[:, None, :] + 2.0 * u[:, None, None] * d2u
-                   + 2.0 * clamped[:, :, None] * eye
-                   + 2.0 * m * (clamped[:, :, None] * eye / r[:, None, None]
-                                - wo[:, :, None] * wo[:, None, :] / r[:, None, None] ** 3))
-            d = np.sqrt(F)
-            g_loc[out] = dF / (2.0 * d[:, None])
-            h_loc[out] = (d2F / (2.0 * d[:, None, None])
-                          - dF[:, :, None] * dF[:, None, :] / (4.0 * d[:, None, None] ** 3))
-        R = self._R
-        return g_loc @ R.T, np.einsum("ij,njk,lk->nil", R, h_loc, R)
-
-
-class FieldDerivativesCallback(ca.Callback):
-    """:class:`FieldDerivatives` as a CasADi Function of a fixed number of points: ``(3,
-    n) world points -> (3, n) gradients, (9, n) Hessians`` (each 3 x 3, column-major).
-    Not differentiable (its outputs are data to derivative blocks). Keep a reference while
-    any Function built from it is in use (:meth:`FieldDerivatives.function` does)."""
-
-    def __init__(self, name: str, derivatives: FieldDerivatives, n_points: int) -> None:
-        ca.Callback.__init__(self)
-        self._derivatives, self._n = derivatives, int(n_points)
-        self.construct(name, {})
-
-    def get_n_in(self) -> int:
-        return 1
-
-    def get_n_out(self) -> int:
-        return 2
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(3, self._n)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(3 if i == 0 else 9, self._n)
-
-    def eval(self, arg: list) -> list:
-        grad, hess = self._derivatives(np.asarray(arg[0]).T)
-        return [grad.T, hess.reshape(-1, 9).T]

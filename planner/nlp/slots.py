@@ -5,16 +5,15 @@ Rather than one clearance row for every (sample, obstacle) pair, each backbone s
 kind-generic parameters (:func:`planner.nlp.distance.generic_params`) of one of the ``S``
 primitives nearest that sample in a reference configuration (the guess). A built solver
 then serves every scene of a robot whatever its obstacles' number and kinds, and its rows
-no longer grow with the obstacles: cluttered-reach's trajectory NLP has 4 716 rows with
-three slots instead of 25 830 with its 20 obstacles (measured: ~0.25 -> ~0.07 s per
-IPOPT iteration, 24 waypoints).
+no longer grow with the obstacles (``S`` rows per sample instead of one per obstacle: a
+smaller NLP and cheaper iterations in a cluttered scene).
 
 A sample whose nearest obstacles change as the optimiser moves it can come too close to
 one outside its slots: :func:`uncovered` finds that at the solution, and the caller
 solves again with the slots taken there (:func:`assign`). verify judges every path
 against every obstacle regardless.
 
-Meshes and a wrap goal's object keep rows of their own (:mod:`planner.nlp.problems`).
+Meshes and a wrap goal's object keep rows of their own (:mod:`planner.nlp.keys`).
 """
 
 from __future__ import annotations

@@ -57,12 +57,10 @@ from typing import Any
 
 import numpy as np
 
-from kinematics.robot import ActuationKind, Robot
+from kinematics.robot import DEFAULT_SPEED, ActuationKind, Robot
 from planner.result import PlanResult, json_ready
 from planner.scene.model import Scene
 
-#: Speed [m/s] of an actuator whose section gives no ``actuation.speed``.
-DEFAULT_SPEED = 0.05
 #: Version of the JSON result document.
 FORMAT_VERSION = 1
 #: Output formats by file extension (lower case).

@@ -58,7 +58,7 @@ def load_mesh(name: str, file: str, base_dir: str | Path = ".", scale: float = 1
         raise MeshFileError(f"mesh {file} is {size / 2**20:.1f} MiB, more than the "
                             f"{MAX_MESH_BYTES // 2**20} MiB allowed: simplify it")
 
-    import trimesh  # deferred: importing trimesh costs ~0.3 s and most scenes have no mesh
+    import trimesh  # deferred: a slow import, and most scenes have no mesh
 
     try:
         mesh = trimesh.load(str(target), file_type=fmt, force="mesh", process=True)

@@ -144,10 +144,7 @@ class PlannerOptions:
     ``seed`` of the initial guesses, wall-clock ``time_limit`` [s] of a whole plan.
 
     12 waypoints by default, as in the study the planner issue cites: verify proves the
-    motion between them, and the trajectory NLP is half the size of 24's. On the NLP
-    problems of the suite (4 s each), 24 -> 12: cluttered-reach 8 -> 9 of 9 solved, median
-    plan 2.66 -> 0.87 s; air-octor 13 -> 14 of 16, 1.7 -> 0.94 s; gap-reach 10 of 16 both,
-    2.57 -> 1.78 s."""
+    motion between them, and the trajectory NLP is half the size of 24's."""
 
     clearance: float = 0.005
     waypoints: int = 12

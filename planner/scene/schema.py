@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from planner.output.trajectory import DEFAULT_SPEED
+from kinematics.robot import DEFAULT_SPEED
 from planner.scene import model as sc
 from planner.scene.mesh import MAX_MESH_BYTES, MAX_MESH_FACES
 

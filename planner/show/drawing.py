@@ -119,8 +119,8 @@ def arm_points(robot: Robot, path: np.ndarray,
 def arm_surface(robot: Robot, points: np.ndarray, tangents: np.ndarray, label: str,
                 alpha: float = 1.0) -> Surface:
     """The arm of one configuration as tubes of each section's diameter, around backbone
-    ``points`` and ``tangents`` ``(n_sections, m, 3)``; sections alternate in shade so
-    their joints show."""
+    ``points`` and ``tangents`` ``(n_sections, m, 3)`` [m, world], all in the arm's
+    colour."""
     polygons: list[Polygon] = []
     for k, sec in enumerate(robot.sections):
         polygons += tube_polygons(points[k], tangents[k], sec.diameter / 2.0)

@@ -4,7 +4,7 @@ The page is trimesh's three.js viewer (``trimesh.viewer.notebook.scene_to_html``
 HTML file with three.js, its glTF loader and trackball controls inlined and the geometry
 embedded as a base64 GLB -- no script or file is fetched from anywhere, so it opens from a
 disk without a network. (Plotly's ``to_html(include_plotlyjs=True)`` would also be
-self-contained, but adds a 4.6 MB script and a dependency; trimesh is already one.)
+self-contained, but adds a script of several MB and a dependency; trimesh is already one.)
 
 The viewer's own conventions shape this module: it shows the glTF camera, keeps the
 camera's ``up`` as viewer +y and aims it at the centre of the geometry's bounding box. So

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from benchmarks.plan_bench import bench_scene, main
-from planner.nlp.problems import PlannerWorkspace
+from planner.nlp import PlannerWorkspace
 
 SCENES = Path(__file__).parents[2] / "scenes"
 

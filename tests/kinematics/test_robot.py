@@ -53,7 +53,7 @@ robot:
       stiffness: {bending: 0.03, axial: 300.0, rest_length: 0.20}
 """
 
-SCENE_FORMAT_DOC = Path(__file__).resolve().parents[3] / "shared" / "docs" / "scene-format.md"
+SCENE_FORMAT_DOC = Path(__file__).resolve().parents[2] / "docs" / "scene-format.md"
 
 
 def example_block() -> dict:

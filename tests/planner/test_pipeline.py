@@ -5,18 +5,20 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
-import math
 import re
 
 import numpy as np
 import pytest
 from plan_scenes import one_section
 
-from planner.nlp.problems import PlannerWorkspace
-from planner.pipeline import clearance_deficit, path_cost, plan, straight_line, tunnels
+from planner.guesses.straight import straight_line
+from planner.nlp import PlannerWorkspace
+from planner.nlp.refine import Refined
+from planner.nlp.status import SolveStatus
+from planner.pipeline import clearance_deficit, path_cost, plan, tunnels
 from planner.result import PlanStatus
 from planner.scene.model import load_scene, scene_from_dict
-from planner.verification.judge import VerifyOptions, ViolationKind, verify
+from planner.verification import VerifyOptions, ViolationKind, verify
 
 SCENES = "scenes"
 
@@ -39,7 +41,7 @@ def test_octarm_plan_is_verified() -> None:
 
 
 def test_wrap_pole_plan_is_verified_and_winds_far_enough() -> None:
-    from planner.verification.judge import wrap_measures
+    from planner.verification import wrap_measures
 
     scene = load_scene(f"{SCENES}/wrap-pole.yaml")
     result = plan(scene, use_ompl=False)
@@ -141,27 +143,28 @@ def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
     NLP's solves stop earlier, leaving the check its time."""
     import time
 
+    import planner.context as pc
     import planner.pipeline as pp
 
     scene, _, _ = _detour_scene()
     ws = PlannerWorkspace()
     plan(scene, use_ompl=False, workspace=ws)  # builds the solvers
     seen = []
-    real = pp.verify
+    real = pc.verify
 
     def spy(*args, **kwargs):
         seen.append(kwargs["deadline"])
         return real(*args, **kwargs)
 
     solve_deadlines = []
-    real_refine = pp._refine
+    real_refine = pp.refine
 
     def refine_spy(*args, **kwargs):
         solve_deadlines.append(args[4])
         return real_refine(*args, **kwargs)
 
-    monkeypatch.setattr(pp, "verify", spy)
-    monkeypatch.setattr(pp, "_refine", refine_spy)
+    monkeypatch.setattr(pc, "verify", spy)
+    monkeypatch.setattr(pp, "refine", refine_spy)
     t0 = time.perf_counter()
     result = plan(scene, use_ompl=False, workspace=ws, time_limit=7.0)
     t1 = time.perf_counter()
@@ -227,7 +230,7 @@ def test_an_unknown_ompl_planner_is_refused_before_planning() -> None:
 
 
 def test_a_jump_through_an_obstacle_is_a_tunnel_a_close_pass_is_not() -> None:
-    from planner.verification.judge import Worlds
+    from planner.verification import Worlds
 
     scene, q0, qg = _detour_scene()
     jump = np.stack([q0, qg])  # one segment, sweeping the tip through the ball
@@ -258,9 +261,9 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
     scene, _, _ = _detour_scene()
 
     def stopped(scene, built, workspace, guess, *args, **kwargs):
-        return guess, {"return_status": "User_Requested_Stop", "iter_count": 3}, 0.0
+        return Refined(guess, SolveStatus.STOPPED, "User_Requested_Stop", 3, 0.0)
 
-    monkeypatch.setattr(pp, "_refine", stopped)
+    monkeypatch.setattr(pp, "refine", stopped)
     result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
                   time_limit=60.0)
     assert result.timings["total"] < 60.0
@@ -281,14 +284,14 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
 
     def refine(scene, built, workspace, guess, deadline, wrap_sign, step, *args, **kw):
         calls.append((guess.copy(), step))
-        return jump, {"return_status": "Solve_Succeeded", "iter_count": 1}, 0.0
+        return Refined(jump, SolveStatus.SUCCEEDED, "Solve_Succeeded", 1, 0.0)
 
     guess_clear = {"value": True}
 
     def fake_tunnels(scene, path, v, world):
         return "through ball" if path is jump or not guess_clear["value"] else None
 
-    monkeypatch.setattr(pp, "_refine", refine)
+    monkeypatch.setattr(pp, "refine", refine)
     monkeypatch.setattr(pp, "tunnels", fake_tunnels)
     result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
                   time_limit=60.0)
@@ -330,7 +333,7 @@ def test_a_reused_workspace_plans_a_scene_as_a_fresh_one_does() -> None:
     other, _, _ = _cluttered_detour(shift=0.02)
     ws = PlannerWorkspace()
     assert ws.trajectory(other, 12) is ws.trajectory(scene, 12)
-    assert ws.trajectory(scene, 12).extra["ctx"].slots == 3
+    assert ws.trajectory(scene, 12).context.slots == 3
     fresh = plan(scene, use_ompl=False)
     plan(other, use_ompl=False, workspace=ws)
     again = plan(scene, use_ompl=False, workspace=ws)
@@ -338,113 +341,103 @@ def test_a_reused_workspace_plans_a_scene_as_a_fresh_one_does() -> None:
     assert np.array_equal(fresh.path, again.path) and fresh.iterations == again.iterations
 
 
-def test_a_solution_near_an_unslotted_obstacle_is_solved_again_with_its_slots(monkeypatch):
-    """When ``uncovered`` says a sample came near an obstacle outside its slots, the NLP is
-    solved again from that solution (warm) with the slots taken there; iterations add up."""
-    import planner.pipeline as pipeline
-    from planner.nlp.problems import slot_configs
+# ---- the spine: options, guesses, candidates ----
 
-    scene, q0, qg = _cluttered_detour()
+def test_options_and_keyword_overrides_give_the_same_plan() -> None:
+    """``plan(scene, PlanOptions(...))`` and today's keyword calls are one thing: the same
+    path to the last bit, and an override replaces the option it names."""
+    from planner.options import PlanOptions
+
+    scene, _, _ = _detour_scene()
     ws = PlannerWorkspace()
-    built = ws.trajectory(scene, 12)
-    ctx = built.extra["ctx"]
-    guess = straight_line(q0, qg, 12)
-    step = pipeline.step_bound(scene, guess)
-    calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    real_solve = pipeline.solve
-
-    def solve(b, p, x0, deadline):
-        x, stats, cost = real_solve(b, p, x0, deadline)
-        calls.append((p, np.array(x0), x))
-        return x, stats, cost
-
-    monkeypatch.setattr(pipeline, "solve", solve)
-    monkeypatch.setattr(pipeline, "uncovered", lambda *args: False)
-    once, stats_once, _ = pipeline._refine(scene, built, ws, guess, float("inf"), 1.0, step)
-    assert len(calls) == 1
-    flags = iter([True, False])
-    monkeypatch.setattr(pipeline, "uncovered", lambda *args: next(flags))
-    calls.clear()
-    twice, stats_twice, _ = pipeline._refine(scene, built, ws, guess, float("inf"), 1.0, step)
-    assert len(calls) == 2
-    n = 3 * scene.robot.n_sections + 1  # the slots follow the start and the clearance
-    size = ctx.slot_size * (2 * 12 - 2)
-    (p1, _, x1), (p2, x0_2, _) = calls
-    np.testing.assert_array_equal(
-        p1[n:n + size], ctx.assign_slots(scene, slot_configs(guess)).params.ravel())
-    np.testing.assert_array_equal(
-        p2[n:n + size], ctx.assign_slots(scene, slot_configs(once)).params.ravel())
-    np.testing.assert_array_equal(x0_2, x1)  # warm: from the first solution
-    assert stats_twice["iter_count"] > stats_once["iter_count"]
-    assert twice.shape == once.shape
+    by_keywords = plan(scene, workspace=ws, seed=5, use_ompl=False, use_leader=False)
+    options = PlanOptions(seed=5, use_ompl=False, use_leader=False)
+    by_options = plan(scene, options, workspace=ws)
+    overridden = plan(scene, PlanOptions(seed=1, use_ompl=False), workspace=ws, seed=5,
+                      use_leader=False)
+    assert by_keywords.success
+    for other in (by_options, overridden):
+        assert other.status is by_keywords.status and other.seed == by_keywords.seed
+        assert np.array_equal(other.path, by_keywords.path)
 
 
-def _arc_tip(q: np.ndarray) -> np.ndarray:
-    """Tip [m] of the chain of arcs ``q`` ``(n, 3)`` from the base at the origin, composed
-    by hand: each section a rotation ``Rz(phi) Ry(kappa s) Rz(-phi)`` and the chord
-    ``Rz(phi) ((1 - cos kappa s) / kappa, 0, sin(kappa s) / kappa)``."""
-    def rz(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-    def ry(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-    R, p = np.eye(3), np.zeros(3)
-    for s_k, kx, ky in q:
-        kappa, phi = math.hypot(kx, ky), math.atan2(ky, kx)
-        th = kappa * s_k
-        chord = (np.array([(1 - math.cos(th)) / kappa, 0.0, math.sin(th) / kappa])
-                 if kappa > 1e-12 else np.array([0.0, 0.0, s_k]))
-        p = p + R @ rz(phi) @ chord
-        R = R @ rz(phi) @ ry(th) @ rz(-phi)
-    return p
+def test_the_waypoints_option_replaces_the_scenes() -> None:
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    result = plan(scene, use_ompl=False, waypoints=7)
+    assert result.success, result.message
+    assert result.path.shape == (7, 3, 3) and scene.planner.waypoints != 7
+    assert verify(scene, result.path).accepted
 
 
-def _travel_by_hand(path: np.ndarray, m: int) -> np.ndarray:
-    """``(K - 1,)``: the largest displacement [m] of any of ``m`` backbone samples per
-    section (arc fractions ``j / (m - 1)``) between neighbouring waypoints, each sample the
-    tip of the chain cut there (:func:`_arc_tip`)."""
-    def samples(q):
-        out = []
-        for k in range(len(q)):
-            for frac in np.linspace(0.0, 1.0, m):
-                cut = np.array(q[:k + 1], float)
-                cut[k, 0] *= frac
-                out.append(_arc_tip(cut))
-        return np.array(out)
-
-    pts = np.array([samples(q) for q in path])
-    return np.linalg.norm(np.diff(pts, axis=0), axis=2).max(axis=1)
+def test_bad_options_are_refused_before_any_work() -> None:
+    scene, _, _ = _detour_scene()
+    ws = PlannerWorkspace()
+    with pytest.raises(ValueError, match="ompl_planner"):
+        plan(scene, workspace=ws, ompl_planner="NoSuchPlanner")
+    with pytest.raises(TypeError):
+        plan(scene, workspace=ws, no_such_knob=True)
+    with pytest.raises(ValueError, match="compile"):
+        plan(scene, workspace=ws, compile=True)  # a workspace built without it
+    assert len(ws) == 0
 
 
-def test_the_travel_bound_holds_the_nlp_path() -> None:
-    """The trajectory NLP keeps every backbone sample's step (arcs composed by hand) within
-    the bound it is given: step_bound's own for the detour, and a bound 0.95 times the
-    largest step of that solution, which the NLP then reaches and keeps."""
+def test_a_guess_is_one_class_behind_the_protocol(monkeypatch) -> None:
+    """A new seed of the NLP is a class with ``propose(ctx)``: put in the list of guesses,
+    its candidate is refined and judged like the others and named in the result."""
     import planner.pipeline as pp
-    from planner.nlp.problems import SolverOptions, points_per_section
+    from planner.context import Candidate
+
+    scene, _, _ = _detour_scene()
+    seen = []
+
+    class Detour:
+        name = "detour"
+
+        def propose(self, ctx):
+            seen.append((ctx.q_goal.copy(), ctx.waypoints))
+            yield Candidate(straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints),
+                            self.name)
+
+    real = pp._guesses
+
+    def with_detour(options, ompl_path):
+        return {"straight": real(options, ompl_path)["straight"], "detour": Detour()}
+
+    monkeypatch.setattr(pp, "_guesses", with_detour)
+    monkeypatch.setattr(pp, "SEEDS", ("detour",))
+    result = plan(scene, use_ompl=False, time_limit=60.0)
+    assert seen and seen[0][1] == scene.planner.waypoints
+    assert result.success, result.message
+    assert result.seed.startswith("nlp:detour")
+    assert verify(scene, result.path).accepted
+
+
+def test_the_straight_line_guess_proposes_the_line_to_the_goal_configuration() -> None:
+    from planner.context import PlanContext
+    from planner.guesses.straight import StraightLine
+    from planner.options import PlanOptions
 
     scene, q0, qg = _detour_scene()
-    ws = PlannerWorkspace()
-    built = ws.trajectory(scene, 12)
-    m = points_per_section(scene.robot, scene.goal)
-    guess = straight_line(q0, qg, 12)
-    bound = pp.step_bound(scene, guess)
-    radius = max(sec.diameter for sec in scene.robot.sections) / 2
-    assert bound.travel == pytest.approx(max(2.5 * _travel_by_hand(guess, m).max(),
-                                             2 * (radius + scene.planner.clearance)),
-                                         rel=1e-9)
-    path, stats, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, bound)
-    assert stats["return_status"] == "Solve_Succeeded", stats["return_status"]
-    # the rows are |dp|^2 - bound^2 <= 0, held to IPOPT's constraint tolerance
-    viol = SolverOptions().constr_viol_tol
-    steps = _travel_by_hand(path, m)
-    assert steps.max() <= math.sqrt(bound.travel ** 2 + viol)
-    tight = pp.StepBound(bound.z, 0.95 * float(steps.max()))
-    path2, stats2, _ = pp._refine(scene, built, ws, guess, float("inf"), 1.0, tight)
-    assert stats2["return_status"] == "Solve_Succeeded", stats2["return_status"]
-    steps2 = _travel_by_hand(path2, m)
-    assert steps2.max() <= math.sqrt(tight.travel ** 2 + viol)
-    assert steps2.max() > 0.99 * tight.travel  # the bound is what holds it
+    options = PlanOptions().resolved(0, 10.0, 5)
+    ctx = PlanContext.create(scene, options, PlannerWorkspace(), 0.0).with_goal(qg, 1.0, 1.0)
+    (cand,) = list(StraightLine().propose(ctx))
+    assert cand.source == "straight" and cand.status is None and cand.iterations is None
+    t = np.linspace(0.0, 1.0, 5)
+    for k in range(5):  # q0 + t (qg - q0), by hand
+        np.testing.assert_allclose(cand.path[k], q0 + t[k] * (qg - q0), rtol=0, atol=1e-15)
+
+
+def test_the_clock_charges_builds_and_keeps_the_reserve() -> None:
+    import time
+
+    from planner.context import Clock
+
+    now = time.perf_counter()
+    clock = Clock(now + 10.0)
+    clock.charge_build(2.0)
+    assert clock.deadline == pytest.approx(now + 12.0) and clock.build == 2.0
+    clock.reserve = 1.0
+    assert clock.solve_deadline() == pytest.approx(now + 11.0)
+    share = clock.share(0.5)  # half the time left before the solve deadline
+    assert now + 5.0 < share <= now + 5.5 + 1e-3
+    assert not clock.expired() and Clock(now - 1.0).expired()

@@ -7,12 +7,13 @@ import math
 import numpy as np
 
 from kinematics import Robot
+from planner.guesses.straight import straight_line
+from planner.nlp import PlannerWorkspace
 from planner.nlp.ik import solve_ik
-from planner.nlp.problems import PlannerWorkspace
-from planner.pipeline import plan, straight_line
+from planner.pipeline import plan
 from planner.result import PlanStatus
 from planner.scene.model import scene_from_dict
-from planner.verification.judge import verify
+from planner.verification import verify
 
 #: Bending plane of the fin [deg]: start and goal are bent 55 deg either side of it.
 FIN_DIRECTION = 15.0

@@ -3,15 +3,14 @@ before its timed runs."""
 
 from __future__ import annotations
 
+from plan_scenes import STIFFNESS, cable_section
+
 from planner import scene_from_dict
 from planner.bench.baselines import needs, warm
 from planner.guesses.pushed import waypoint_problem
-from planner.nlp.problems import PlannerWorkspace
+from planner.nlp import PlannerWorkspace
 
-SECTION = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
-           "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
-                         "tension": {"min": 0, "max": 50}},
-           "stiffness": {"bending": 0.05, "axial": 300.0, "rest_length": 0.2}}
+SECTION = cable_section(stiffness=STIFFNESS)
 
 
 def _scene() -> object:

@@ -83,7 +83,7 @@ def test_hangs_crashes_and_errors_are_recorded_and_the_batch_goes_on():
 
 
 def test_the_workers_solver_options_survive_a_worker_restart():
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     tasks = [_task("p0", "fake_options"), _task("p1", "fake_crash"),
              _task("p2", "fake_options")]

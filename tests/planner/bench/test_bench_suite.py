@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plan_scenes import REPO, SCENES
 
 from planner.bench.suite import (
     SuiteError,
@@ -19,9 +20,6 @@ from planner.bench.suite import (
 )
 from planner.scene.model import load_scene, scene_from_dict
 from planner.scene.reader import parse_yaml
-
-ROOT = Path(__file__).resolve().parents[3]
-SCENES = ROOT / "scenes"
 
 
 def _suite(tmp_path: Path, body: str, name: str = "suite.yaml") -> Path:
@@ -145,7 +143,7 @@ def test_suite_errors_name_file_line_and_field(tmp_path, body, line, message):
 
 
 def test_the_shipped_suite_is_valid_and_large_enough():
-    suite = load_suite(ROOT / "benchmarks" / "suites" / "continuum.yaml")
+    suite = load_suite(REPO / "benchmarks" / "suites" / "continuum.yaml")
     assert suite.size >= 500
     assert {f.name for f in suite.families} >= {"gap-reach", "cluttered-reach",
                                                 "mesh-clutter", "wrap-pole", "air-octor",

@@ -2,42 +2,21 @@
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from cli_helpers import run_cli as run
+from plan_scenes import EXAMPLES, REPO, SCENES, one_section_yaml
 
 from planner.cli import main as cli
 from planner.scene.model import load_scene
 from planner.scene.schema import scene_schema
 
-REPO = Path(__file__).resolve().parents[3]
-SCENES = REPO / "scenes"
-EXAMPLES = sorted(SCENES.glob("*.yaml"))
-
-VALID = """\
-version: 1
-robot:
-  sections:
-    - length: {min: 0.10, max: 0.30}
-      diameter: 0.04
-      actuation: {kind: cables, count: 3, offset: 0.015, tension: {min: 0, max: 60}}
-start:
-  - {length: 0.20}
-obstacles:
-  - {name: ball, kind: sphere, radius: 0.04, position: [0.2, 0, 0.2]}
-goal: {kind: reach, position: [0.1, 0, 0.2]}
-"""
-
-
-def run(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = cli.main(list(argv), out=out, err=err)
-    return code, out.getvalue(), err.getvalue()
+VALID = one_section_yaml("[0.1, 0, 0.2]", obstacles=(
+    "{name: ball, kind: sphere, radius: 0.04, position: [0.2, 0, 0.2]}",))
 
 
 def test_check_every_example_scene():

@@ -15,6 +15,7 @@ import pytest
 
 from kinematics.statics import effort_layout
 from planner.cli import main as cli
+from planner.options import PlanOptions
 from planner.result import PlanResult, PlanStatus
 from planner.scene.model import Scene
 
@@ -60,14 +61,13 @@ class FakePlanner:
         self.workspaces: list[Any] = []
         self.guesses: list[tuple[bool, bool, bool]] = []  # (use_ompl, use_leader, use_pushed)
 
-    def __call__(self, scene: Scene, *, seed: int | None = None,
-                 time_limit: float | None = None, keep_best: bool = False,
-                 ompl_planner: str = "RRTConnect", workspace: Any = None,
-                 use_ompl: bool = True, use_leader: bool = True,
-                 use_pushed: bool = True) -> PlanResult:
-        self.calls.append({"seed": seed, "time_limit": time_limit, "keep_best": keep_best})
-        self.planners.append(ompl_planner)
-        self.guesses.append((use_ompl, use_leader, use_pushed))
+    def __call__(self, scene: Scene, options: PlanOptions | None = None, *,
+                 workspace: Any = None, **overrides: Any) -> PlanResult:
+        o = (options or PlanOptions()).replace(**overrides)
+        self.calls.append({"seed": o.seed, "time_limit": o.time_limit,
+                           "keep_best": o.keep_best})
+        self.planners.append(o.ompl_planner)
+        self.guesses.append((o.use_ompl, o.use_leader, o.use_pushed))
         self.workspaces.append(workspace)
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
@@ -262,9 +262,9 @@ libc = ctypes.CDLL(None)
 c_stdout = ctypes.c_void_p.in_dll(libc, "stdout")
 libc.setvbuf(c_stdout, None, 0, 65536)  # _IOFBF: fully buffered, flushed only on demand
 class Noisy(FakePlanner):
-    def __call__(self, scene, **kw):
+    def __call__(self, scene, *args, **kw):
         libc.printf(b"C stdio noise, buffered on a pipe\\n")  # as IPOPT does
-        return super().__call__(scene, **kw)
+        return super().__call__(scene, *args, **kw)
 module = types.ModuleType("planner.pipeline")
 module.plan = Noisy()
 sys.modules["planner.pipeline"] = module

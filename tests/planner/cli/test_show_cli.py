@@ -2,46 +2,26 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli as run
 from PIL import Image
+from plan_scenes import one_section_yaml, write_scene
 
 from kinematics.statics import effort_layout
-from planner.cli import main as cli
 from planner.output.trajectory import write_result
 from planner.result import PlanResult, PlanStatus
 from planner.scene.model import load_scene
 
-SCENE = """\
-version: 1
-name: one-section
-robot:
-  sections:
-    - length: {min: 0.10, max: 0.30}
-      diameter: 0.04
-      actuation: {kind: cables, count: 3, offset: 0.015, tension: {min: 0, max: 60}}
-start:
-  - {length: 0.20}
-obstacles:
-  - {name: block, kind: box, size: [0.05, 0.05, 0.05], position: [-0.1, 0, 0.1]}
-goal: {kind: reach, position: [0.05, 0, 0.19]}
-"""
-
-
-def run(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = cli.main(list(argv), out=out, err=err)
-    return code, out.getvalue(), err.getvalue()
+SCENE = one_section_yaml("[0.05, 0, 0.19]", name="one-section", obstacles=(
+    "{name: block, kind: box, size: [0.05, 0.05, 0.05], position: [-0.1, 0, 0.1]}",))
 
 
 @pytest.fixture
 def scene_file(tmp_path: Path) -> Path:
-    path = tmp_path / "one.yaml"
-    path.write_text(SCENE)
-    return path
+    return write_scene(tmp_path, SCENE, "one.yaml")
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ import fcl
 import numpy as np
 import pytest
 import trimesh
+from plan_scenes import cable_section
 from scipy.spatial.transform import Rotation
 
 from kinematics.robot import Robot
@@ -980,7 +981,7 @@ def test_section_clearances_are_each_sections_own_lazy_clearance():
     Cylinder("cyl", 0.03, 0.12, _posed((0.0, 0.0, 0.0), (40.0, 0.0, 10.0))),
 ])
 def test_sampled_lower_bound_is_below_the_exact_segment_distance_and_tight(shape):
-    from planner.geometry.world import _sampled_lower_bound
+    from planner.geometry.lower_bound import _sampled_lower_bound
 
     rng = np.random.default_rng(2)
     gaps = []
@@ -1001,9 +1002,7 @@ def test_penetration_of_a_sphere_centred_on_the_arm_axis_returns():
     the axis ends at the sphere's centre, so the depth is its radius plus the arm's."""
     from kinematics import Robot as _Robot
 
-    sec = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
-           "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
-                         "tension": {"min": 0, "max": 50}}}
+    sec = cable_section()
     rb = _Robot.from_dict({"sections": [sec, sec]})
     T = np.eye(4)
     T[:3, 3] = [0.0, 0.0, 0.4]

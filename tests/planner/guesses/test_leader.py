@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from plan_scenes import one_section
+from plan_scenes import STIFFNESS, cable_section, one_section
 
 from planner import scene_from_dict
 from planner.guesses.leader import FRACTIONS, TOLERANCE, leader_guess, leader_targets, resample
-from planner.nlp.problems import PlannerWorkspace, Scaling
+from planner.nlp import PlannerWorkspace, Scaling
 
 
 def _scene(goal: list[float] | None = None) -> object:
@@ -62,10 +62,7 @@ def test_resample_is_even_in_normalised_coordinates_and_keeps_the_ends() -> None
 def test_the_guess_leads_the_tip_along_the_goal_backbone() -> None:
     from kinematics import Robot
 
-    section = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
-               "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
-                             "tension": {"min": 0, "max": 50}},
-               "stiffness": {"bending": 0.05, "axial": 3000.0, "rest_length": 0.2}}
+    section = cable_section(stiffness={**STIFFNESS, "axial": 3000.0})
     q_goal = np.array([[0.18, 4.0, 0.0], [0.18, 4.0, 0.0]])  # held by the cables
     T = Robot.from_dict({"sections": [section, section]}).tip_transform(q_goal)
     scene = scene_from_dict({

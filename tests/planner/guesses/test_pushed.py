@@ -4,20 +4,18 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from plan_scenes import SCENES
 
 from planner import load_scene, plan, scene_from_dict
 from planner.guesses.pushed import TIP_ROOM, pushed_line, waypoint_problem
+from planner.guesses.straight import straight_line
+from planner.nlp import PlannerWorkspace
 from planner.nlp.ik import solve_ik
-from planner.nlp.problems import PlannerWorkspace
-from planner.pipeline import straight_line
-from planner.verification.judge import verify
-
-SCENES = Path(__file__).resolve().parents[3] / "scenes"
+from planner.verification import verify
 
 
 @pytest.fixture(scope="module")

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from plan_scenes import one_section
+from plan_scenes import SCENES, one_section
 
 from planner import scene_from_dict
-from planner.nlp.problems import PlannerWorkspace, SolverOptions, parameters, slot_configs
+from planner.nlp import PlannerWorkspace, SolverOptions, parameters, slot_configs
 
-MESHES = Path(__file__).parents[3] / "scenes" / "meshes"
+MESHES = SCENES / "meshes"
 
 
 def _two_section_scene(with_mesh: bool) -> dict:
@@ -34,7 +32,7 @@ def _params(scene, built, **kw) -> np.ndarray:
     K = scene.planner.waypoints
     path = np.array(scene.start, float)[None] + np.linspace(0, 1, K)[:, None, None] * [
         0.02, 3.0, -2.0]
-    slots = built.extra["ctx"].assign_slots(scene, slot_configs(path))
+    slots = built.context.assign_slots(scene, slot_configs(path))
     return parameters(scene, built, slots, **kw)
 
 

@@ -64,27 +64,140 @@ def test_lower_bound_within_spread_of_exact(make) -> None:
         assert (exact < 0).any() and (smooth[exact < -0.01] < 0).all()
 
 
+def _exact_gradient(shape, x: np.ndarray) -> tuple[np.ndarray, float]:
+    """The gradient of the exact signed distance at world point ``x``, derived here by hand
+    in the shape's frame (the unit vector from the nearest surface point, or the inward
+    normal of the nearest face), and the distance ``margin`` [m] (a lower bound) from ``x``
+    to where that gradient is not smooth (medial planes, the axis, the planes through the
+    faces, edges and rims), where no smooth form can match it."""
+    T = np.array(shape.pose).reshape(4, 4)
+    R = T[:3, :3]
+    p = R.T @ (x - T[:3, 3])
+
+    def box_like(d: np.ndarray, dirs: list[np.ndarray]) -> tuple[np.ndarray, float]:
+        """``|max(d, 0)| + min(max(d), 0)`` for excesses ``d`` whose gradients are ``dirs``."""
+        margin = float(np.abs(d).min())
+        if d.max() > 0:
+            r = np.maximum(d, 0.0)
+            g = sum(ri / np.linalg.norm(r) * u for ri, u in zip(r, dirs, strict=True))
+        else:
+            top = np.sort(d)
+            margin = min(margin, float(top[-1] - top[-2]) / 2)
+            g = dirs[int(np.argmax(d))]
+        return g, margin
+
+    if isinstance(shape, Sphere):
+        g, margin = p / np.linalg.norm(p), float(np.linalg.norm(p))
+    elif isinstance(shape, Box):
+        half = 0.5 * np.asarray(shape.size, float)
+        g, margin = box_like(np.abs(p) - half, [np.sign(p[i]) * np.eye(3)[i] for i in range(3)])
+        margin = min(margin, float(np.abs(p).min()))
+    elif isinstance(shape, Cylinder):
+        rho = float(np.hypot(p[0], p[1]))
+        radial = np.array([p[0], p[1], 0.0]) / rho
+        g, margin = box_like(np.array([rho - shape.radius, abs(p[2]) - 0.5 * shape.length]),
+                             [radial, np.sign(p[2]) * np.eye(3)[2]])
+        margin = min(margin, rho, abs(float(p[2])))
+    else:  # capsule: from the nearest point of its axis segment
+        beyond = max(abs(p[2]) - 0.5 * shape.length, 0.0)
+        v = np.array([p[0], p[1], np.sign(p[2]) * beyond])
+        g = v / np.linalg.norm(v)
+        margin = min(abs(abs(float(p[2])) - 0.5 * shape.length), float(np.linalg.norm(v)))
+    return R @ g, margin
+
+
+#: Points at least this far [m] (10 eps) from where the exact gradient is not smooth are
+#: compared. At a distance ``m`` from it every smoothing ``sqrt(x^2 + eps^2)`` turns the
+#: gradient by about ``(eps / m)^2 / 2`` (measured: at most 0.5 of it on these shapes), so
+#: the tolerance is ``(eps / m)^2``: at most 1e-2, ten times below a 10 % error.
+SMOOTH_MARGIN = 10 * DEFAULT_EPS
+
+
+def _typed_gradient(shape) -> ca.Function:
+    f = distance_function(kind_of(shape))
+    prm = shape_params(shape)
+    p = ca.SX.sym("p", 3)
+    return ca.Function("g", [p], [ca.gradient(f(p, prm[:12], prm[12:]), p)])
+
+
+def _gradient_points(shape, rng: np.random.Generator) -> np.ndarray:
+    """30 points around the shape and 30 near its centre (inside points too)."""
+    T = np.array(shape.pose).reshape(4, 4)
+    return T[:3, 3] + np.concatenate([rng.uniform(-0.25, 0.25, (30, 3)),
+                                      rng.uniform(-0.05, 0.05, (30, 3))])
+
+
+def _assert_gradient_of_the_exact_field(shape, grad, points: np.ndarray) -> None:
+    """``grad(x)`` against :func:`_exact_gradient` at every point at least
+    :data:`SMOOTH_MARGIN` from its non-smooth set; inside and outside points are both
+    compared (at least 5 of each, so the check is never vacuous)."""
+    compared = {True: 0, False: 0}
+    for x in points:
+        ref, margin = _exact_gradient(shape, x)
+        if margin < SMOOTH_MARGIN:
+            continue
+        np.testing.assert_allclose(np.asarray(grad(x)).ravel(), ref, rtol=0,
+                                   atol=(DEFAULT_EPS / margin) ** 2 + 1e-9,
+                                   err_msg=f"at {x}, {margin:.4f} m from a crease")
+        compared[bool(signed_distance(shape, x[None])[0] < 0)] += 1
+    assert min(compared.values()) >= 5, compared
+
+
 @pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
 def test_gradient_matches_finite_differences(make) -> None:
+    """CasADi's gradient of the smooth distance equals its own central differences, and,
+    away from the exact field's creases, the gradient of the exact distance derived by hand
+    (:func:`_exact_gradient`, itself checked here against central differences of the NumPy
+    SDF): a unit vector along the right direction, for every kind."""
     rng = np.random.default_rng(5)
     shape = make(_pose(rng))
     kind = kind_of(shape)
     f = distance_function(kind)
     prm = shape_params(shape)
-    p = ca.SX.sym("p", 3)
-    g = ca.Function("g", [p], [ca.gradient(f(p, prm[:12], prm[12:]), p)])
-    T = np.array(shape.pose).reshape(4, 4)
+    g = _typed_gradient(shape)
+    points = _gradient_points(shape, rng)
     h = 1e-6
-    for x in T[:3, 3] + rng.uniform(-0.25, 0.25, (30, 3)):
+    for x in points:
         grad = np.asarray(g(x)).ravel()
         fd = np.array([(float(f(x + h * e, prm[:12], prm[12:]))
                         - float(f(x - h * e, prm[:12], prm[12:]))) / (2 * h)
                        for e in np.eye(3)])
         assert np.all(np.isfinite(grad))
         np.testing.assert_allclose(grad, fd, atol=1e-5)
-        # far from the smoothing scale the gradient is a unit vector (a distance field)
-        if abs(signed_distance(shape, x[None])[0]) > 0.02:
-            assert abs(np.linalg.norm(grad) - 1.0) < 0.05 or kind in ("box", "cylinder")
+        ref, margin = _exact_gradient(shape, x)
+        if margin >= SMOOTH_MARGIN:  # the hand derivation against the NumPy SDF
+            exact_fd = np.array([(signed_distance(shape, (x + 1e-7 * e)[None])[0]
+                                  - signed_distance(shape, (x - 1e-7 * e)[None])[0]) / 2e-7
+                                 for e in np.eye(3)])
+            np.testing.assert_allclose(ref, exact_fd, rtol=0, atol=1e-6)
+    _assert_gradient_of_the_exact_field(shape, g, points)
+
+
+@pytest.mark.parametrize("wrong", ["negated", "scaled", "local frame", "one axis dropped"])
+@pytest.mark.parametrize("make", SHAPES, ids=["box", "sphere", "cylinder", "capsule"])
+def test_the_gradient_check_rejects_a_wrong_gradient(make, wrong: str) -> None:
+    """The comparison above fails for gradients that are wrong: the right one negated,
+    scaled by 0.9, left in the shape's frame (the pose's rotation not applied) or with its
+    largest world component dropped (the right one passes it, in the test above)."""
+    rng = np.random.default_rng(5)
+    shape = make(_pose(rng))
+    g = _typed_gradient(shape)
+    R = np.array(shape.pose).reshape(4, 4)[:3, :3]
+
+    def bad(x: np.ndarray) -> np.ndarray:
+        right = np.asarray(g(x)).ravel()
+        if wrong == "negated":
+            return -right
+        if wrong == "scaled":
+            return 0.9 * right
+        if wrong == "local frame":
+            return R.T @ right
+        dropped = right.copy()
+        dropped[np.argmax(np.abs(right))] = 0.0
+        return dropped
+
+    with pytest.raises(AssertionError):
+        _assert_gradient_of_the_exact_field(shape, bad, _gradient_points(shape, rng))
 
 
 def test_smooth_at_centre_and_axis() -> None:
@@ -215,6 +328,8 @@ def test_generic_gradient_matches_finite_differences(make) -> None:
         fd = np.array([(float(f(x + h * e, prm)) - float(f(x - h * e, prm))) / (2 * h)
                        for e in np.eye(3)])
         np.testing.assert_allclose(np.asarray(g(x)).ravel(), fd, atol=1e-5)
+    # and the hand-derived gradient of the exact field (its eps is below DEFAULT_EPS)
+    _assert_gradient_of_the_exact_field(shape, g, _gradient_points(shape, rng))
 
 
 def test_generic_params_of_each_kind() -> None:

@@ -7,22 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plan_scenes import one_section
+import yaml
+from kin_reference import pose as ref_pose
+from kin_reference import ref_arc_xy, ref_frames
+from plan_scenes import SCENES, one_section
 
 from planner.geometry.wrap import winding_angle
-from planner.nlp.ik import (
-    IKStatus,
-    _reach_seeds,
-    _wrap_seeds,
-    goal_miss,
-    out_of_reach,
-    solve_ik,
-)
-from planner.nlp.problems import PlannerWorkspace
+from planner.nlp import PlannerWorkspace
+from planner.nlp.ik import IKStatus, goal_miss, out_of_reach, solve_ik
+from planner.nlp.ik_starts import reach_seeds, wrap_seeds
 from planner.scene.model import load_scene, scene_from_dict
-from planner.verification.judge import ViolationKind, verify
-
-SCENES = "scenes"
+from planner.verification import ViolationKind, verify
 
 
 def _far_goal_dict() -> dict:
@@ -57,9 +52,67 @@ def test_ik_is_deterministic() -> None:
     assert a.found and np.array_equal(a.solutions[0], b.solutions[0])
 
 
+@pytest.mark.parametrize("name", ["octarm.yaml", "cluttered-reach.yaml"])
+def test_ik_goal_meets_goal_limits_statics_and_clearance_checked_here(name: str) -> None:
+    """The goal the IK returns, checked without the planner's or ``kinematics``' own
+    forward kinematics, limits or distances: the tip by arcs chained from the YAML's base
+    pose (:mod:`kin_reference`) within the goal's tolerance of the YAML's goal point; each section's
+    outer and inner fibres (``s +- kappa s d / 2``) within its length limits; the cables or
+    chambers holding it (least efforts within their bounds, the static balance met); and
+    every backbone sample farther than its radius plus the clearance from every obstacle
+    (the exact NumPy distance)."""
+    from kinematics import Statics
+    from kinematics.statics import effort_layout
+    from planner.geometry.sdf import signed_distance
+
+    doc = yaml.safe_load(Path(SCENES, name).read_text())
+    scene = scene_from_dict(doc)
+    res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
+    assert res.found
+    q = res.solutions[0]
+    base_doc = doc["robot"].get("base", {})
+    base = ref_pose(base_doc.get("rpy", [0, 0, 0]), base_doc["position"])
+    tip = ref_frames(q, base)[-1][:3, 3]
+    assert np.linalg.norm(tip - doc["goal"]["position"]) <= scene.goal.tolerance
+    for (s, kx, ky), sec in zip(q, doc["robot"]["sections"], strict=True):
+        bend = np.hypot(kx, ky) * s * sec["diameter"] / 2
+        assert sec["length"]["min"] <= s - bend and s + bend <= sec["length"]["max"]
+    statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
+    held = statics.min_efforts(q)
+    layout = effort_layout(scene.robot)
+    assert held.feasible
+    assert np.all(held.efforts >= layout.lower - 1e-6) and np.all(held.efforts <= layout.upper)
+    assert np.abs(np.asarray(statics.residual(q, held.efforts))).max() < 1e-9
+    for k, sec in enumerate(doc["robot"]["sections"], start=1):
+        pts = _reference_backbone(q, base, k, 33)
+        for obstacle in scene.obstacles:
+            gap = signed_distance(obstacle, pts).min() - sec["diameter"] / 2
+            assert gap >= scene.planner.clearance, (k, obstacle.name, gap)
+
+
+def test_out_of_reach_is_farther_than_the_longest_arm_and_its_tolerance() -> None:
+    """A goal straight above the one-section arm's base (0.3 m at the most) is out of reach
+    just beyond 0.3 m plus the goal's tolerance, and not just within it."""
+    tol = scene_from_dict(one_section([0.0, 0.0, 0.2])).goal.tolerance
+    assert out_of_reach(scene_from_dict(one_section([0.0, 0.0, 0.3 + tol + 1e-4])))
+    assert not out_of_reach(scene_from_dict(one_section([0.0, 0.0, 0.3 + tol - 1e-4])))
+    assert not out_of_reach(scene_from_dict(one_section([0.05, 0.0, 0.2])))
+
+
+def test_ik_is_deterministic_per_seed_on_a_cluttered_scene() -> None:
+    """The same seed, the same goals to the bit, in a fresh workspace too."""
+    scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    a = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(7), sqp_only=True)
+    b = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(7), sqp_only=True)
+    assert a.found and a.returns == b.returns
+    assert len(a.solutions) == len(b.solutions)
+    for qa, qb in zip(a.solutions, b.solutions, strict=True):
+        assert np.array_equal(qa, qb)
+
+
 def test_reach_seeds_lie_in_the_goal_plane_near_the_goal() -> None:
     scene = load_scene(f"{SCENES}/octarm.yaml")
-    seeds = _reach_seeds(scene)
+    seeds = reach_seeds(scene)
     assert seeds
     tip = scene.robot.tip_transform(seeds[0].q)[:3, 3]
     base = scene.robot.T_world_base[:3, 3]
@@ -69,7 +122,7 @@ def test_reach_seeds_lie_in_the_goal_plane_near_the_goal() -> None:
 
 def test_wrap_seeds_wind_about_the_axis_both_ways() -> None:
     scene = load_scene(f"{SCENES}/wrap-pole.yaml")
-    seeds = _wrap_seeds(scene, np.random.default_rng(0))
+    seeds = wrap_seeds(scene, np.random.default_rng(0))
     angles = []
     for s in seeds:
         pts = np.asarray(scene.robot.backbone(s.q, 32)[0])
@@ -85,7 +138,7 @@ def test_the_curl_the_cables_come_nearer_to_holding_is_tried_first() -> None:
     other only a slight push; the IK starts from the latter and finds its goal there (one
     start: the obstacle-free stage and the full one)."""
     from kinematics import Statics
-    from planner.nlp.ik import _starts
+    from planner.nlp.ik_starts import starts as _starts
 
     scene = load_scene(f"{SCENES}/wrap-pole.yaml")
     statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
@@ -141,10 +194,36 @@ def test_wrap_pole_goal_of_the_scene_comment_is_feasible() -> None:
     assert statics.min_efforts(np.array(scene.start)).feasible
 
 
+def _reference_backbone(q: np.ndarray, base: np.ndarray, section: int, n: int = 65
+                        ) -> np.ndarray:
+    """``(n, 3)`` points along section ``section`` (1-based) of ``q``, by chaining
+    :func:`kin_reference.ref_arc_xy` from ``base`` (no ``kinematics`` code)."""
+    frames = ref_frames(q, base)
+    s, kx, ky = q[section - 1]
+    return np.array([(frames[section - 1] @ ref_arc_xy(t * s, kx, ky))[:3, 3]
+                     for t in np.linspace(0.0, 1.0, n)])
+
+
+def _winding(points: np.ndarray, axis_point, axis_direction) -> float:
+    """Signed angle [rad] the polyline ``points`` turns about the axis: its projections
+    on the plane normal to it, their polar angles unwrapped, last minus first."""
+    a = np.asarray(axis_direction, float) / np.linalg.norm(axis_direction)
+    r = points - np.asarray(axis_point, float)
+    r = r - np.outer(r @ a, a)
+    u = r[0] / np.linalg.norm(r[0])
+    angles = np.unwrap(np.arctan2(r @ np.cross(a, u), r @ u))
+    return float(angles[-1] - angles[0])
+
+
 def test_ik_goal_is_verified_wrap_pole() -> None:
+    """The goal verify accepts winds the goal's sections (2 and 3) at least the goal's
+    300 deg about the pole's axis, by backbones and angles computed here."""
     scene = load_scene(f"{SCENES}/wrap-pole.yaml")
-    _assert_ik_goal_verified("wrap-pole.yaml")
-    assert scene.goal.sections == (2, 3)
+    q = _assert_ik_goal_verified("wrap-pole.yaml")
+    goal = scene.goal
+    pts = np.concatenate([_reference_backbone(q, scene.robot.T_world_base, k)
+                          for k in goal.sections])
+    assert abs(_winding(pts, goal.axis_point, goal.axis_direction)) >= goal.angle
 
 
 #: Goal configurations given in the header comments of the mesh scenes, as (s [m],
@@ -180,23 +259,24 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
     """The Gauss-Newton SQP minimises the same least squares under the same rows: from the
     scene's start its goal is feasible (rows and bounds within 1e-6, tip within the NLP's
     tolerance by forward kinematics) and its cost is no worse than IPOPT's to 1e-6."""
-    from planner.nlp.problems import initial_efforts, parameters, solve
+    from planner.nlp import initial_efforts, parameters
+    from planner.nlp.solve import solve
 
     scene = load_scene(f"{SCENES}/octarm.yaml")
     ws = PlannerWorkspace()
     built = ws.ik(scene)
-    assert "gauss_newton" in built.extra
+    assert built.gauss_newton is not None
     p = parameters(scene, built, None)
     z0 = built.scaling.to_z(scene.start)
-    x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.extra["ctx"],
+    x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.context,
                                                      np.array(scene.start)[None])[0]])
     x_gn, st_gn, f_gn = solve(built, p, x0, float("inf"), gauss_newton=True)
     _, st_ip, f_ip = solve(built, p, x0, float("inf"))
     assert st_gn["success"] and st_ip["success"]
     assert f_gn <= f_ip + 1e-6
     g = np.asarray(built.solver.get_function("nlp_g")(x_gn, p)).ravel()
-    lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
-    ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    lbg = np.asarray(built.lb_fn(p)).ravel()
+    ubg = np.asarray(built.ub_fn(p)).ravel()
     assert np.all(g >= lbg - 1e-6) and np.all(g <= ubg + 1e-6)
     assert np.all(x_gn >= built.lbx - 1e-9) and np.all(x_gn <= built.ubx + 1e-9)
     n = scene.robot.n_sections
@@ -205,11 +285,11 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
 
 
 def _scene_start_x(scene, ws: PlannerWorkspace) -> tuple[object, np.ndarray, np.ndarray]:
-    from planner.nlp.problems import initial_efforts, parameters
+    from planner.nlp import initial_efforts, parameters
 
     built = ws.ik(scene)
     z0 = built.scaling.to_z(scene.start)
-    e0 = initial_efforts(ws.statics(scene), built.extra["ctx"], np.array(scene.start)[None])
+    e0 = initial_efforts(ws.statics(scene), built.context, np.array(scene.start)[None])
     return built, parameters(scene, built, None), np.concatenate([z0.ravel(), e0[0]])
 
 
@@ -220,7 +300,7 @@ def test_sqp_without_the_clearance_rows_solves_the_whole_problem_where_they_hold
     minimum (the rows stay inactive): within 1e-4 of its solution (both stop at a dual
     tolerance of 1e-2), at no higher cost, and keeping every row of the full problem (its
     constraint function against the built bounds)."""
-    from planner.nlp.problems import clearance_holds, solve
+    from planner.nlp.solve import clearance_holds, solve
 
     scene = load_scene(f"{SCENES}/{name}")
     built, p, x0 = _scene_start_x(scene, PlannerWorkspace())
@@ -231,8 +311,8 @@ def test_sqp_without_the_clearance_rows_solves_the_whole_problem_where_they_hold
     np.testing.assert_allclose(x_free, x_full, rtol=0, atol=1e-4)
     assert clearance_holds(built, p, x_free)
     g = np.asarray(built.solver.get_function("nlp_g")(x_free, p)).ravel()
-    lbg = np.asarray(built.extra["lb_fn"](p)).ravel()
-    ubg = np.asarray(built.extra["ub_fn"](p)).ravel()
+    lbg = np.asarray(built.lb_fn(p)).ravel()
+    ubg = np.asarray(built.ub_fn(p)).ravel()
     assert np.all(g >= lbg - 1e-8) and np.all(g <= ubg + 1e-8)
 
 
@@ -244,7 +324,7 @@ def test_a_goal_without_the_obstacles_that_collides_falls_back_to_the_full_probl
     ball's surface) and accepted by verify."""
     import yaml
 
-    from planner.nlp.problems import clearance_holds, solve
+    from planner.nlp.solve import clearance_holds, solve
 
     doc = yaml.safe_load(Path(SCENES, "octarm.yaml").read_text())
     scene = scene_from_dict(doc)
@@ -272,7 +352,7 @@ def test_a_goal_without_the_obstacles_that_collides_falls_back_to_the_full_probl
 def test_gauss_newton_first_ipopt_where_it_fails(monkeypatch, capfd) -> None:
     """solve_ik tries the Gauss-Newton SQP first and IPOPT from the same start when it
     fails; either way the goal returned is verified. Both solvers are silent."""
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
     res = solve_ik(scene, PlannerWorkspace(), np.random.default_rng(0))
@@ -297,7 +377,7 @@ def test_sqp_only_leaves_ipopt_out() -> None:
     """With ``sqp_only``, a Gauss-Newton SQP that fails is the end of a start: the SQP
     of one iteration fails everywhere, so nothing is found, and no IPOPT solve ran; where
     the SQP succeeds, the same goal as without it."""
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
     starved = PlannerWorkspace(SolverOptions(gauss_newton_iter=1))
@@ -343,7 +423,7 @@ def test_unjudged_ik_goals_meet_the_tip_tolerance_without_the_check() -> None:
 def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
     """A tighter dual tolerance costs the SQP more iterations from the same starts, and
     every goal it returns is still one verify accepts."""
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
     iterations = []
@@ -359,19 +439,23 @@ def test_gauss_newton_tolerance_reaches_the_sqp() -> None:
 def test_gauss_newton_line_search_reaches_the_sqp() -> None:
     """CasADi's default line search (3 backtracking steps of 0.8) takes more SQP
     iterations than the planner's (8 of 0.6) from the scene's start on cluttered-reach;
-    both end at goals verify accepts."""
-    from planner.nlp.problems import SolverOptions
+    both end at goals verify accepts, and the default options take the planner's."""
+    from planner.nlp import SolverOptions
 
     scene = load_scene(f"{SCENES}/cluttered-reach.yaml")
-    iterations = {}
+    iterations, goals = {}, {}
     for search, beta in ((3, 0.8), (8, 0.6)):
         options = SolverOptions(gauss_newton_line_search=search, gauss_newton_beta=beta)
         res = solve_ik(scene, PlannerWorkspace(options), np.random.default_rng(0))
         assert res.found and accepted_goal(scene, res.solutions[0])
         assert res.returns[0] == "gn:free:Solve_Succeeded"
         iterations[search] = res.iterations
+        goals[search] = res.solutions[0]
     assert iterations[8] < iterations[3]
-    assert SolverOptions().gauss_newton_line_search == 8
+    # the default options search as the planner's: the same iterations to the same goal
+    res = solve_ik(scene, PlannerWorkspace(SolverOptions()), np.random.default_rng(0))
+    assert res.iterations == iterations[8]
+    np.testing.assert_array_equal(res.solutions[0], goals[8])
 
 
 def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
@@ -380,7 +464,7 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
     accepted by verify; a second build loads the library instead of compiling again."""
     from plan_scenes import one_section
 
-    from planner.nlp.problems import SolverOptions
+    from planner.nlp import SolverOptions
 
     scene = scene_from_dict(one_section([0.012, 0.006, 0.138], obstacles=[
         {"name": "ball", "kind": "sphere", "radius": 0.02, "position": [0.1, 0.05, 0.12]},
@@ -389,8 +473,8 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
     options = SolverOptions(compile_derivatives=True, cache_dir=str(tmp_path))
     compiled = PlannerWorkspace(options)
     built = compiled.ik(scene)
-    for sqp in ("gauss_newton", "gauss_newton_free"):
-        assert "External" in str(built.extra[sqp].get_function("nlp_jac_fg"))
+    for sqp in (built.gauss_newton.full, built.gauss_newton.free):
+        assert "External" in str(sqp.get_function("nlp_jac_fg"))
     libraries = [*tmp_path.glob("ik_gn-*.so"), *tmp_path.glob("ik_gn_free-*.so")]
     assert len(libraries) == 2  # the SQP with and without the clearance rows
     stamps = sorted(lib.stat().st_mtime_ns for lib in libraries)

@@ -7,11 +7,10 @@ surface points along the face normal, then kept by their exact distance.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import casadi as ca
 import numpy as np
 import pytest
+from plan_scenes import SCENES
 from scipy.spatial.transform import Rotation
 
 from planner.geometry.sdf import closest_points_on_triangles, signed_distance
@@ -19,7 +18,7 @@ from planner.geometry.shapes import Mesh, pose_matrix, pose_tuple
 from planner.nlp.mesh_field import MeshField, _Triangles, _unsigned_distance, build_mesh_field
 from planner.scene.model import load_scene
 
-SCENE = Path(__file__).resolve().parents[3] / "scenes" / "mesh-obstacles.yaml"
+SCENE = SCENES / "mesh-obstacles.yaml"
 BAND = 0.03  # [m] test band around the surface
 REL_BOUND = 0.4  # documented error bound in the band, in grid spacings (measured 0.35)
 REL_BOUND_OUT = 0.25  # the same outside the mesh (measured 0.18)
@@ -221,7 +220,7 @@ def test_numpy_derivatives_equal_casadis_inside_and_outside_the_grid(
         name: str, fields: dict[str, MeshField]) -> None:
     """FieldDerivatives (and its Callback) against CasADi's own derivatives of the field's
     Function, at points inside the grid box and beyond it (the outer formula)."""
-    from planner.nlp.mesh_field import FieldDerivatives, FieldDerivativesCallback
+    from planner.nlp.field_derivatives import FieldDerivatives, FieldDerivativesCallback
 
     fld = fields[name]
     x = ca.MX.sym("x", 3)

@@ -3,33 +3,32 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
-from plan_scenes import one_section
+from plan_scenes import SCENES, one_section
 
 from planner import scene_from_dict
 from planner.geometry.shapes import pose_matrix
-from planner.nlp.mesh_field import build_mesh_field
-from planner.nlp.problems import (
+from planner.nlp import (
     GOAL_CAP,
     GOAL_ROOM,
     GOAL_SAFETY,
+    Context,
     MeshModel,
     PlannerWorkspace,
-    _Context,
-    _mesh_data,
     clearance_holds,
     goal_params,
+    mesh_data,
     parameters,
     points_per_section,
     problem_key,
     sample_margins,
 )
+from planner.nlp.mesh_field import build_mesh_field
 
-MESHES = Path(__file__).parents[3] / "scenes" / "meshes"
+MESHES = SCENES / "meshes"
 
 
 def _reach_scene(goal: list[float], direction: list[float] | None = None) -> object:
@@ -106,7 +105,7 @@ def test_mesh_model_derivatives_at_p0_are_the_given_ones() -> None:
 
 
 def test_mesh_data_are_the_fields_spline_derivatives() -> None:
-    """``_mesh_data``: the backbone points, and at those inside the grid the gradient and
+    """``mesh_data``: the backbone points, and at those inside the grid the gradient and
     Hessian of the B-spline field, checked against SciPy's own evaluation of the same
     spline (an independent implementation), turned into the world frame."""
     from scipy.interpolate import NdBSpline
@@ -115,11 +114,11 @@ def test_mesh_data_are_the_fields_spline_derivatives() -> None:
         {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
          "position": [0.06, 0.0, 0.12], "rpy": [20, -10, 35]}])
     scene = scene_from_dict(doc, base_dir=MESHES)
-    ctx = _Context(scene, problem_key(scene, 5))
+    ctx = Context(scene, problem_key(scene, 5))
     field = build_mesh_field(scene.obstacles[0])
     q = np.array([[0.2, 4.0, -2.0]])
     v = np.concatenate([ctx.scaling.to_z(q).ravel(), np.full(ctx.nx, 0.5)])
-    p0, grad, hess = (np.array(a).ravel() for a in _mesh_data(ctx, True)(v))
+    p0, grad, hess = (np.array(a).ravel() for a in mesh_data(ctx, True)(v))
     pts = np.asarray(scene.robot.backbone(q, ctx.m)[0]).reshape(-1, 3)
     np.testing.assert_allclose(p0.reshape(-1, 3), pts, atol=1e-14)
     T = pose_matrix(field.pose)
@@ -137,12 +136,12 @@ def test_mesh_data_are_the_fields_spline_derivatives() -> None:
         np.testing.assert_allclose(grad[3 * r:3 * r + 3], R @ g_local, atol=1e-9)
         np.testing.assert_allclose(hess[9 * r:9 * r + 9].reshape(3, 3, order="F"),
                                    R @ H_local @ R.T, atol=1e-7)
-    first_order = np.array(_mesh_data(ctx, False)(v)[2]).ravel()
+    first_order = np.array(mesh_data(ctx, False)(v)[2]).ravel()
     assert not first_order.any()  # a Jacobian needs no Hessian
 
 
 def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
-    from planner.nlp.problems import PlannerWorkspace
+    from planner.nlp import PlannerWorkspace
 
     doc = one_section([0.1, 0.0, 0.2], obstacles=[
         {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
@@ -151,20 +150,20 @@ def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
     scene = scene_from_dict(doc, base_dir=MESHES)
     ws = PlannerWorkspace()
     ik, traj = ws.ik(scene), ws.trajectory(scene, 4)
-    assert ik.extra["ctx"].mesh_fns[0] is traj.extra["ctx"].mesh_fns[0]
+    assert ik.context.mesh_fns[0] is traj.context.mesh_fns[0]
     # the same mesh elsewhere is another field
     doc["obstacles"][0]["position"] = [0.2, 0.1, 0.0]
     moved = scene_from_dict(doc, base_dir=MESHES)
-    assert ws.ik(moved).extra["ctx"].mesh_fns[0] is not ik.extra["ctx"].mesh_fns[0]
+    assert ws.ik(moved).context.mesh_fns[0] is not ik.context.mesh_fns[0]
 
 
 
 def test_the_ik_hessian_with_meshes_is_casadis_own() -> None:
     """With meshes the IK's ``hess_lag`` is built on the fields' local models
-    (:func:`planner.nlp.problems._modelled_hessian`); it equals the Hessian CasADi derives through
+    (:func:`planner.nlp.ik_problem._modelled_hessian`); it equals the Hessian CasADi derives through
     the B-spline call nodes (``assembled_derivatives=False``), at random configurations
     near two rocks, with random multipliers (mesh-major data: two meshes)."""
-    from planner.nlp.problems import PlannerWorkspace, SolverOptions
+    from planner.nlp import PlannerWorkspace, SolverOptions
 
     doc = one_section([0.1, 0.0, 0.2], obstacles=[
         {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
@@ -194,11 +193,11 @@ def test_initial_efforts_are_the_least_force_lps_scaled_into_range(name: str) ->
     """Batched (closed form where the statics matrix is square) against the LP of each
     configuration on its own, mapped to [0, 1] by hand from the effort ranges."""
     from planner import load_scene
-    from planner.nlp.problems import PlannerWorkspace, initial_efforts
+    from planner.nlp import PlannerWorkspace, initial_efforts
 
-    scene = load_scene(Path(__file__).parents[3] / "scenes" / f"{name}.yaml")
+    scene = load_scene(SCENES / f"{name}.yaml")
     ws = PlannerWorkspace()
-    statics, ctx = ws.statics(scene), ws.ik(scene).extra["ctx"]
+    statics, ctx = ws.statics(scene), ws.ik(scene).context
     rng = np.random.default_rng(4)
     start = np.array(scene.start, float)
     qs = start[None] + rng.normal(0.0, 1.0, (12, *start.shape)) * [0.005, 0.4, 0.4]
@@ -222,9 +221,9 @@ def test_a_wrap_goals_object_keeps_its_own_rows_whatever_the_obstacle_order() ->
 
     from planner import load_scene
     from planner.geometry.shapes import Cylinder, pose_tuple
-    from planner.nlp.problems import PlannerWorkspace, split_obstacles
+    from planner.nlp import PlannerWorkspace, split_obstacles
 
-    scene = load_scene(Path(__file__).parents[3] / "scenes" / "wrap-pole.yaml")
+    scene = load_scene(SCENES / "wrap-pole.yaml")
     T = np.eye(4)
     T[:3, 3] = [0.5, 0.5, 0.1]
     post = Cylinder("post", 0.02, 0.2, pose_tuple(T))
@@ -234,7 +233,7 @@ def test_a_wrap_goals_object_keeps_its_own_rows_whatever_the_obstacle_order() ->
     built = {name: ws.ik(s) for name, s in (("after", after), ("before", before))}
     assert built["after"] is not built["before"]
     for name, s in (("after", after), ("before", before)):
-        ctx = built[name].extra["ctx"]
+        ctx = built[name].context
         assert split_obstacles(s, 0)[0][ctx.wrap_index].name == "pole"
 
 

@@ -9,14 +9,14 @@ from plan_scenes import one_section
 
 from planner import scene_from_dict
 from planner.geometry.shapes import Sphere, pose_tuple
-from planner.nlp.distance import GENERIC_EPS, GENERIC_SPREAD, generic_params
-from planner.nlp.problems import (
+from planner.nlp import (
     PlannerWorkspace,
     SolverOptions,
     parameters,
     problem_key,
     slot_configs,
 )
+from planner.nlp.distance import GENERIC_EPS, GENERIC_SPREAD, generic_params
 from planner.nlp.slots import assign, uncovered
 
 CENTRES = np.array([[0.1, 0.0, 0.2], [-0.1, 0.05, 0.25], [0.0, 0.12, 0.1], [0.0, -0.1, 0.3]])
@@ -91,7 +91,7 @@ def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
     ws = PlannerWorkspace(SolverOptions(obstacle_slots=2))
     built = ws.trajectory(_scene(4, shift=0.05), K)
     assert ws.trajectory(scene, K) is built
-    ctx = built.extra["ctx"]
+    ctx = built.context
     assert ctx.slots == 2
     start = np.array(scene.start, float)
     bend = np.linspace(0, 1, K)[:, None, None]
@@ -107,7 +107,7 @@ def test_slot_rows_are_distances_to_the_assigned_obstacles() -> None:
     M = pts.shape[1]
     need = ctx.slot_need(0.0, 0.5)
     D = _by_hand(pts)
-    block, count = built.extra["inner_rows"], 2 * K - 3
+    block, count = built.inner_rows, 2 * K - 3
     assert block >= 2 * M
     # the final configuration's rows are an inner one's followed by the goal's
     for c in range(count + 1):
@@ -125,7 +125,7 @@ def test_parameters_refuse_slots_of_another_size() -> None:
     scene = _scene(4)
     K = scene.planner.waypoints
     built = PlannerWorkspace(SolverOptions(obstacle_slots=2)).trajectory(scene, K)
-    ctx = built.extra["ctx"]
+    ctx = built.context
     path = np.repeat(np.array(scene.start, float)[None], K + 1, axis=0)
     with pytest.raises(ValueError, match="slot parameters"):
         parameters(scene, built, None)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plan_scenes import one_section_yaml, write_scene
 
 from kinematics.statics import effort_layout
 from planner.output import trajectory as output
@@ -53,24 +54,12 @@ start:
 goal: {kind: reach, position: [10, 0, 30]}
 """
 
-CABLES_ONLY = """\
-version: 1
-robot:
-  sections:
-    - length: {min: 0.10, max: 0.30}
-      diameter: 0.04
-      actuation: {kind: cables, count: 3, offset: 0.015, speed: 0.01, tension: {min: 0, max: 60}}
-start:
-  - {length: 0.20}
-goal: {kind: reach, position: [0.1, 0, 0.2]}
-"""
+CABLES_ONLY = one_section_yaml("[0.1, 0, 0.2]", speed="0.01")
 
 
 @pytest.fixture
 def scene_file(tmp_path: Path) -> Path:
-    path = tmp_path / "timed.yaml"
-    path.write_text(SCENE)
-    return path
+    return write_scene(tmp_path, SCENE, "timed.yaml")
 
 
 @pytest.fixture

@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
+from cli_helpers import run_cli
+from plan_scenes import EXAMPLES, SCENES
 
 from planner.cli import main as cli
 from planner.geometry.shapes import Box, Capsule, Cylinder, Mesh, Sphere, pose_matrix
@@ -30,10 +32,6 @@ from planner.scene.model import (
 )
 from planner.scene.reader import YamlError, parse_yaml
 from planner.scene.schema import scene_schema
-
-REPO = Path(__file__).resolve().parents[3]
-SCENES = REPO / "scenes"
-EXAMPLES = sorted(SCENES.glob("*.yaml"))
 
 # The examples of shared/docs/scene-format.md, exactly as written there: the reach scene,
 # and the wrap goal (put into a three-section scene below).
@@ -544,9 +542,9 @@ def test_error_names_file_line_and_field(case, in_tmp):
     assert isinstance(info.value, ValueError)
     assert info.value.file == "reach.yaml"
     assert info.value.line == int(expected.split(":")[1])
-    out, err = io.StringIO(), io.StringIO()
-    assert cli.main(["check", "reach.yaml"], out=out, err=err) == 3
-    assert err.getvalue() == expected + "\n" and out.getvalue() == ""
+    code, out, err = run_cli("check", "reach.yaml")
+    assert code == 3
+    assert err == expected + "\n" and out == ""
     assert not (in_tmp / "hacked.txt").exists()
 
 

@@ -13,7 +13,7 @@ from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
 from planner.geometry.motion import displacement_bound
 from planner.geometry.world import CollisionWorld
-from planner.verification.judge import VerifyOptions, ViolationKind, verify, wrap_measures
+from planner.verification import VerifyOptions, ViolationKind, verify, wrap_measures
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
@@ -343,8 +343,8 @@ def test_a_wrapping_section_inside_its_object_is_a_collision_of_that_section():
     import yaml
 
     from planner.geometry.sdf import signed_distance
+    from planner.nlp import PlannerWorkspace
     from planner.nlp.ik import solve_ik
-    from planner.nlp.problems import PlannerWorkspace
 
     sc = load_scene("scenes/wrap-pole.yaml")
     q = solve_ik(sc, PlannerWorkspace(), np.random.default_rng(0)).solutions[0]
@@ -379,7 +379,7 @@ def _random_configs_of(robot: Robot, rng: np.random.Generator, n: int) -> np.nda
 
 def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
     from kinematics import Statics
-    from planner.verification.judge import _statics_failures
+    from planner.verification.limits import _statics_failures
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     statics = Statics(sc.robot, sc.gravity, sc.payload_mass)
@@ -402,7 +402,7 @@ def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
 
 
 def test_vectorised_limit_screen_never_misses_a_violation():
-    from planner.verification.judge import _maybe_outside_limits
+    from planner.verification.limits import _maybe_outside_limits
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     robot = sc.robot
@@ -417,7 +417,7 @@ def test_vectorised_limit_screen_never_misses_a_violation():
 def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
     """With every sample refined at once (no deferred refinement) the verdict, the samples
     and the reported clearances are the same."""
-    import planner.verification.judge as pv
+    import planner.verification.motion as pv
 
     sc = load_scene("scenes/cluttered-reach.yaml")
     q0 = np.array(sc.start)
@@ -441,8 +441,8 @@ def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
 
 
 def test_reused_worlds_give_the_same_verdict_and_belong_to_their_scene() -> None:
-    from planner.pipeline import straight_line
-    from planner.verification.judge import Worlds
+    from planner.guesses.straight import straight_line
+    from planner.verification import Worlds
 
     for name in ("cluttered-reach", "wrap-pole"):
         scene = load_scene(f"scenes/{name}.yaml")
@@ -460,8 +460,8 @@ def test_reused_worlds_give_the_same_verdict_and_belong_to_their_scene() -> None
 
 
 def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict() -> None:
-    from planner.pipeline import straight_line
-    from planner.verification.judge import JudgePool, Worlds
+    from planner.guesses.straight import straight_line
+    from planner.verification import JudgePool, Worlds
 
     pool = JudgePool()
     for name in ("cluttered-reach", "octarm", "cluttered-reach"):
@@ -479,7 +479,7 @@ def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict()
 
 def test_a_judge_pool_builds_each_world_once_and_keeps_the_latest() -> None:
     from planner.geometry.shapes import Box, Sphere
-    from planner.verification.judge import POOL_WORLDS, JudgePool
+    from planner.verification import POOL_WORLDS, JudgePool
 
     pool = JudgePool()
     balls = [(Sphere(f"ball-{n}", 0.01 * (n + 1)),) for n in range(POOL_WORLDS + 1)]

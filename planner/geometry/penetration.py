@@ -1,0 +1,170 @@
+"""Overlapping (capsule, obstacle) pairs and how deep they overlap.
+
+Overlaps: FCL's narrow phase on every pair whose bounding box the capsule meets
+(:func:`surface_pairs`), plus containment in a mesh (:func:`contained`). A mesh
+(``fcl.BVHModel``) is a surface without inside: a capsule wholly inside a closed mesh
+reports no collision and a positive distance in FCL, so the generalised winding number of
+one axis point of every capsule whose box meets the mesh's box decides it (a capsule that
+crosses no triangle is either wholly inside or wholly outside).
+
+Penetration depth, in NumPy (:func:`penetration`). For a convex primitive, the capsule's
+depth is ``r - min_t sd(a + t (b - a))`` (the signed distance along the axis is convex),
+pushed out along the obstacle's normal. For a mesh, the deepest point of the capsule,
+``max over axis points p of (depth(p) + r)``, found by sampling the axis at spacing ``<=
+spacing`` and polishing the best sample by golden-section search within its bracket (a
+local search: exact when the deepest point's basin is wider than the spacing, else within
+half the spacing); it is a lower bound on the translational depth, exact for a ball in a
+convex mesh. FCL's signed distance is not used: unsigned ``fcl.distance`` of overlapping
+shapes returns ``-1`` (a placeholder) except capsule-capsule, the signed request still
+returns ``-1`` for a mesh, and its EPA never returns for a capsule whose axis passes
+through a sphere's centre (python-fcl 0.7).
+
+``meshes`` maps an obstacle's index to ``(local triangles (F, 3, 3), world AABB low (3,),
+high (3,))`` [m] (:meth:`planner.geometry.world.CollisionWorld.__init__`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+
+import fcl
+import numpy as np
+
+from planner.geometry.capsules import ArmCapsules
+from planner.geometry.fcl_objects import ChainObjects
+from planner.geometry.results import CollisionCheck, Overlap, OverlapKind, Pair
+from planner.geometry.sdf import (
+    closest_points_on_triangles,
+    golden_min,
+    inside_mesh,
+    segment_distance,
+    signed_distance,
+    to_local,
+)
+from planner.geometry.shapes import Mesh, Shape, pose_matrix
+
+__all__ = [
+    "MeshData",
+    "collisions",
+    "contained",
+    "deepest",
+    "outward_normal",
+    "penetration",
+    "surface_pairs",
+]
+
+#: Per mesh obstacle index: local triangles ``(F, 3, 3)`` and the world AABB ``(3,)``, ``(3,)``.
+MeshData = Mapping[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def surface_pairs(objects: Sequence[fcl.CollisionObject], arm: ChainObjects,
+                  bounds: np.ndarray) -> set[tuple[int, int]]:
+    """(capsule, obstacle) pairs whose solids or mesh surfaces intersect: FCL's narrow
+    phase on every pair whose bounding box the capsule meets (``bounds <= 0``)."""
+    request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+    pairs: set[tuple[int, int]] = set()
+    for i, j in zip(*np.nonzero(bounds <= 0.0), strict=True):
+        result = fcl.CollisionResult()
+        if fcl.collide(objects[j], arm.object(int(i)), request, result) and result.contacts:
+            pairs.add((int(i), int(j)))
+    return pairs
+
+
+def contained(shapes: Sequence[Shape], meshes: MeshData, caps: ArmCapsules,
+              surface: set[tuple[int, int]], asked: np.ndarray | None = None
+              ) -> list[tuple[int, int]]:
+    """(capsule, mesh) pairs where the capsule (one of those ``asked``, a mask, when
+    given) lies wholly inside the mesh: no surface crossing and one axis point inside
+    (winding number)."""
+    out = []
+    lo, hi = caps.aabbs()
+    for j, (tri, m_lo, m_hi) in meshes.items():
+        near = np.all((lo <= m_hi) & (hi >= m_lo), axis=1)
+        if asked is not None:
+            near &= asked
+        cand = [i for i in np.flatnonzero(near) if (i, j) not in surface]
+        if cand:
+            inside = inside_mesh(tri, to_local(shapes[j], caps.starts[cand]))
+            out += [(int(i), j) for i in np.asarray(cand)[inside]]
+    return out
+
+
+def collisions(shapes: Sequence[Shape], objects: Sequence[fcl.CollisionObject],
+               meshes: MeshData, caps: ArmCapsules, arm: ChainObjects, bounds: np.ndarray,
+               asked: np.ndarray | None = None) -> CollisionCheck:
+    """Overlaps of the capsules (only those ``asked``, a mask, when given), sorted by
+    (capsule, obstacle)."""
+    pairs = surface_pairs(objects, arm, bounds)
+    overlaps = [(i, j, OverlapKind.SURFACE) for i, j in sorted(pairs)]
+    overlaps += [(i, j, OverlapKind.CONTAINED)
+                 for i, j in contained(shapes, meshes, caps, pairs, asked)]
+    overlaps.sort(key=lambda o: (o[0], o[1]))
+    return CollisionCheck(tuple(Overlap(shapes[j].name, int(caps.sections[i]), i, kind)
+                                for i, j, kind in overlaps), caps.max_inflation)
+
+
+def outward_normal(shape: Shape, p: np.ndarray, axis: np.ndarray, h: float = 1e-7
+                   ) -> np.ndarray:
+    """Unit gradient of the signed distance of ``shape`` at world point ``p`` (3,) by
+    central differences. Where it vanishes (a sphere's centre, a medial point) any
+    direction normal to the capsule ``axis`` (3,) separates as well as any other: use one."""
+    steps = h * np.eye(3)
+    grad = (signed_distance(shape, p + steps) - signed_distance(shape, p - steps)) / (2 * h)
+    norm = float(np.linalg.norm(grad))
+    if norm > 0.5:
+        return grad / norm
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    ortho = np.cross(axis, helper)
+    return ortho / np.linalg.norm(ortho)
+
+
+def penetration(shapes: Sequence[Shape], meshes: MeshData, caps: ArmCapsules, i: int,
+                j: int, spacing: float) -> Pair:
+    """Signed distance (<= 0) and witnesses of the overlapping pair (capsule ``i``,
+    obstacle ``j``); ``spacing`` [m]: the axis sample spacing for a mesh."""
+    shape = shapes[j]
+    if isinstance(shape, Mesh):
+        return _mesh_penetration(shape, meshes[j][0], caps, i, j, spacing)
+    a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
+    d, t = segment_distance(shape, a[None], b[None])
+    p = a + t[0] * (b - a)
+    normal = outward_normal(shape, p, b - a)
+    depth_point = p - r * normal
+    surface = p - float(d[0]) * normal
+    return min(float(d[0]) - r, 0.0), i, j, depth_point, surface
+
+
+def _mesh_penetration(shape: Mesh, tri: np.ndarray, caps: ArmCapsules, i: int, j: int,
+                      spacing: float) -> Pair:
+    """:func:`penetration` of a mesh ``shape`` with local triangles ``tri`` ``(F, 3, 3)``."""
+    a, b, r = caps.starts[i], caps.ends[i], float(caps.radii[i])
+    n = max(2, math.ceil(float(np.linalg.norm(b - a)) / spacing) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    a_loc, b_loc = to_local(shape, np.stack([a, b]))
+
+    def sdf(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = a_loc + t[:, None] * (b_loc - a_loc)
+        dist, near = closest_points_on_triangles(tri, p)
+        return np.where(inside_mesh(tri, p), -dist, dist), p, near
+
+    k = int(sdf(t)[0].argmin())
+    # Polish inside the best sample's bracket (a local minimum of the signed distance).
+    lo, hi = t[max(k - 1, 0)], t[min(k + 1, n - 1)]
+    t_best, _ = golden_min(lambda x: sdf(lo + x * (hi - lo))[0], 1, iterations=40)
+    sd, p, near = sdf(lo + t_best * (hi - lo))
+    u = near[0] - p[0]
+    nu = float(np.linalg.norm(u))
+    u = u / nu if nu > 0.0 else np.array([1.0, 0.0, 0.0])
+    into = -u if sd[0] < 0.0 else u  # from the axis point toward the deepest arm point
+    T = pose_matrix(shape.pose)
+    p_arm = T[:3, :3] @ (p[0] + r * into) + T[:3, 3]
+    p_obs = T[:3, :3] @ near[0] + T[:3, 3]
+    return min(float(sd[0]) - r, 0.0), i, j, p_arm, p_obs
+
+
+def deepest(shapes: Sequence[Shape], meshes: MeshData, caps: ArmCapsules,
+            pairs: Iterable[tuple[int, int]], spacing: float) -> Pair:
+    """The deepest of the overlapping (capsule, obstacle) ``pairs`` (the first of equals)."""
+    return min((penetration(shapes, meshes, caps, i, j, spacing) for i, j in pairs),
+               key=lambda r: r[0])

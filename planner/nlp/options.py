@@ -1,0 +1,67 @@
+"""Settings of the NLPs: the trajectory cost's weights and the solvers' options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the trajectory cost (see :mod:`planner.nlp.trajectory`); dimensionless."""
+
+    path: float = 1.0
+    smooth: float = 0.5
+    tip: float = 1.0
+    cable: float = 1.0
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT settings shared by every solve (IPOPT's own option names and units)."""
+
+    tol: float = 1e-5
+    constr_viol_tol: float = 1e-7
+    max_iter: int = 300
+    mu_strategy: str = "adaptive"
+    hessian_approximation: str = "exact"
+    #: the trajectory NLP's constraint Jacobian and Lagrangian Hessian assembled from
+    #: per-configuration blocks (:mod:`planner.nlp.assembly`) instead of CasADi's whole-graph
+    #: derivatives (same values, a fraction of the cost)
+    assembled_derivatives: bool = True
+    #: a reach IK without a tip direction is tried first with a Gauss-Newton SQP
+    #: (``sqpmethod`` + ``daqp``), then IPOPT where that fails (:mod:`planner.nlp.ik`)
+    gauss_newton_ik: bool = True
+    #: iterations of the Gauss-Newton SQP, at most
+    gauss_newton_iter: int = 40
+    #: the SQP's dual-infeasibility tolerance (``sqpmethod``'s ``tol_du``; the objective is
+    #: in units of the goal tolerance squared, and every goal is judged by ``verify``, so a
+    #: loose tolerance costs no accuracy that matters and saves iterations)
+    gauss_newton_tol: float = 1e-2
+    #: the SQP's line search: at most this many backtracking steps (``max_iter_ls``), each
+    #: shrinking the step by ``gauss_newton_beta``. CasADi's defaults (3, 0.8) often end the
+    #: search unsatisfied far from the goal, which costs iterations and fallbacks to IPOPT.
+    gauss_newton_line_search: int = 8
+    gauss_newton_beta: float = 0.6
+    #: the assembled derivative blocks of the trajectory NLP and the Gauss-Newton SQP's
+    #: functions compiled with the C compiler and cached on disk (:mod:`planner.nlp.compiled`):
+    #: several times faster per evaluation, at the price of a long compile on the first
+    #: build of a problem structure (off by default: a library does not start compilers
+    #: unasked)
+    compile_derivatives: bool = False
+    #: where compiled blocks are kept; None: :func:`planner.nlp.compiled.cache_dir`
+    cache_dir: str | None = None
+    #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.nlp.slots`): the
+    #: primitives nearest each sample of the guess (the IK, one configuration, has typed
+    #: rows for every obstacle instead). Fewer slots make smaller NLPs that miss more
+    #: obstacles a path moves towards; more make each iteration dearer.
+    obstacle_slots: int = 3
+
+    def ipopt(self) -> dict[str, Any]:
+        """The ``nlpsol`` options of an IPOPT solver with these settings (silent)."""
+        return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": self.tol, "ipopt.constr_viol_tol": self.constr_viol_tol,
+                "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
+                "ipopt.mu_strategy": self.mu_strategy,
+                "ipopt.hessian_approximation": self.hessian_approximation,
+                "error_on_fail": False, "verbose_init": False, "calc_lam_p": False}
