@@ -11,7 +11,11 @@ judged by the same :func:`planner.verification.judge.verify`:
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
   simplification (:func:`planner.guesses.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
-  iteration cap).
+  iteration cap);
+- ``ompl-peer-rrtconnect``, ``ompl-peer-bitstar``, ``ompl-peer-aorrtc``: the OMPL-only
+  peer (:mod:`planner.bench.peer`): the same IK, then OMPL in actuator space (the state
+  is the normalised effort vector, the configuration its forward statics, so every state
+  is held), a motion validator at verify's resolution, path simplification, verify.
 
 A configuration may also be named ``"package.module:function"`` (a function with the
 signature above, importable in the worker): tests use this to inject planners that hang or
@@ -31,10 +35,11 @@ from typing import Any
 import numpy as np
 
 from planner.options import PlanOptions
-from planner.scene.model import Scene
+from planner.scene.model import Scene, WrapGoal
 
 #: Built-in configurations, in report order.
-PLANNERS: tuple[str, ...] = ("pipeline", "nlp-straight", "ompl-rrtconnect", "ompl-bitstar")
+PLANNERS: tuple[str, ...] = ("pipeline", "nlp-straight", "ompl-rrtconnect", "ompl-bitstar",
+                              "ompl-peer-rrtconnect", "ompl-peer-bitstar", "ompl-peer-aorrtc")
 
 
 class BenchStatus(enum.Enum):
@@ -201,9 +206,75 @@ def run_bitstar(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -
                     planner_name="BITstar")
 
 
+def run_peer(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
+             planner_name: str) -> Attempt:
+    """The peer configuration: IK goal configuration, one actuator-space OMPL solve with
+    what is left of ``time_limit`` [s], verify as judge (cut at the same deadline). Returns
+    an :class:`Attempt`."""
+    from planner.bench.peer_worker import peer_solve
+    from planner.nlp.ik import IKStatus, solve_ik
+    from planner.pipeline import check_start
+    from planner.verification import verify
+
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
+    label = f"ompl-peer:{planner_name}"
+    if isinstance(scene.goal, WrapGoal):
+        return Attempt(BenchStatus.ERROR, won=label, message="the peer plans reach goals only")
+    why = check_start(scene, workspace)
+    if why is not None:
+        return Attempt(BenchStatus.INVALID_START, message=why)
+    rng = np.random.default_rng(seed)
+    ik = solve_ik(scene, workspace, rng, deadline=deadline)
+    if not ik.found:
+        status = {IKStatus.TIME_LIMIT: BenchStatus.TIME_LIMIT,
+                  IKStatus.OUT_OF_REACH: BenchStatus.UNREACHABLE_GOAL}.get(
+                      ik.status, BenchStatus.SOLVER_FAILED)
+        return Attempt(status, message=f"IK: {ik.status.value}")
+    remaining = deadline - time.perf_counter()
+    if remaining < 0.05:
+        return Attempt(BenchStatus.TIME_LIMIT, message="no time left after IK")
+    try:
+        res = peer_solve(scene, ik.solutions[0], seed=int(rng.integers(0, 2**31 - 1)),
+                         time_limit=remaining, planner_name=planner_name)
+    except ValueError as exc:
+        status = (BenchStatus.INVALID_START if str(exc).startswith("start")
+                  else BenchStatus.SOLVER_FAILED)
+        return Attempt(status, won=label, message=str(exc))
+    if res.path is None:
+        status = BenchStatus.TIME_LIMIT if res.status == "killed" else BenchStatus.NO_PATH
+        return Attempt(status, won=label, message=f"OMPL: {res.status}")
+    v = verify(scene, res.path, statics=workspace.statics(scene), deadline=deadline)
+    status = BenchStatus.SOLVED if v.accepted else BenchStatus.VERIFICATION_FAILED
+    return Attempt(status, res.path, v, None, label, v.message)
+
+
+def run_peer_rrtconnect(scene: Scene, *, seed: int, time_limit: float, workspace: Any
+                        ) -> Attempt:
+    """The OMPL peer with RRTConnect (:func:`run_peer`)."""
+    return run_peer(scene, seed=seed, time_limit=time_limit, workspace=workspace,
+                    planner_name="RRTConnect")
+
+
+def run_peer_bitstar(scene: Scene, *, seed: int, time_limit: float, workspace: Any
+                     ) -> Attempt:
+    """The OMPL peer with BIT* (asymptotically optimal)."""
+    return run_peer(scene, seed=seed, time_limit=time_limit, workspace=workspace,
+                    planner_name="BITstar")
+
+
+def run_peer_aorrtc(scene: Scene, *, seed: int, time_limit: float, workspace: Any
+                    ) -> Attempt:
+    """The OMPL peer with AORRTC (asymptotically optimal RRT-Connect)."""
+    return run_peer(scene, seed=seed, time_limit=time_limit, workspace=workspace,
+                    planner_name="AORRTC")
+
+
 _BUILTIN: dict[str, Callable[..., Attempt]] = {
     "pipeline": run_pipeline, "nlp-straight": run_nlp_straight,
-    "ompl-rrtconnect": run_rrtconnect, "ompl-bitstar": run_bitstar}
+    "ompl-rrtconnect": run_rrtconnect, "ompl-bitstar": run_bitstar,
+    "ompl-peer-rrtconnect": run_peer_rrtconnect, "ompl-peer-bitstar": run_peer_bitstar,
+    "ompl-peer-aorrtc": run_peer_aorrtc}
 
 
 def resolve(name: str) -> Callable[..., Attempt]:
@@ -228,7 +299,8 @@ def resolve(name: str) -> Callable[..., Attempt]:
 #: a ``needs`` attribute the same way; none by default).
 NEEDS: dict[str, tuple[str, ...]] = {
     "pipeline": ("ik", "trajectory", "pushed"), "nlp-straight": ("ik", "trajectory"),
-    "ompl-rrtconnect": ("ik",), "ompl-bitstar": ("ik",)}
+    "ompl-rrtconnect": ("ik",), "ompl-bitstar": ("ik",), "ompl-peer-rrtconnect": ("ik",),
+    "ompl-peer-bitstar": ("ik",), "ompl-peer-aorrtc": ("ik",)}
 
 
 def needs(name: str) -> tuple[str, ...]:

@@ -34,7 +34,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Generate the problems of a suite file, run every planner configuration "
         "on each in worker processes with hard timeouts, and write results.jsonl, OMPL "
         "benchmark logs, summary.md and plots into OUTDIR.")
-    p.add_argument("suite", metavar="SUITE", help="suite YAML file")
+    p.add_argument("suite", metavar="SUITE", nargs="?", default=None,
+                   help="suite YAML file (or --family for the certified families)")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder")
     p.add_argument("--jobs", type=int_at_least(1), default=1, metavar="N",
                    help="worker processes (default 1)")
@@ -60,6 +61,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--compile", action="store_true",
                    help="compile the IK's and the trajectory NLP's derivatives with the C compiler "
                    "(cached; see tentacle plan --compile); compile time counts as build time")
+    p.add_argument("--family", action="append", default=None, metavar="NAME",
+                   help="run certified families instead of a suite file: a family name "
+                   "(repeat for more) or 'all'; each problem has a witness that proves it "
+                   "feasible, or is infeasible by construction")
+    p.add_argument("--count", type=int_at_least(1), default=None, metavar="N",
+                   help="problems per certified family (default 50)")
+    p.add_argument("--seed", type=int_at_least(0), default=None, metavar="S",
+                   help="seed of the certified families (default 2026)")
     p.add_argument("--generate-only", action="store_true",
                    help="write the problems and stop")
     p.add_argument("--report-only", action="store_true",
@@ -80,6 +89,8 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from planner.cli.args import EXIT_OK
 
     try:
+        if args.family is not None:
+            return _cmd_certified(args, out, err)
         suite = _checked_suite(args, err)
         outdir = Path(args.output)
         results = ResultsFile(outdir / "results.jsonl")
@@ -95,11 +106,10 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return _report(outdir, suite, results, out, err)
 
 
-def _checked_suite(args: argparse.Namespace, err: TextIO) -> Any:
-    """The suite of ``args.suite``, once every planner name and family is known."""
+def _checked_planners(args: argparse.Namespace, err: TextIO) -> None:
+    """Every planner name resolves, or a usage error."""
     from planner.bench.baselines import resolve
-    from planner.bench.suite import SuiteError, load_suite
-    from planner.cli.args import EXIT_INVALID_INPUT, EXIT_USAGE
+    from planner.cli.args import EXIT_USAGE
 
     for name in args.planners:
         try:
@@ -107,6 +117,21 @@ def _checked_suite(args: argparse.Namespace, err: TextIO) -> Any:
         except ValueError as exc:
             print(f"tentacle bench: {exc}", file=err)
             raise _Stop(EXIT_USAGE) from None
+
+
+def _checked_suite(args: argparse.Namespace, err: TextIO) -> Any:
+    """The suite of ``args.suite``, once every planner name and family is known."""
+    from planner.bench.suite import SuiteError, load_suite
+    from planner.cli.args import EXIT_INVALID_INPUT, EXIT_USAGE
+
+    _checked_planners(args, err)
+    if args.suite is None:
+        print("tentacle bench: give a SUITE file or --family NAME", file=err)
+        raise _Stop(EXIT_USAGE)
+    for flag in ("count", "seed"):
+        if getattr(args, flag) is not None:
+            print(f"tentacle bench: --{flag} goes with --family", file=err)
+            raise _Stop(EXIT_USAGE)
     try:
         suite = load_suite(args.suite)
     except SuiteError as exc:
@@ -258,6 +283,89 @@ def _report(outdir: Path, suite: object, results: object, out: TextIO, err: Text
     logs = write_logs(records, outdir / "ompl", suite_name=suite.name,  # type: ignore[attr-defined]
                       seed=suite.seed, meta=meta)  # type: ignore[attr-defined]
     text = summary_markdown(records, title=f"{suite.name}", meta=meta)  # type: ignore[attr-defined]
+    (outdir / "summary.md").write_text(text, encoding="utf-8")
+    plots = write_plots(records, outdir / "plots")
+    print(text, file=out)
+    print(f"tentacle bench: wrote {outdir / 'summary.md'}, {len(logs)} OMPL logs in "
+          f"{outdir / 'ompl'}, {len(plots)} plots", file=err)
+    return EXIT_OK
+
+
+# ---- certified families ----
+def _cmd_certified(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """``tentacle bench --family NAME ...``: generate the certified families, run them and
+    report (see :mod:`planner.bench.certified.runs`)."""
+    from planner.bench.certified.runs import (
+        DEFAULT_COUNT,
+        DEFAULT_SEED,
+        DEFAULT_TIME_LIMIT,
+        CertifiedSuite,
+        FamilyName,
+        family_names,
+        write_families,
+    )
+    from planner.bench.runner import ResultsFile
+    from planner.cli.args import EXIT_OK, EXIT_USAGE
+
+    _checked_planners(args, err)
+    if args.suite is not None or args.families or args.limit:
+        print("tentacle bench: --family runs the certified families: no SUITE, "
+              "--families or --limit with it", file=err)
+        raise _Stop(EXIT_USAGE)
+    known = family_names()
+    names = known if "all" in args.family else tuple(dict.fromkeys(args.family))
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        print(f"tentacle bench: no certified family {', '.join(unknown)}; choose from "
+              f"{', '.join(known)} or all", file=err)
+        raise _Stop(EXIT_USAGE)
+    outdir = Path(args.output)
+    results = ResultsFile(outdir / "results.jsonl")
+    seed = DEFAULT_SEED if args.seed is None else args.seed
+    time_limit = DEFAULT_TIME_LIMIT if args.time_limit is None else args.time_limit
+    if args.report_only:
+        suite = CertifiedSuite("certified-v1", seed, time_limit,
+                               tuple(FamilyName(n) for n in names))
+        return _certified_report(outdir, suite, results, out, err)
+    _check_run(args, results, err)
+    count = DEFAULT_COUNT if args.count is None else args.count
+    suite, problems = write_families(names, count, seed, outdir, time_limit)
+    print(f"tentacle bench: {len(problems)} certified problems in {outdir / 'problems'}",
+          file=err)
+    if args.generate_only:
+        return EXIT_OK
+    args.time_limit = time_limit
+    _run_batch(args, suite, problems, results, outdir, err)
+    return _certified_report(outdir, suite, results, out, err)
+
+
+def _certified_report(outdir: Path, suite: Any, results: Any, out: TextIO, err: TextIO
+                      ) -> int:
+    from planner.bench.certified.check import certify_path
+    from planner.bench.certified.report import (
+        family_rows,
+        independent_rejects,
+        load_manifest,
+        summary_markdown,
+    )
+    from planner.bench.ompl_log import write_logs
+    from planner.bench.report import write_plots
+    from planner.cli.args import EXIT_OK, EXIT_USAGE
+
+    records = results.records()
+    if not records:
+        print(f"tentacle bench: no results in {outdir}", file=err)
+        return EXIT_USAGE
+    meta_path = outdir / "run.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    logs = write_logs(records, outdir / "ompl", suite_name=suite.name, seed=suite.seed,
+                      meta=meta)
+    rows = family_rows(records, load_manifest(outdir), independent_rejects(outdir,
+                                                                            certify_path))
+    header = (f"{meta.get('problems', '?')} problems, {len(records)} runs, "
+              f"{meta.get('time_limit', suite.time_limit)} s per run, "
+              f"{meta.get('jobs', '?')} job(s); `{meta.get('command', '')}`")
+    text = summary_markdown(rows, title=suite.name, header=header)
     (outdir / "summary.md").write_text(text, encoding="utf-8")
     plots = write_plots(records, outdir / "plots")
     print(text, file=out)

@@ -11,6 +11,7 @@ import multiprocessing as mp
 import os
 import time
 import traceback
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -33,13 +34,27 @@ class OmplWorkerError(RuntimeError):
 # ---- the worker process ----
 
 def run_worker(job: dict[str, Any], timeout: float) -> dict[str, Any] | None:
-    """Run :func:`_worker` in a fresh process forked by the fork server (see the module
-    docstring); its reply, or None after killing it at ``timeout`` [s]."""
+    """Run :func:`_solve` on ``job`` in a fresh process forked by the fork server (see the
+    module docstring); its reply, or None after killing it at ``timeout`` [s]."""
+    return run_seeded(_solve, job, timeout, preload=[__name__], error=OmplWorkerError,
+                      name=f"ompl-{job['planner_name']}-{job['seed']}")
+
+
+def run_seeded(solve: Callable[[dict[str, Any]], dict[str, Any]], job: dict[str, Any],
+               timeout: float, *, preload: list[str], error: type[Exception], name: str
+               ) -> dict[str, Any] | None:
+    """``solve(job)`` in a process forked by the fork server, which has imported the
+    modules ``preload`` (not OMPL), after seeding OMPL with ``job["seed"]``; its reply, or
+    None after killing it at ``timeout`` [s].
+
+    Raises:
+        error: the worker raised (the message carries its traceback) or died without a
+            reply (its exit code).
+    """
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload([__name__])
+    ctx.set_forkserver_preload(preload)
     receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_worker, args=(sender, job), daemon=True,
-                       name=f"ompl-{job['planner_name']}-{job['seed']}")
+    proc = ctx.Process(target=_worker, args=(sender, solve, job), daemon=True, name=name)
     proc.start()
     sender.close()
     try:
@@ -51,8 +66,8 @@ def run_worker(job: dict[str, Any], timeout: float) -> dict[str, Any] | None:
             kind, payload = receiver.recv()
         except EOFError:
             proc.join(5.0)
-            raise OmplWorkerError(f"the OMPL worker died without a reply (exit code "
-                                  f"{proc.exitcode})") from None
+            raise error(f"the worker {name} died without a reply (exit code "
+                        f"{proc.exitcode})") from None
     finally:
         receiver.close()
         if proc.is_alive():
@@ -61,12 +76,13 @@ def run_worker(job: dict[str, Any], timeout: float) -> dict[str, Any] | None:
                 proc.kill()
                 proc.join(5.0)
     if kind == "error":
-        raise OmplWorkerError(f"the OMPL worker failed:\n{payload}")
+        raise error(f"the worker {name} failed:\n{payload}")
     return payload
 
 
-def _worker(conn: Any, job: dict[str, Any]) -> None:
-    """Worker entry point: seed OMPL first, solve, send ``("ok", reply)`` or
+def _worker(conn: Any, solve: Callable[[dict[str, Any]], dict[str, Any]],
+            job: dict[str, Any]) -> None:
+    """Worker entry point: seed OMPL first, ``solve(job)``, send ``("ok", reply)`` or
     ``("error", traceback)``, leave with ``os._exit`` (skipping nanobind's leak report)."""
     code = 0
     try:
@@ -76,7 +92,7 @@ def _worker(conn: Any, job: dict[str, Any]) -> None:
         # seeds map one-to-one onto 1, 2, ...
         ou.RNG.setSeed(job["seed"] + 1)
         ou.setLogLevel(ou.LOG_NONE)
-        message: tuple[str, Any] = ("ok", _solve(job))
+        message: tuple[str, Any] = ("ok", solve(job))
     except BaseException:
         message, code = ("error", traceback.format_exc()), 1
     try:

@@ -29,7 +29,7 @@ from kinematics.spec import SpecError
 
 # ---------------------------------------------------------------- the documented example
 
-#: The ``robot:`` block of the scene-format example, copied from shared/docs/scene-format.md.
+#: The ``robot:`` block of the scene-format example, copied from docs/scene-format.md.
 EXAMPLE_ROBOT_YAML = """
 robot:
   base: {position: [0, 0, 0], rpy: [0, 0, 0]}
@@ -68,7 +68,7 @@ def doc_example_block() -> dict:
 
 
 def test_copied_block_is_the_documented_one():
-    assert SCENE_FORMAT_DOC.is_file(), f"shared/ expected beside the repository: {SCENE_FORMAT_DOC}"
+    assert SCENE_FORMAT_DOC.is_file(), f"the scene format doc is missing: {SCENE_FORMAT_DOC}"
     assert doc_example_block() == example_block()
 
 

@@ -1,0 +1,188 @@
+"""Certified problem families (planner.bench.certified.families): every feasible problem
+is accepted by the judge and the independent check with a blocked straight line, every
+infeasible one's reason holds by the numbers of its scene file, and the same seed gives
+the same bytes."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import planner
+from kinematics import Statics
+from planner.bench.certified.families import FAMILIES, generate_family
+from planner.verification import ViolationKind
+
+SEED = 7
+COUNT = 2
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list[dict]]]:
+    out = tmp_path_factory.mktemp("certified")
+    return out, {name: generate_family(name, COUNT, SEED, out) for name in FAMILIES}
+
+
+def _feasible_rows(generated: tuple[Path, dict[str, list[dict]]]) -> list[dict]:
+    return [r for rows in generated[1].values() for r in rows if r["feasible"]]
+
+
+def _load(row: dict) -> tuple[dict, dict, planner.Scene]:
+    doc = yaml.safe_load(Path(row["file"]).read_text(encoding="utf-8"))
+    witness = json.loads(Path(row["witness"]).read_text(encoding="utf-8"))
+    return doc, witness, planner.load_scene(row["file"])
+
+
+def test_manifest_rows_and_files(generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    out, by_family = generated
+    for name, rows in by_family.items():
+        assert [r["id"] for r in rows] == [f"{name}-{i:04d}" for i in range(COUNT)]
+        for r in rows:
+            assert set(r) == {"id", "family", "file", "witness", "feasible", "seed"}
+            assert Path(r["file"]) == out / name / f"{r['id']}.yaml"
+            assert Path(r["witness"]) == out / name / f"{r['id']}.witness.json"
+            assert r["feasible"] == FAMILIES[name].feasible
+            witness = json.loads(Path(r["witness"]).read_text(encoding="utf-8"))
+            assert set(witness) == {"feasible", "reason", "path", "margin",
+                                    "straight_blocked", "seed"}
+            assert witness["seed"] == r["seed"] and witness["reason"]
+
+
+def test_feasible_witness_accepted_and_straight_line_blocked(
+        generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    rows = _feasible_rows(generated)
+    assert rows
+    for row in rows:
+        doc, witness, scene = _load(row)
+        assert 10 <= len(doc["obstacles"]) <= 20
+        path = np.asarray(witness["path"], float)
+        assert path.ndim == 3 and path.shape[1:] == (scene.robot.n_sections, 3)
+        verdict = planner.verify(scene, path)
+        assert verdict.accepted, verdict.message
+        assert verdict.min_clearance >= scene.planner.clearance
+        straight = np.stack([scene.start, path[-1]])
+        blocked = planner.verify(scene, straight)
+        assert any(v.kind is ViolationKind.COLLISION for v in blocked.violations), \
+            blocked.message
+        assert witness["straight_blocked"] is True
+        # statics and limits at every waypoint
+        assert all(r.feasible for r in Statics(scene.robot).batch(path))
+        assert all(not scene.robot.limit_violations(q) for q in path)
+
+
+def test_feasible_goals(generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    for row in _feasible_rows(generated):
+        doc, witness, scene = _load(row)
+        q_goal = np.asarray(witness["path"][-1])
+        T = np.asarray(scene.robot.tip_transform(q_goal))
+        goal = doc["goal"]
+        assert goal["kind"] == "reach" and goal["tolerance"] == 0.005
+        assert np.linalg.norm(T[:3, 3] - goal["position"]) < 1e-6
+        if row["family"] == "detour-direction":
+            d = np.asarray(goal["direction"], float)
+            assert goal["direction_tolerance"] == 10
+            assert math.degrees(math.acos(min(1.0, float(T[:3, 2] @ d) / np.linalg.norm(d)))
+                                ) < 1e-3
+        else:
+            assert "direction" not in goal
+
+
+def test_feasible_independent_check(generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    check = pytest.importorskip("planner.bench.certified.check",
+                                reason="the independent check is not written yet")
+    for row in _feasible_rows(generated):
+        doc, witness, scene = _load(row)
+        path = np.asarray(witness["path"], float)
+        cert = check.certify_path(doc, path, margin=witness["margin"])
+        assert cert.ok, cert.reasons
+        blocked, where = check.certify_blocked(doc, np.stack([scene.start, path[-1]]))
+        assert blocked and where
+
+
+def _box_contains(box: dict, yaw: float, centre: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Whether points ``p`` ``(N, 3)`` (in the shell frame about ``centre`` yawed by
+    ``yaw``) lie inside ``box`` (a scene entry yawed by the same angle)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(box["position"], float) - centre
+    local_centre = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+    return np.all(np.abs(p - local_centre) <= 0.5 * np.asarray(box["size"]) + 1e-9, axis=1)
+
+
+def _local(p: np.ndarray, centre: np.ndarray, yaw: float) -> np.ndarray:
+    """``p`` ``(3,)`` in the frame about ``centre`` yawed by ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = p - centre
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+
+
+def test_infeasible_reasons_hold(generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    out, _ = generated
+    rows = generate_family("infeasible", 3, SEED + 1, out / "three")  # one of each kind
+    for row in rows + generated[1]["infeasible"]:
+        doc, witness, scene = _load(row)
+        assert witness["feasible"] is False and witness["path"] is None
+        assert witness["straight_blocked"] is False
+        # the start is valid: inside the limits, clear of every obstacle
+        start_only = planner.verify(scene, scene.start[None])
+        assert not [v for v in start_only.violations if v.kind is not ViolationKind.GOAL]
+        goal = np.asarray(doc["goal"]["position"], float)
+        tol = doc["goal"]["tolerance"]
+        base = np.asarray(doc["robot"]["base"]["position"], float)
+        sections = doc["robot"]["sections"]
+        reason = witness["reason"]
+        if reason.startswith("beyond reach"):
+            bound = sum(sec["length"]["max"] for sec in sections)
+            assert np.linalg.norm(goal - base) > bound + tol
+        elif reason.startswith("goal inside an obstacle"):
+            r_sec = max(sec["diameter"] / 2 for sec in sections)
+            assert any(o["kind"] == "sphere" and np.linalg.norm(goal - o["position"])
+                       + tol + r_sec < o["radius"] for o in doc["obstacles"])
+        else:
+            assert reason.startswith("goal enclosed")
+            walls = [o for o in doc["obstacles"] if o["name"].startswith("shell")]
+            assert len(walls) == 6
+            yaw = math.radians(walls[0]["rpy"][2])
+            assert all(w["kind"] == "box" and w["rpy"] == [0.0, 0.0, walls[0]["rpy"][2]]
+                       for w in walls)
+            centre = np.mean([w["position"] for w in walls], axis=0)
+            thickness = min(min(w["size"]) for w in walls)
+            full = max(walls[0]["size"])
+            h = full / 2 - thickness  # cavity half extent
+            assert thickness >= 0.02 and h > tol
+            # the mid-surface of the walls (a cube of half extent h + w/2) is covered
+            mid = h + thickness / 2
+            g = np.linspace(-mid, mid, 25)
+            u, v = (a.ravel() for a in np.meshgrid(g, g))
+            for axis in range(3):
+                for sign in (-1.0, 1.0):
+                    pts = np.zeros((u.size, 3))
+                    pts[:, axis] = sign * mid
+                    pts[:, [i for i in range(3) if i != axis]] = np.stack([u, v], axis=1)
+                    covered = np.zeros(u.size, bool)
+                    for w in walls:
+                        covered |= _box_contains(w, yaw, centre, pts)
+                    assert covered.all()
+            assert np.all(np.abs(_local(goal, centre, yaw)) + tol < h)  # tip ball in cavity
+            assert np.any(np.abs(_local(base, centre, yaw)) > h + thickness)  # base outside
+
+
+def test_same_seed_same_bytes(generated: tuple[Path, dict[str, list[dict]]],
+                              tmp_path: Path) -> None:
+    for name, rows in generated[1].items():
+        again = generate_family(name, COUNT, SEED, tmp_path)
+        for a, b in zip(rows, again, strict=True):
+            assert Path(a["file"]).read_bytes() == Path(b["file"]).read_bytes()
+            assert Path(a["witness"]).read_bytes() == Path(b["witness"]).read_bytes()
+            assert a["seed"] == b["seed"]
+
+
+def test_robot_is_cluttered_reach() -> None:
+    from planner.bench.certified.families import ROBOT
+
+    scene_file = Path(__file__).parents[3] / "scenes" / "cluttered-reach.yaml"
+    assert yaml.safe_load(scene_file.read_text(encoding="utf-8"))["robot"] == ROBOT
