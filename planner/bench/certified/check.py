@@ -270,8 +270,9 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
     """Check a witness ``path`` for the scene ``doc``, independently of the planner.
 
     Args:
-        doc: the scene document (the mapping ``yaml.safe_load`` gives; format v1, metres;
-            relative mesh files resolve against the working directory).
+        doc: the scene document (the mapping ``yaml.safe_load`` gives; format v1, any
+            ``units.length``, read in metres; relative mesh files resolve against the
+            working directory).
         path: ``(K, n_sections, 3)`` configurations ``(s [m], kx, ky [1/m])``, linear
             interpolation between waypoints.
         margin: [m] > 0, kept beyond the clearance at every sample; it covers the motion
@@ -286,7 +287,7 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
 
     Raises:
         ValueError: ``margin <= 0``, or a malformed ``doc``.
-        NotImplementedError: scene units other than metres.
+        NotImplementedError: mesh obstacles.
     """
     if not margin > 0:
         raise ValueError(f"margin must be > 0, got {margin}")

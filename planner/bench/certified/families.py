@@ -1,8 +1,9 @@
 """Certified problem families: scenes generated from a seed with a witness of their answer.
 
-(One module of ~550 lines: the families share one drawing context and certification loop.)
+(One module of ~900 lines: the families share one drawing context and certification loop.)
 
-Every problem is a scene file (format v1, metres) and a witness file. A feasible problem is
+Every problem is a scene file (format v1; metres, or the unit of its robot's
+:class:`RobotSpec`) and a witness file (SI). A feasible problem is
 feasible by construction: its witness path ``(K, n_sections, 3)`` (start -> via -> goal
 configuration, each leg a straight line in configuration space) keeps the material and
 actuator limits and cable-only statics at every sample (its configurations are forward
@@ -21,6 +22,22 @@ Families (:data:`FAMILIES`):
 - ``detour-reach``: a reach goal at the witness goal's tip (tolerance 5 mm) among 10-20
   primitives (a table, 1-3 obstacles on the straight sweep, the rest at random);
 - ``detour-direction``: the same with the tip direction of the witness goal (10 deg);
+- ``trunk-detour``: ``detour-reach`` with :data:`TRUNK`, a four-section trunk of four
+  cables per section (its ``A`` is 12 x 16: statics is an LP on both sides);
+- ``air-octor-detour``: ``detour-reach`` with the Air-Octor of ``scenes/air-octor.yaml``
+  (:data:`AIR_OCTOR`, written in centimetres, with its gravity, masses, payload and
+  central chambers; a chamber's pressure is drawn through the section length it sets,
+  see :func:`~planner.bench.certified.witness.draw_held`; statics is checked at every
+  sample since gravity makes it nonlinear);
+- ``wrap``: sections 2 and 3 of the ``scenes/wrap-pole.yaml`` arm wind 180-330 deg
+  (the goal's ``angle``; the witness 15 deg more) around a cylinder, capsule or square box
+  (problem ``i``: kind ``i mod 3``) 3-9 cm across. The witness goal puts sections 2 and 3
+  on one circle about the object's axis (lengths chosen where their own cables hold the
+  drawn curvature), the object :data:`WRAP_STANDOFF` inside it; the path goes start ->
+  via -> pre-wrap (the same with the distal curvature scaled down, section 1 unchanged:
+  every circle between contains the wrap's, so the last leg keeps off the object) ->
+  wrap. ``gap`` is the farthest the wrapping sections get from the object plus half the
+  margin plus 0.5 mm (about 1 cm for round objects, more for a box's faces);
 - ``infeasible``: problem ``i`` is of kind ``i mod 3``: beyond reach (the goal farther
   from the base than the sum of the sections' max lengths plus the tolerance), goal inside
   an obstacle (a sphere about it larger than the tolerance plus the largest section
@@ -53,6 +70,7 @@ import yaml
 
 from kinematics import Robot, Statics
 from planner.bench.certified.witness import (
+    TENSION_GUARD,
     Sweep,
     bounding_radius,
     draw_held,
@@ -66,13 +84,18 @@ from planner.scene.model import Scene, scene_from_dict
 from planner.verification import ViolationKind, verify
 
 __all__ = [
+    "AIR_OCTOR",
     "CLEARANCE",
     "FAMILIES",
     "MARGIN",
     "MAX_DRAWS",
     "ROBOT",
     "TOLERANCE",
+    "TRUNK",
+    "WRAP_KINDS",
+    "WRAP_ROBOT",
     "FamilySpec",
+    "RobotSpec",
     "generate_family",
     "problem_seed",
 ]
@@ -97,6 +120,107 @@ ROBOT: dict[str, Any] = {
          "stiffness": {"bending": 0.01, "axial": 2000.0, "rest_length": 0.24}},
     ],
 }
+#: The robot block of ``trunk-detour``: a four-section trunk, four cables per section at
+#: 90 deg (patterns turned 22.5 deg per section), lengths, diameters, offsets, tension
+#: bounds and stiffness decreasing from base to tip, metres.
+TRUNK: dict[str, Any] = {
+    "base": {"position": [0, 0, 0]},
+    "sections": [
+        {"length": {"min": 0.12, "max": 0.30}, "diameter": 0.040,
+         "actuation": {"kind": "cables", "count": 4, "offset": 0.015, "angle": 0,
+                       "tension": {"min": 0, "max": 100}},
+         "stiffness": {"bending": 0.08, "axial": 6000.0, "rest_length": 0.24}},
+        {"length": {"min": 0.10, "max": 0.26}, "diameter": 0.034,
+         "actuation": {"kind": "cables", "count": 4, "offset": 0.013, "angle": 22.5,
+                       "tension": {"min": 0, "max": 70}},
+         "stiffness": {"bending": 0.045, "axial": 4500.0, "rest_length": 0.21}},
+        {"length": {"min": 0.08, "max": 0.22}, "diameter": 0.028,
+         "actuation": {"kind": "cables", "count": 4, "offset": 0.011, "angle": 45,
+                       "tension": {"min": 0, "max": 50}},
+         "stiffness": {"bending": 0.024, "axial": 3000.0, "rest_length": 0.18}},
+        {"length": {"min": 0.06, "max": 0.18}, "diameter": 0.022,
+         "actuation": {"kind": "cables", "count": 4, "offset": 0.009, "angle": 67.5,
+                       "tension": {"min": 0, "max": 30}},
+         "stiffness": {"bending": 0.012, "axial": 2000.0, "rest_length": 0.15}},
+    ],
+}
+#: The robot block of ``scenes/air-octor.yaml`` (centimetres, ``units: {length: cm}``): two
+#: cable sections (three cables, four guides) with a pressurised central chamber each,
+#: masses 0.15 kg; the scenes add its gravity and 20 g payload.
+AIR_OCTOR: dict[str, Any] = {
+    "base": {"position": [0, 0, 0], "rpy": [0, 0, 0]},
+    "sections": [
+        {"length": {"min": 5, "max": 25}, "diameter": 4,
+         "actuation": {"kind": "cables", "count": 3, "offset": 1.6, "angle": 0, "guides": 4,
+                       "tension": {"min": 0, "max": 80}},
+         "stiffness": {"bending": 0.02, "axial": 200.0, "rest_length": 15},
+         "pressure": {"min": 0, "max": 200000, "area": 0.00045}, "mass": 0.15},
+        {"length": {"min": 5, "max": 25}, "diameter": 4,
+         "actuation": {"kind": "cables", "count": 3, "offset": 1.6, "angle": 60, "guides": 4,
+                       "tension": {"min": 0, "max": 80}},
+         "stiffness": {"bending": 0.02, "axial": 200.0, "rest_length": 15},
+         "pressure": {"min": 0, "max": 200000, "area": 0.00045}, "mass": 0.15},
+    ],
+}
+#: The robot block of ``scenes/wrap-pole.yaml``: three slim cable sections (nine guides),
+#: metres.
+WRAP_ROBOT: dict[str, Any] = {
+    "sections": [
+        {"length": {"min": 0.10, "max": 0.30}, "diameter": 0.022,
+         "actuation": {"kind": "cables", "count": 3, "offset": 0.010, "angle": 90,
+                       "tension": {"min": 0, "max": 60}, "guides": 9},
+         "stiffness": {"bending": 0.02, "axial": 4000.0, "rest_length": 0.235}},
+        {"length": {"min": 0.10, "max": 0.30}, "diameter": 0.022,
+         "actuation": {"kind": "cables", "count": 3, "offset": 0.008, "angle": 30,
+                       "tension": {"min": 0, "max": 40}, "guides": 9},
+         "stiffness": {"bending": 0.01, "axial": 3000.0, "rest_length": 0.18}},
+        {"length": {"min": 0.10, "max": 0.30}, "diameter": 0.018,
+         "actuation": {"kind": "cables", "count": 3, "offset": 0.006, "angle": 30,
+                       "tension": {"min": 0, "max": 30}, "guides": 9},
+         "stiffness": {"bending": 0.005, "axial": 2000.0, "rest_length": 0.18}},
+    ],
+}
+#: Metres per length unit of ``units: {length: ...}``.
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The robot of a family: its ``block`` (the scene file's ``robot:`` mapping, in
+    ``units``), the scene's ``gravity`` ``(3,)`` [m/s^2] (None: weightless) and payload
+    ``payload`` [kg], the ``spread`` of :func:`~planner.bench.certified.witness.draw_held`
+    (fractions of each effort range drawn) and the scene's ``clearance`` [m] (generated
+    obstacles keep :data:`CLEARANCE` or more whatever it is)."""
+
+    block: dict[str, Any]
+    units: str = "m"
+    gravity: tuple[float, float, float] | None = None
+    payload: float = 0.0
+    spread: tuple[float, float] = (0.12, 0.45)
+    clearance: float = 0.005
+
+    @property
+    def scale(self) -> float:
+        """Metres per scene length unit."""
+        return LENGTH_UNITS[self.units]
+
+    def build(self) -> tuple[Robot, Statics]:
+        """The robot (SI) and its statics under the spec's gravity and payload."""
+        robot = Robot.from_dict(self.block, length_scale=self.scale)
+        return robot, Statics(robot, self.gravity, self.payload)
+
+
+#: The robot of the families detour-reach, detour-direction and infeasible.
+CABLE3 = RobotSpec(ROBOT)
+#: The robot of trunk-detour.
+TRUNK4 = RobotSpec(TRUNK)
+#: The robot of air-octor-detour: cable tensions drawn up to 8-20 % of their range (a
+#: soft trunk, EI 0.02 N m^2: larger differences bend it past the material limits), chamber
+#: pressures set for section lengths at 45-90 % of the material range.
+AIR_OCTOR_SPEC = RobotSpec(AIR_OCTOR, "cm", (0.0, 0.0, -9.81), 0.02, spread=(0.08, 0.2))
+#: The robot of wrap: the clearance of ``scenes/wrap-pole.yaml`` (2 mm: section 1 ends
+#: where the wrap starts, next to the object), small tension draws for gentle starts.
+WRAP_SPEC = RobotSpec(WRAP_ROBOT, spread=(0.05, 0.25), clearance=0.002)
 #: The scenes' ``planner.clearance`` [m].
 CLEARANCE = 0.005
 #: Distance [m] a witness keeps beyond the clearance (certified by the independent check).
@@ -134,6 +258,7 @@ class _Context:
 
     robot: Robot
     statics: Statics
+    spec: RobotSpec = CABLE3
 
     @property
     def need(self) -> float:
@@ -143,7 +268,7 @@ class _Context:
 
 @dataclass(frozen=True)
 class _Draw:
-    """One candidate problem: the scene mapping (metres, rounded) and the witness fields;
+    """One candidate problem: the scene mapping (in its unit, rounded) and the witness fields;
     ``straight`` is the straight line ``(K, n, 3)`` that must be blocked (None when
     infeasible)."""
 
@@ -155,13 +280,14 @@ class _Draw:
 @dataclass(frozen=True)
 class FamilySpec:
     """A family: its ``name``, whether its problems are ``feasible``, a one-line
-    ``description`` and the draw of one candidate problem (from the generation's context,
-    the problem's generator and its index)."""
+    ``description``, the draw of one candidate problem (from the generation's context,
+    the problem's generator and its index) and the ``robot`` its scenes carry."""
 
     name: str
     feasible: bool
     description: str
     draw: Callable[[_Context, np.random.Generator, int], _Draw]
+    robot: RobotSpec = CABLE3
 
 
 # ---- small helpers ----
@@ -184,15 +310,17 @@ def _round(x: Any) -> Any:
     return x
 
 
-def _start_rows(robot: Robot, q: np.ndarray) -> tuple[list[dict[str, float]], np.ndarray]:
-    """Scene-file ``start`` rows of ``q`` ``(n, 3)`` (rounded) and the configuration the
-    loader makes of them."""
+def _start_rows(robot: Robot, q: np.ndarray, scale: float = 1.0
+                ) -> tuple[list[dict[str, float]], np.ndarray]:
+    """Scene-file ``start`` rows of ``q`` ``(n, 3)`` (SI) in the length unit of ``scale``
+    [m per unit] (rounded) and the configuration (SI) the loader makes of them."""
     rows, arcs = [], []
     for s, kappa, phi in robot.polar_from_config(q):
-        row = _round({"length": float(s), "curvature": float(kappa),
+        row = _round({"length": float(s) / scale, "curvature": float(kappa) * scale,
                       "direction": float(math.degrees(phi))})
         rows.append(row)
-        arcs.append((row["length"], row["curvature"], math.radians(row["direction"])))
+        arcs.append((row["length"] * scale, row["curvature"] / scale,
+                     math.radians(row["direction"])))
     return rows, robot.config_from_polar(arcs)
 
 
@@ -231,11 +359,39 @@ def _entry(rng: np.random.Generator, kind: str, name: str, centre: np.ndarray,
     return rounded
 
 
-def _scene_doc(pid: str, start_rows: list[dict[str, float]], obstacles: list[dict[str, Any]],
-               goal: dict[str, Any]) -> dict[str, Any]:
-    return _round({"version": 1, "name": pid, "robot": copy.deepcopy(ROBOT),
-                   "start": start_rows, "obstacles": obstacles, "goal": goal,
-                   "planner": {"clearance": CLEARANCE}})
+#: Length fields of obstacle entries and goals (scaled by the scene's unit).
+_LENGTH_KEYS = ("position", "size", "radius", "length", "tolerance", "gap", "point")
+
+
+def _in_units(entry: dict[str, Any], scale: float) -> dict[str, Any]:
+    """``entry`` (an obstacle or a goal, metres) with its length fields (a wrap axis's
+    point too) in the unit of ``scale`` [m per unit], rounded; unchanged (and not
+    recomputed) in metres."""
+    if scale == 1.0:
+        return entry
+    return _round({k: (np.asarray(v, float) / scale).tolist() if k in _LENGTH_KEYS else
+                   _in_units(v, scale) if isinstance(v, dict) else v
+                   for k, v in entry.items()})
+
+
+def _scene_doc(ctx: _Context, start_rows: list[dict[str, float]],
+               obstacles: list[dict[str, Any]], goal: dict[str, Any]) -> dict[str, Any]:
+    """The scene mapping (rounded) of ``ctx``'s robot: ``start_rows`` already in its unit,
+    ``obstacles`` and ``goal`` in metres (converted here)."""
+    spec, scale = ctx.spec, ctx.spec.scale
+    doc: dict[str, Any] = {"version": 1, "name": ""}
+    if spec.units != "m":
+        doc["units"] = {"length": spec.units}
+    doc["robot"] = copy.deepcopy(spec.block)
+    doc["start"] = start_rows
+    if spec.gravity is not None:
+        doc["gravity"] = list(spec.gravity)
+        if spec.payload > 0:
+            doc["payload"] = {"mass": spec.payload}
+    doc["obstacles"] = [_in_units(o, scale) for o in obstacles]
+    doc["goal"] = _in_units(goal, scale)
+    doc["planner"] = {"clearance": _round(spec.clearance / scale)}
+    return _round(doc)
 
 
 def _clear_of(sweep: Sweep, entry: dict[str, Any], need: float) -> bool:
@@ -299,10 +455,10 @@ def _blockers(ctx: _Context, rng: np.random.Generator, sweep: Sweep, straight: n
 # ---- feasible families ----
 def _detour(ctx: _Context, rng: np.random.Generator, direction: bool) -> _Draw:
     robot, statics = ctx.robot, ctx.statics
-    drawn = [draw_held(rng, robot, statics) for _ in range(3)]
+    drawn = [draw_held(rng, robot, statics, ctx.spec.spread) for _ in range(3)]
     if any(q is None for q in drawn):
         raise _Reject("no configuration inside the limits")
-    rows, q_s = _start_rows(robot, drawn[0])  # type: ignore[arg-type]
+    rows, q_s = _start_rows(robot, drawn[0], ctx.spec.scale)  # type: ignore[arg-type]
     q_v, q_g = drawn[1], drawn[2]
     assert q_v is not None and q_g is not None
     if np.linalg.norm(_tip(robot, q_s) - _tip(robot, q_g)) < 0.12:
@@ -324,7 +480,7 @@ def _detour(ctx: _Context, rng: np.random.Generator, direction: bool) -> _Draw:
     if direction:
         goal["direction"] = tip_T[:3, 2].tolist()
         goal["direction_tolerance"] = DIRECTION_TOLERANCE
-    doc = _scene_doc("", rows, [table, *blocks, *clutter], goal)
+    doc = _scene_doc(ctx, rows, [table, *blocks, *clutter], goal)
     names = ", ".join(b["name"] for b in blocks)
     return _Draw(doc, {"feasible": True,
                        "reason": f"witness start -> via -> goal ({path.shape[0]} waypoints); "
@@ -338,6 +494,204 @@ def _detour_reach(ctx: _Context, rng: np.random.Generator, index: int) -> _Draw:
 
 def _detour_direction(ctx: _Context, rng: np.random.Generator, index: int) -> _Draw:
     return _detour(ctx, rng, direction=True)
+
+
+# ---- wrap family ----
+#: Wrapped objects of ``wrap`` (problem ``i`` wraps kind ``i mod 3``).
+WRAP_KINDS = ("cylinder", "capsule", "box")
+#: Surface distance [m] from the wrapped object of the thickest wrapping section and of
+#: section 1's tip (where the wrap starts): the scene's clearance (2 mm) plus the margin
+#: plus the generation sweep's step plus 0.5 mm.
+WRAP_STANDOFF = 0.0065
+#: Winding [deg] of the witness beyond the goal's ``angle``.
+WRAP_EXTRA = 15.0
+
+
+def _rpy_z(axis: np.ndarray) -> list[float]:
+    """``[roll, pitch, yaw]`` [deg] of a rotation whose local z axis is the unit ``axis``
+    ``(3,)`` (``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    z = axis / np.linalg.norm(axis)
+    x = np.cross(np.eye(3)[int(np.argmin(np.abs(z)))], z)
+    x /= np.linalg.norm(x)
+    R = np.stack([x, np.cross(z, x), z], axis=1)
+    pitch = -math.asin(float(np.clip(R[2, 0], -1.0, 1.0)))
+    return [math.degrees(math.atan2(R[2, 1], R[2, 2])), math.degrees(pitch),
+            math.degrees(math.atan2(R[1, 0], R[0, 0]))]
+
+
+def _own_length(ctx: _Context, rng: np.random.Generator, q: np.ndarray, x: np.ndarray,
+                k: int) -> float:
+    """A length [m] of section ``k`` (its curvature ``q[k, 1:]`` fixed) at which its own
+    cables' tensions, given the distal ones in ``x`` ``(nx,)``, lie inside their bounds
+    less the guard, and the material limits hold: drawn uniformly in the interval where
+    both do (weightless statics; the tensions are affine in the length). Sets those
+    tensions in ``x``. Raises :class:`_Reject` when the interval is empty."""
+    statics, sec = ctx.statics, ctx.robot.sections[k]
+    lay = statics.layout
+    rows = slice(3 * k, 3 * k + 3)
+    own = slice(3 * k, 3 * k + 3)
+    st = sec.stiffness
+    kappa = float(np.hypot(q[k, 1], q[k, 2]))
+    rest = statics.A[rows, 3 * (k + 1):] @ x[3 * (k + 1):]
+    b0 = np.array([st.bending * q[k, 1], st.bending * q[k, 2], 0.0])
+    inv = np.linalg.inv(statics.A[rows, own])
+    tau0 = inv @ (b0 - rest)  # at s = s0
+    slope = inv @ np.array([0.0, 0.0, -st.axial])  # per metre of s - s0
+    guard = TENSION_GUARD * (lay.upper[own] - lay.lower[own])
+    lo_s = max(sec.length[0] / (1.0 - kappa * sec.diameter / 2.0),
+               0.0) + 1e-5  # inner fibre >= s_min
+    hi_s = sec.length[1] / (1.0 + kappa * sec.diameter / 2.0) - 1e-5  # outer fibre <= s_max
+    for t0, d, a, b in zip(tau0, slope, lay.lower[own] + guard, lay.upper[own] - guard,
+                           strict=True):
+        # a <= t0 + (s - s0) d <= b
+        e1, e2 = (a - t0) / d + st.rest_length, (b - t0) / d + st.rest_length
+        lo_s, hi_s = max(lo_s, min(e1, e2)), min(hi_s, max(e1, e2))
+    if not lo_s < hi_s:
+        raise _Reject(f"no length of section {k + 1} holds the wrap's curvature")
+    length = float(rng.uniform(lo_s, hi_s))
+    x[own] = tau0 + (length - st.rest_length) * slope
+    return length
+
+
+def _wrap_goal(ctx: _Context, rng: np.random.Generator
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """A held goal configuration ``(3, 3)`` whose sections 2 and 3 lie on one circle
+    (same bending plane and curvature 10-22 /m, drawn) and section 1 bends gently (up to
+    3 /m, drawn), each section's length chosen where its own cables hold it
+    (:func:`_own_length`, distal first; the statics is block triangular: a section's rows
+    hold only the cables ending in it or beyond); the configuration is the forward statics
+    of those tensions. Returns it, the circle's centre ``(3,)`` [m], axis ``(3,)`` (unit),
+    radius [m] and the winding [deg] of sections 2-3 about it. Raises :class:`_Reject`
+    when no lengths hold the curvatures or the result leaves the limits."""
+    robot, statics = ctx.robot, ctx.statics
+    kappa = float(rng.uniform(10.0, 22.0))
+    phi = float(rng.uniform(-math.pi, math.pi))
+    kx, ky = kappa * math.cos(phi), kappa * math.sin(phi)
+    k1, phi1 = float(rng.uniform(0.0, 3.0)), float(rng.uniform(-math.pi, math.pi))
+    q = np.array([[0.0, k1 * math.cos(phi1), k1 * math.sin(phi1)], [0.0, kx, ky],
+                  [0.0, kx, ky]])
+    x = np.zeros(statics.layout.lower.shape)
+    for k in (2, 1, 0):
+        q[k, 0] = _own_length(ctx, rng, q, x, k)
+    q_g = statics.shape_from_efforts(x)
+    if not np.allclose(q_g[1:], q[1:], rtol=0.0, atol=1e-9):
+        raise _Reject("forward statics does not reproduce the wrapping sections")
+    if not within_limits(robot, q_g[None]):
+        raise _Reject("the wrap leaves the material limits")
+    T1 = np.asarray(robot.section_frames(q_g)[1])
+    centre = T1[:3, 3] + T1[:3, :3] @ np.array([math.cos(phi), math.sin(phi), 0.0]) / kappa
+    axis = T1[:3, :3] @ np.array([-math.sin(phi), math.cos(phi), 0.0])
+    winding = math.degrees(kappa * (q_g[1, 0] + q_g[2, 0]))
+    return q_g, centre, axis, 1.0 / kappa, winding
+
+
+def _sections_of(sweep: Sweep, n: int, sections: tuple[int, ...]) -> Sweep:
+    """The capsules of ``sweep`` (of an ``n``-section arm) that belong to ``sections``
+    (0-based)."""
+    per = sweep.starts.shape[0] // (sweep.samples.shape[0] * n)  # capsules per section
+    which = (np.arange(sweep.starts.shape[0]) // per) % n
+    keep = np.isin(which, sections)
+    return Sweep(sweep.samples, sweep.starts[keep], sweep.ends[keep], sweep.radii[keep],
+                 sweep.step)
+
+
+def _pre_wrap(ctx: _Context, rng: np.random.Generator, q_g: np.ndarray) -> np.ndarray:
+    """The goal ``q_g`` ``(3, 3)`` with the curvature of sections 2 and 3 scaled by a factor
+    ``c`` in [0.3, 0.9] at which statics holds it (section 1 unchanged: its tensions take
+    up the distal cables' smaller moments). The unique efforts are affine in ``c``, so the
+    factors that hold form an interval ending at 1 (the goal); ``c`` is drawn in its lower
+    part. Raises :class:`_Reject` when it starts above 0.9."""
+    statics, lay = ctx.statics, ctx.statics.layout
+    inv = np.linalg.inv(statics.A)
+
+    def efforts(c: float) -> np.ndarray:
+        q = q_g.copy()
+        q[1:, 1:] *= c
+        return inv @ np.asarray(statics.rhs(q)).ravel()
+
+    x0, x1 = efforts(0.0), efforts(1.0)
+    guard = TENSION_GUARD * (lay.upper - lay.lower)
+    c_lo = 0.3
+    for a, b, lo, hi in zip(x0, x1, lay.lower + guard, lay.upper - guard, strict=True):
+        # lo <= a + c (b - a) <= hi with c <= 1 (held at c = 1)
+        d = b - a
+        if d > 0:
+            c_lo = max(c_lo, (lo - a) / d)
+        elif d < 0:
+            c_lo = max(c_lo, (hi - a) / d)
+    if c_lo > 0.9:
+        raise _Reject(f"the pre-wrap holds only above {c_lo:.2f} of the wrap's curvature")
+    q_p = q_g.copy()
+    q_p[1:, 1:] *= float(rng.uniform(c_lo, min(0.9, c_lo + 0.2)))
+    if not within_limits(ctx.robot, q_p[None]) or not held(statics, q_p[None]):
+        raise _Reject("the pre-wrap leaves the limits or statics")
+    return q_p
+
+
+def _wrap(ctx: _Context, rng: np.random.Generator, index: int) -> _Draw:
+    """A wrap of 180-330 deg by sections 2 and 3 around a cylinder or capsule (see
+    :data:`FAMILIES`); the witness goes start -> via -> pre-wrap -> wrap."""
+    robot, statics = ctx.robot, ctx.statics
+    kind = WRAP_KINDS[index % len(WRAP_KINDS)]
+    q_g, centre, axis, rho, winding = _wrap_goal(ctx, rng)
+    angle = math.floor(10.0 * (winding - WRAP_EXTRA)) / 10.0
+    if not 180.0 <= angle <= 330.0:
+        raise _Reject(f"the wrap winds {winding:.1f} deg, outside 195-345 deg")
+    r_wrap = [robot.sections[k].diameter / 2.0 for k in (1, 2)]
+    # nearest point of the object to the axis-centred circle: its radius (a box: its
+    # edges, at half a side times sqrt 2); farthest: a box's face
+    radius = rho - max(r_wrap) - WRAP_STANDOFF
+    inner = radius if kind != "box" else radius / math.sqrt(2.0)
+    gap = math.ceil((rho - min(r_wrap) - inner + MARGIN / 2 + 5e-4) * 1e4) / 1e4
+    length = float(rng.uniform(0.12, 0.3))
+    body: dict[str, Any] = ({"size": [2 * inner, 2 * inner, length]} if kind == "box" else
+                            {"radius": radius, "length": length if kind == "cylinder"
+                             else length - 2 * radius})
+    pole = _round({"name": "pole", "kind": kind, **body, "position": centre.tolist(),
+                   "rpy": _rpy_z(axis)})
+    if pole.get("length", 1.0) <= 0.02:
+        raise _Reject("the capsule's straight part is too short")
+    # the pre-wrap: the goal with sections 2 and 3 on a wider circle (same plane, start
+    # and tangent) -- every circle between contains the wrap's, so the last leg keeps off
+    # the object
+    q_p = _pre_wrap(ctx, rng, q_g)
+    drawn = [draw_held(rng, robot, statics, ctx.spec.spread) for _ in range(2)]
+    if any(q is None for q in drawn):
+        raise _Reject("no configuration inside the limits")
+    rows, q_s = _start_rows(robot, drawn[0])  # type: ignore[arg-type]
+    q_v = drawn[1]
+    assert q_v is not None
+    path = join_legs(robot, [q_s, q_v, q_p, q_g])
+    sweep = Sweep.of(robot, path, SWEEP_STEP)
+    if not within_limits(robot, sweep.samples, 1e-6) or not held(statics, sweep.samples):
+        raise _Reject("the witness leaves the limits or statics between waypoints")
+    table = _round(TABLE)
+    if not _clear_of(sweep, table, ctx.need):
+        raise _Reject("the witness comes too close to the table")
+    slack = MARGIN + SWEEP_STEP + ROUNDING_SLACK
+    if not _clear_of(_sections_of(sweep, robot.n_sections, (0,)), pole,
+                     ctx.spec.clearance + slack):
+        raise _Reject("section 1 comes within the clearance of the object")
+    if not _clear_of(_sections_of(sweep, robot.n_sections, (1, 2)), pole, slack):
+        raise _Reject("a wrapping section comes within the margin of the object")
+    straight = interpolate(q_s, q_g, path.shape[0] - 1)
+    blocks = _blockers(ctx, rng, sweep, straight, int(rng.integers(1, 4)))
+    total = int(rng.integers(10, 21))
+    clutter = _clutter(ctx, rng, sweep, total - 2 - len(blocks), [pole, *blocks])
+    goal: dict[str, Any] = {"kind": "wrap", "object": "pole", "sections": [2, 3],
+                            "angle": angle, "gap": gap}
+    if kind == "box":  # the axis of the box's local z through its centre
+        z = np.asarray(shape_of(pole).pose, float).reshape(4, 4)[:3, 2]
+        goal["axis"] = _round({"point": pole["position"], "direction": z.tolist()})
+    doc = _scene_doc(ctx, rows, [table, pole, *blocks, *clutter], goal)
+    names = ", ".join(b["name"] for b in blocks)
+    return _Draw(doc, {"feasible": True,
+                       "reason": f"witness start -> via -> pre-wrap -> wrap ({path.shape[0]} "
+                                 f"waypoints), sections 2-3 on a circle of radius "
+                                 f"{rho:.4f} m winding {winding:.1f} deg about the "
+                                 f"{kind}'s axis; the straight line to its goal is blocked "
+                                 f"by {names}",
+                       "path": path}, straight)
 
 
 # ---- infeasible family ----
@@ -356,10 +710,10 @@ def _reachable_point(rng: np.random.Generator) -> np.ndarray:
 
 def _infeasible(ctx: _Context, rng: np.random.Generator, kind: str) -> _Draw:
     robot = ctx.robot
-    q0 = draw_held(rng, robot, ctx.statics)
+    q0 = draw_held(rng, robot, ctx.statics, ctx.spec.spread)
     if q0 is None:
         raise _Reject("no start inside the limits")
-    rows, q_s = _start_rows(robot, q0)
+    rows, q_s = _start_rows(robot, q0, ctx.spec.scale)
     sweep = Sweep.of(robot, q_s[None], SWEEP_STEP)
     base = robot.T_world_base[:3, 3]
     reach = robot.max_length
@@ -397,7 +751,7 @@ def _infeasible(ctx: _Context, rng: np.random.Generator, kind: str) -> _Draw:
             raise _Reject(f"the start comes too close to {o['name']}")
     extra = _clutter(ctx, rng, sweep, int(rng.integers(3, 9)), obstacles, near=0.3)
     goal = {"kind": "reach", "position": goal_p.tolist(), "tolerance": TOLERANCE}
-    doc = _scene_doc("", rows, obstacles + extra, goal)
+    doc = _scene_doc(ctx, rows, obstacles + extra, goal)
     return _Draw(doc, {"feasible": False, "reason": reason, "path": None})
 
 
@@ -444,6 +798,14 @@ FAMILIES: dict[str, FamilySpec] = {
                                    "goal's tip direction (10 deg)", _detour_direction),
     "infeasible": FamilySpec("infeasible", False, "goal beyond reach, inside an obstacle or "
                              "enclosed by a shell of boxes (index mod 3)", _infeasible_draw),
+    "trunk-detour": FamilySpec("trunk-detour", True, "detour-reach with a four-section "
+                               "four-cable trunk", _detour_reach, TRUNK4),
+    "wrap": FamilySpec("wrap", True, "sections 2-3 wind 180-330 deg around a cylinder, "
+                       "capsule or box (index mod 3) 3-9 cm across; straight line blocked",
+                       _wrap, WRAP_SPEC),
+    "air-octor-detour": FamilySpec("air-octor-detour", True, "detour-reach with the "
+                                   "Air-Octor (centimetres, gravity, central chambers)",
+                                   _detour_reach, AIR_OCTOR_SPEC),
 }
 
 
@@ -524,7 +886,8 @@ def _one(ctx: _Context, spec: FamilySpec, index: int, seed: int
 def generate_family(name: str, count: int, seed: int, out_dir: Path) -> list[dict]:
     """Generate ``count`` problems of family ``name`` (see :data:`FAMILIES`) from ``seed``.
 
-    Writes ``<out_dir>/<name>/<name>-NNNN.yaml`` (the scene, format v1, metres) and
+    Writes ``<out_dir>/<name>/<name>-NNNN.yaml`` (the scene, format v1, in the unit of
+    the family's robot) and
     ``<name>-NNNN.witness.json`` (``feasible``, ``reason``, ``path`` ``(K, n, 3)`` or null,
     ``margin`` [m], ``straight_blocked``, ``seed``: the problem's own seed).
 
@@ -536,8 +899,8 @@ def generate_family(name: str, count: int, seed: int, out_dir: Path) -> list[dic
         RuntimeError: a problem found no certified draw in :data:`MAX_DRAWS`.
     """
     spec = FAMILIES[name]
-    robot = Robot.from_dict(ROBOT)
-    ctx = _Context(robot, Statics(robot))
+    robot, statics = spec.robot.build()
+    ctx = _Context(robot, statics, spec.robot)
     folder = Path(out_dir) / name
     folder.mkdir(parents=True, exist_ok=True)
     rows = []

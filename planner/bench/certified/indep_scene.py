@@ -1,11 +1,17 @@
-"""The scene document (format v1, SI metres) read into plain data for the independent check.
+"""The scene document (format v1) read into plain data, in metres, for the independent check.
 
 Written from ``docs/scene-format.md`` alone, without the planner's loader: the check must
 not share the planner's reading of a scene any more than its kinematics. The document is
 the mapping ``yaml.safe_load`` gives; it is assumed valid (the planner's loader validates
-it); what this reader cannot represent it refuses with ``NotImplementedError`` (length
-units other than metres) or ``ValueError`` (a missing or malformed field it needs).
-Angles become radians, poses ``(3, 3)`` rotations and ``(3,)`` positions.
+it); what this reader cannot represent it refuses with ``ValueError`` (a missing or
+malformed field it needs, an unknown length unit). ``units: {length: m | cm | mm}``
+(:data:`LENGTH_UNITS`) scales every length field it reads to metres -- the base and
+obstacle positions, sizes, radii and lengths, section lengths, diameters, offsets, rest
+lengths, actuator length limits, start lengths (and start curvatures by its inverse), a
+reach goal's position and tolerance, a wrap goal's gap and axis point, the clearance, and
+mesh vertices (through the mesh's ``scale``); stiffness, areas, pressures, tensions,
+masses and gravity stay SI, and so do the defaults of fields left out. Angles become
+radians, poses ``(3, 3)`` rotations and ``(3,)`` positions.
 """
 
 from __future__ import annotations
@@ -22,6 +28,9 @@ DEFAULT_CLEARANCE = 0.005
 DEFAULT_TOLERANCE = 0.005
 DEFAULT_DIRECTION_TOLERANCE_DEG = 10.0
 DEFAULT_GAP = 0.005
+
+#: Metres per length unit of ``units: {length: ...}``.
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 #: Actuator angles psi [deg] of the two patterns, before the section's ``angle``.
 PATTERNS_DEG = {3: (90.0, 210.0, 330.0), 4: (0.0, 90.0, 180.0, 270.0)}
@@ -147,11 +156,11 @@ def rotation_quaternion(wxyz: Any) -> np.ndarray:
     ])
 
 
-def read_pose(block: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``(R (3, 3), p (3,) [m])`` of a mapping with ``position`` and ``rpy`` [deg] or
-    ``quaternion``, each defaulting to the identity."""
+def read_pose(block: Any, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(R (3, 3), p (3,) [m])`` of a mapping with ``position`` (in the unit of ``scale``
+    [m per unit]) and ``rpy`` [deg] or ``quaternion``, each defaulting to the identity."""
     block = block or {}
-    p = np.asarray(block.get("position", (0.0, 0.0, 0.0)), float).reshape(3)
+    p = np.asarray(block.get("position", (0.0, 0.0, 0.0)), float).reshape(3) * scale
     if "rpy" in block and "quaternion" in block:
         raise ValueError("a pose gives rpy or quaternion, not both")
     if "quaternion" in block:
@@ -161,14 +170,14 @@ def read_pose(block: Any) -> tuple[np.ndarray, np.ndarray]:
     return R, p
 
 
-def _interval(block: Any, key: str) -> tuple[float, float] | None:
+def _interval(block: Any, key: str, scale: float = 1.0) -> tuple[float, float] | None:
     value = block.get(key)
     if value is None:
         return None
-    return float(value["min"]), float(value["max"])
+    return float(value["min"]) * scale, float(value["max"]) * scale
 
 
-def _section(block: dict) -> SectionData:
+def _section(block: dict, scale: float) -> SectionData:
     act = block["actuation"]
     kind = str(act["kind"])
     count = int(act["count"])
@@ -187,37 +196,45 @@ def _section(block: dict) -> SectionData:
         raise ValueError(f"actuation.kind must be cables or chambers, got {kind!r}")
     st = block.get("stiffness")
     stiffness = None if st is None else (float(st["bending"]), float(st["axial"]),
-                                         float(st["rest_length"]))
+                                         float(st["rest_length"]) * scale)
     ch = block.get("pressure")
     central = None if ch is None else (float(ch["min"]), float(ch["max"]), float(ch["area"]))
-    length = _interval(block, "length")
+    length = _interval(block, "length", scale)
     return SectionData(
-        s_min=length[0], s_max=length[1], diameter=float(block["diameter"]), kind=kind,
-        psi=psi, offset=float(act["offset"]),
+        s_min=length[0], s_max=length[1], diameter=float(block["diameter"]) * scale,
+        kind=kind, psi=psi, offset=float(act["offset"]) * scale,
         segments=None if guides is None else int(guides) + 1, effort=effort, area=area,
-        length=_interval(act, "length"), stiffness=stiffness, central=central,
+        length=_interval(act, "length", scale), stiffness=stiffness, central=central,
         mass=float(block.get("mass", 0.0)))
 
 
-def _obstacle(block: dict, base_dir: Path) -> Obstacle:
-    R, p = read_pose(block)
+def _obstacle(block: dict, base_dir: Path, scale: float) -> Obstacle:
+    R, p = read_pose(block, scale)
     kind = str(block["kind"])
     name = str(block["name"])
     if kind == "box":
-        return Obstacle(name, kind, R, p, size=np.asarray(block["size"], float).reshape(3))
+        return Obstacle(name, kind, R, p,
+                        size=np.asarray(block["size"], float).reshape(3) * scale)
     if kind == "sphere":
-        return Obstacle(name, kind, R, p, radius=float(block["radius"]))
+        return Obstacle(name, kind, R, p, radius=float(block["radius"]) * scale)
     if kind in ("cylinder", "capsule"):
-        return Obstacle(name, kind, R, p, radius=float(block["radius"]),
-                        length=float(block["length"]))
+        return Obstacle(name, kind, R, p, radius=float(block["radius"]) * scale,
+                        length=float(block["length"]) * scale)
     if kind == "mesh":
         file = Path(str(block["file"]))
         file = file if file.is_absolute() else base_dir / file
-        return Obstacle(name, kind, R, p, file=str(file), scale=float(block.get("scale", 1.0)))
+        return Obstacle(name, kind, R, p, file=str(file),
+                        scale=float(block.get("scale", 1.0)) * scale)
     raise ValueError(f"obstacle {name!r}: unknown kind {kind!r}")
 
 
-def _goal(block: dict, obstacles: tuple[Obstacle, ...]) -> ReachData | WrapData:
+def _length(block: dict, key: str, default_m: float, scale: float) -> float:
+    """Field ``key`` of ``block`` in metres (given in the unit of ``scale``), or
+    ``default_m`` metres (not scaled) when it is left out."""
+    return default_m if key not in block else float(block[key]) * scale
+
+
+def _goal(block: dict, obstacles: tuple[Obstacle, ...], scale: float) -> ReachData | WrapData:
     kind = block["kind"]
     if kind == "reach":
         direction = block.get("direction")
@@ -225,8 +242,8 @@ def _goal(block: dict, obstacles: tuple[Obstacle, ...]) -> ReachData | WrapData:
             direction = np.asarray(direction, float).reshape(3)
             direction = direction / np.linalg.norm(direction)
         return ReachData(
-            position=np.asarray(block["position"], float).reshape(3),
-            tolerance=float(block.get("tolerance", DEFAULT_TOLERANCE)),
+            position=np.asarray(block["position"], float).reshape(3) * scale,
+            tolerance=_length(block, "tolerance", DEFAULT_TOLERANCE, scale),
             direction=direction,
             direction_tolerance=math.radians(float(block.get(
                 "direction_tolerance", DEFAULT_DIRECTION_TOLERANCE_DEG))))
@@ -239,49 +256,52 @@ def _goal(block: dict, obstacles: tuple[Obstacle, ...]) -> ReachData | WrapData:
             point, direction = target.p, target.R[:, 2]
         else:
             axis = block["axis"]
-            point = np.asarray(axis["point"], float).reshape(3)
+            point = np.asarray(axis["point"], float).reshape(3) * scale
             direction = np.asarray(axis["direction"], float).reshape(3)
         return WrapData(object=name, sections=tuple(int(k) - 1 for k in block["sections"]),
                         angle=math.radians(float(block["angle"])),
-                        gap=float(block.get("gap", DEFAULT_GAP)),
+                        gap=_length(block, "gap", DEFAULT_GAP, scale),
                         axis_point=np.asarray(point, float),
                         axis_direction=direction / np.linalg.norm(direction))
     raise ValueError(f"unknown goal kind {kind!r}")
 
 
-def start_config(entries: Any) -> np.ndarray:
-    """``(n, 3)`` rows ``(s, kappa cos phi, kappa sin phi)`` of the ``start:`` entries
-    (``length`` [m], ``curvature`` [1/m], ``direction`` [deg])."""
+def start_config(entries: Any, scale: float = 1.0) -> np.ndarray:
+    """``(n, 3)`` rows ``(s [m], kappa cos phi, kappa sin phi [1/m])`` of the ``start:``
+    entries (``length`` [unit], ``curvature`` [1/unit], ``direction`` [deg]; ``scale``
+    [m per unit])."""
     rows = []
     for e in entries:
-        s = float(e["length"])
-        kappa = float(e.get("curvature", 0.0))
+        s = float(e["length"]) * scale
+        kappa = float(e.get("curvature", 0.0)) / scale
         phi = math.radians(float(e.get("direction", 0.0)))
         rows.append((s, kappa * math.cos(phi), kappa * math.sin(phi)))
     return np.array(rows, float).reshape(len(rows), 3)
 
 
 def read_scene(doc: dict, base_dir: str | Path = ".") -> SceneData:
-    """The scene document ``doc`` (format v1, metres) as :class:`SceneData`; relative mesh
-    files resolve against ``base_dir``.
+    """The scene document ``doc`` (format v1, any length unit of :data:`LENGTH_UNITS`) as
+    :class:`SceneData` in metres; relative mesh files resolve against ``base_dir``.
 
     Raises:
-        NotImplementedError: length units other than metres.
-        ValueError: a field the check needs is missing or malformed.
+        ValueError: a field the check needs is missing or malformed, or an unknown
+            ``units.length``.
     """
     units = (doc.get("units") or {}).get("length", "m")
-    if units != "m":
-        raise NotImplementedError(f"the independent check reads scenes in metres only, "
-                                  f"got units.length {units!r}")
+    if units not in LENGTH_UNITS:
+        raise ValueError(f"units.length must be one of {', '.join(LENGTH_UNITS)}, "
+                         f"got {units!r}")
+    scale = LENGTH_UNITS[units]
     if doc.get("version") != 1:
         raise ValueError(f"scene format version must be 1, got {doc.get('version')!r}")
     try:
         robot = doc["robot"]
-        base_R, base_p = read_pose(robot.get("base"))
-        sections = tuple(_section(b) for b in robot["sections"])
-        start = start_config(doc["start"])
-        obstacles = tuple(_obstacle(b, Path(base_dir)) for b in doc.get("obstacles") or ())
-        goal = _goal(doc["goal"], obstacles)
+        base_R, base_p = read_pose(robot.get("base"), scale)
+        sections = tuple(_section(b, scale) for b in robot["sections"])
+        start = start_config(doc["start"], scale)
+        obstacles = tuple(_obstacle(b, Path(base_dir), scale)
+                          for b in doc.get("obstacles") or ())
+        goal = _goal(doc["goal"], obstacles, scale)
     except (KeyError, TypeError) as exc:
         raise ValueError(f"scene document lacks or misstates a field: {exc!r}") from exc
     if start.shape[0] != len(sections):
@@ -294,4 +314,4 @@ def read_scene(doc: dict, base_dir: str | Path = ".") -> SceneData:
         gravity=None if gravity is None else np.asarray(gravity, float).reshape(3),
         payload=0.0 if payload is None else float(payload.get("mass", 0.0)),
         obstacles=obstacles, goal=goal,
-        clearance=float((doc.get("planner") or {}).get("clearance", DEFAULT_CLEARANCE)))
+        clearance=_length(doc.get("planner") or {}, "clearance", DEFAULT_CLEARANCE, scale))

@@ -3,7 +3,7 @@ the distances that place obstacles around them.
 
 A witness is built in configuration space (rows ``(s [m], kx [1/m], ky [1/m])``, proximal
 section first) from configurations held by forward statics (:func:`draw_held`: cable
-tensions drawn inside their bounds, mapped by
+tensions, and central-chamber pressures, drawn inside their bounds, mapped by
 :meth:`kinematics.Statics.shape_from_efforts`, the map behind
 :meth:`kinematics.Robot.shape_from_tensions`). Without gravity that map is affine in the
 tensions, so every configuration on the straight line between two held ones is held by the
@@ -55,21 +55,47 @@ TENSION_GUARD = 0.02
 
 # ---- configurations held by forward statics ----
 def draw_held(rng: np.random.Generator, robot: Robot, statics: Statics,
-              spread: tuple[float, float] = (0.12, 0.45), tries: int = 50
-              ) -> np.ndarray | None:
-    """A configuration ``(n_sections, 3)`` held by tensions drawn inside their bounds.
+              spread: tuple[float, float] = (0.12, 0.45), tries: int = 50,
+              lengths: tuple[float, float] = (0.45, 0.9)) -> np.ndarray | None:
+    """A configuration ``(n_sections, 3)`` held by efforts drawn inside their bounds.
 
-    Every tension [N] is drawn uniformly in ``[lo + g, lo + f (hi - lo)]`` with ``g`` the
-    :data:`TENSION_GUARD` of its range and ``f`` one draw from ``spread`` per
-    configuration; the configuration is their forward statics. Draws outside the material
-    or actuator-length limits are redrawn, at most ``tries`` times (None then).
+    Every actuator effort (tension [N]) is drawn uniformly in ``[lo + g, lo + f (hi -
+    lo)]`` with ``g`` the :data:`TENSION_GUARD` of its range and ``f`` one draw from
+    ``spread`` per configuration. A central chamber's pressure [Pa] (if any section has
+    one) is the one that, without gravity, sets its section to a length drawn uniformly at
+    the fractions ``lengths`` of its material range ``[s_min, s_max]`` against the drawn
+    cable tensions (clipped to its bounds less the guard): independent draws of tensions
+    and pressures would almost never balance the axial spring. The configuration is the
+    efforts' forward statics (with the statics' gravity and payload). Draws outside the
+    material or actuator-length limits, or whose forward statics finds no equilibrium, are
+    redrawn, at most ``tries`` times (None then).
     """
-    lo, hi = statics.layout.lower, statics.layout.upper
+    lay = statics.layout
+    lo, hi = lay.lower, lay.upper
     width = hi - lo
+    na = lay.n_actuators
     for _ in range(tries):
         frac = float(rng.uniform(*spread))
-        x = lo + width * rng.uniform(TENSION_GUARD, max(frac, 2 * TENSION_GUARD), lo.shape)
-        q = statics.shape_from_efforts(x)
+        if not lay.central_sections:
+            x = lo + width * rng.uniform(TENSION_GUARD, max(frac, 2 * TENSION_GUARD), lo.shape)
+        else:
+            x = lo.copy()
+            x[:na] = lo[:na] + width[:na] * rng.uniform(
+                TENSION_GUARD, max(frac, 2 * TENSION_GUARD), na)
+            axial = statics.A[:, :na] @ x[:na]  # cable compression per row
+            for col, k in enumerate(lay.central_sections, start=na):
+                sec = robot.sections[k]
+                s_min, s_max = sec.length
+                target = s_min + (s_max - s_min) * float(rng.uniform(*lengths))
+                area = -float(statics.A[3 * k + 2, col])
+                p = (axial[3 * k + 2] + sec.stiffness.axial
+                     * (target - sec.stiffness.rest_length)) / area
+                x[col] = np.clip(p, lo[col] + TENSION_GUARD * width[col],
+                                 hi[col] - TENSION_GUARD * width[col])
+        try:
+            q = statics.shape_from_efforts(x)
+        except RuntimeError:  # Newton found no equilibrium under gravity
+            continue
         if within_limits(robot, q[None]):
             return q
     return None

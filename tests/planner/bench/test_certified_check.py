@@ -29,11 +29,12 @@ from planner.bench.certified.indep_fk import backbone_points, segment_speed_boun
 from planner.bench.certified.indep_scene import read_scene
 from planner.bench.certified.indep_statics import StaticsCheck
 from planner.geometry import sdf
+from planner.geometry.shapes import pose_matrix
 from planner.scene.model import scene_from_dict
 
 REPO = Path(__file__).resolve().parents[3]
 SCENES = REPO / "scenes"
-#: The shipped scenes in metres (the check reads no other unit).
+#: The shipped scenes in metres (the robot blocks :func:`_random_configs` reads as SI).
 METRE_SCENES = sorted(p.name for p in SCENES.glob("*.yaml")
                       if "units" not in yaml.safe_load(p.read_text()))
 #: Verdicts may differ where the best efforts are this close (in range widths) to a bound.
@@ -355,6 +356,176 @@ def test_wrap_goal_winding_and_gap():
     assert any("wind 315.1 deg" in r for r in certify_path(doc, q, margin=1e-3).reasons)
     doc["goal"]["angle"], doc["goal"]["gap"] = 300, 0.002
     assert any("from 'pole'" in r for r in certify_path(doc, q, margin=1e-3).reasons)
+
+
+# ---- length units ----
+#: Metres per unit of ``units.length``.
+UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+def _in_unit(doc: dict, unit: str) -> dict:
+    """A metre scene ``doc`` rewritten in ``unit``: every length field of the format doc
+    divided by the unit's metres (curvatures multiplied), everything else unchanged."""
+    f = UNIT[unit]
+    out = copy.deepcopy(doc)
+    out["units"] = {"length": unit}
+
+    def scale(block: dict, *keys: str) -> None:
+        for key in keys:
+            if key in block:
+                v = block[key]
+                block[key] = [x / f for x in v] if isinstance(v, list) else v / f
+
+    scale(out["robot"].setdefault("base", {}), "position")
+    for sec in out["robot"]["sections"]:
+        scale(sec["length"], "min", "max")
+        scale(sec, "diameter")
+        scale(sec["actuation"], "offset", "speed")
+        if "length" in sec["actuation"]:
+            scale(sec["actuation"]["length"], "min", "max")
+        if "stiffness" in sec:
+            scale(sec["stiffness"], "rest_length")
+    for e in out["start"]:
+        scale(e, "length")
+        if "curvature" in e:
+            e["curvature"] *= f
+    for o in out.get("obstacles") or ():
+        scale(o, "position", "size", "radius", "length")
+    scale(out["goal"], "position", "tolerance", "gap")
+    if "axis" in out["goal"]:
+        scale(out["goal"]["axis"], "point")
+    if "planner" in out:
+        scale(out["planner"], "clearance")
+    return out
+
+
+def _same_scene(a, b, rtol: float = 1e-12) -> None:
+    """Two :class:`SceneData` agree field by field (metres)."""
+    close = {"rtol": rtol, "atol": 1e-15}
+    np.testing.assert_allclose(a.base_p, b.base_p, **close)
+    np.testing.assert_allclose(a.base_R, b.base_R, **close)
+    np.testing.assert_allclose(a.start, b.start, **close)
+    assert a.clearance == pytest.approx(b.clearance, rel=rtol)
+    for sa, sb in zip(a.sections, b.sections, strict=True):
+        for key in ("s_min", "s_max", "diameter", "offset", "mass"):
+            assert getattr(sa, key) == pytest.approx(getattr(sb, key), rel=rtol), key
+        assert (sa.length is None) == (sb.length is None)
+        if sa.length is not None:
+            np.testing.assert_allclose(sa.length, sb.length, **close)
+        np.testing.assert_allclose(sa.stiffness, sb.stiffness, **close)
+        assert sa.effort == sb.effort and sa.central == sb.central
+    for oa, ob in zip(a.obstacles, b.obstacles, strict=True):
+        np.testing.assert_allclose(oa.p, ob.p, **close)
+        assert oa.radius == pytest.approx(ob.radius, rel=rtol)
+        assert oa.length == pytest.approx(ob.length, rel=rtol)
+        if oa.size is not None:
+            np.testing.assert_allclose(oa.size, ob.size, **close)
+    for key in ("position", "tolerance", "gap", "axis_point"):
+        if hasattr(a.goal, key):
+            np.testing.assert_allclose(getattr(a.goal, key), getattr(b.goal, key), **close)
+
+
+def _against_loader(mine, doc: dict) -> None:
+    """``mine`` (a :class:`SceneData`) agrees with ``planner``'s loader reading ``doc``."""
+    theirs = scene_from_dict(doc, source="units")
+    np.testing.assert_allclose(mine.start, theirs.start, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(mine.base_p, theirs.robot.T_world_base[:3, 3], atol=1e-15)
+    assert mine.clearance == pytest.approx(theirs.planner.clearance, rel=1e-12)
+    for sec, ref in zip(mine.sections, theirs.robot.sections, strict=True):
+        assert (sec.s_min, sec.s_max) == pytest.approx(ref.length, rel=1e-12)
+        assert sec.diameter == pytest.approx(ref.diameter, rel=1e-12)
+        assert sec.offset == pytest.approx(ref.actuation.offset, rel=1e-12)
+        assert sec.stiffness[2] == pytest.approx(ref.stiffness.rest_length, rel=1e-12)
+    for o, shape in zip(mine.obstacles, theirs.obstacles, strict=True):
+        T = pose_matrix(shape.pose)
+        np.testing.assert_allclose(o.p, T[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(o.R, T[:3, :3], atol=1e-12)
+        if o.kind == "box":
+            np.testing.assert_allclose(o.size, shape.size, rtol=1e-12)
+        else:
+            assert o.radius == pytest.approx(shape.radius, rel=1e-12)
+            if o.kind != "sphere":
+                assert o.length == pytest.approx(shape.length, rel=1e-12)
+    goal = theirs.goal
+    if hasattr(goal, "tolerance"):
+        assert mine.goal.tolerance == pytest.approx(goal.tolerance, rel=1e-12)
+        np.testing.assert_allclose(mine.goal.position, goal.position, rtol=1e-12, atol=1e-15)
+    else:
+        assert mine.goal.gap == pytest.approx(goal.gap, rel=1e-12)
+
+
+@pytest.mark.parametrize("unit", ["cm", "mm"])
+@pytest.mark.parametrize("name", ["octarm.yaml", "cluttered-reach.yaml", "wrap-pole.yaml"])
+def test_units_scale_every_length_to_metres(name, unit):
+    doc = _doc(name)
+    scaled = _in_unit(doc, unit)
+    mine = read_scene(scaled)
+    _same_scene(mine, read_scene(doc))
+    _against_loader(mine, scaled)
+
+
+def test_air_octor_in_centimetres_reads_as_the_loader_reads_it():
+    doc = _doc("air-octor.yaml")
+    assert doc["units"] == {"length": "cm"}
+    scene = read_scene(doc)
+    _against_loader(scene, doc)
+    assert scene.sections[0].s_max == pytest.approx(0.25)
+    assert scene.sections[0].stiffness == pytest.approx((0.02, 200.0, 0.15))  # EI, k SI
+    assert scene.sections[0].central == (0.0, 200000.0, 0.00045)  # pressures, areas SI
+    assert scene.sections[0].effort == (0.0, 80.0)  # tensions SI
+    assert scene.clearance == pytest.approx(0.005) and scene.goal.tolerance == pytest.approx(
+        0.005)
+    np.testing.assert_array_equal(scene.gravity, [0.0, 0.0, -9.81])  # not a length
+    robot = Robot.from_dict(doc["robot"], length_scale=0.01)
+    qs = _random_configs(_in_unit_back(doc), np.random.default_rng(3), 20)
+    _, p = tip_poses(qs, scene.base_R, scene.base_p)
+    np.testing.assert_allclose(p, robot.tip_transform(qs)[:, :3, 3], atol=1e-12)
+    mine = StaticsCheck(scene)
+    theirs = Statics(robot, gravity=doc["gravity"], payload_mass=doc["payload"]["mass"])
+    held = mine.held(qs)
+    ref = np.array([r.feasible for r in theirs.batch(qs)])
+    slack = np.array([mine.slack(q)[0] for q in qs])
+    clear = np.abs(slack) > STATICS_BAND
+    assert clear.sum() >= 15
+    assert np.array_equal(held[clear], ref[clear])
+
+
+def _in_unit_back(doc: dict) -> dict:
+    """The robot block of a centimetre ``doc`` in metres (what :func:`_random_configs`
+    reads)."""
+    out = copy.deepcopy(doc)
+    for sec in out["robot"]["sections"]:
+        sec["length"] = {k: v * 0.01 for k, v in sec["length"].items()}
+        sec["diameter"] *= 0.01
+    return out
+
+
+def test_defaults_stay_si_whatever_the_units():
+    doc = _in_unit(_one_section_doc(), "cm")
+    assert "tolerance" not in doc["goal"] and "planner" not in doc
+    scene = read_scene(doc)
+    assert scene.goal.tolerance == 0.005 and scene.clearance == 0.005  # metres, not cm
+    np.testing.assert_allclose(scene.goal.position, [0.0, 0.0, 0.2])
+    doc["units"]["length"] = "inch"
+    with pytest.raises(ValueError, match=r"units\.length"):
+        read_scene(doc)
+
+
+@pytest.mark.parametrize("unit", ["cm", "mm"])
+def test_the_same_scene_in_metres_and_centimetres_certifies_the_same(unit):
+    doc = _doc("octarm.yaml")
+    scaled = _in_unit(doc, unit)
+    scene = read_scene(doc)
+    for path in (_line(scene.start, OCTARM_GOAL),
+                 _line(scene.start, np.array([[0.35, 2.5, 0.0], [0.32, 2.5, 0.0],
+                                              [0.3, 2.5, 0.0]]))):
+        a = certify_path(doc, path, margin=2e-3)
+        b = certify_path(scaled, path, margin=2e-3)
+        assert a.ok == b.ok and a.samples == b.samples
+        assert b.min_distance == pytest.approx(a.min_distance, rel=1e-9, abs=1e-12)
+        assert len(a.reasons) == len(b.reasons)
+        assert certify_blocked(doc, path)[0] == certify_blocked(scaled, path)[0]
+    assert certify_path(scaled, _line(scene.start, OCTARM_GOAL), margin=2e-3).ok
 
 
 # ---- independence ----

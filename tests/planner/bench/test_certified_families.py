@@ -15,11 +15,14 @@ import yaml
 
 import planner
 from kinematics import Statics
-from planner.bench.certified.families import FAMILIES, generate_family
+from planner.bench.certified.families import FAMILIES, WRAP_KINDS, generate_family
 from planner.verification import ViolationKind
+from planner.verification.goal import wrap_measures
 
 SEED = 7
 COUNT = 2
+#: Metres per unit of ``units.length``.
+UNIT = {"m": 1.0, "cm": 0.01}
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +73,9 @@ def test_feasible_witness_accepted_and_straight_line_blocked(
         assert any(v.kind is ViolationKind.COLLISION for v in blocked.violations), \
             blocked.message
         assert witness["straight_blocked"] is True
-        # statics and limits at every waypoint
-        assert all(r.feasible for r in Statics(scene.robot).batch(path))
+        # statics (with the scene's gravity and payload) and limits at every waypoint
+        statics = Statics(scene.robot, scene.gravity, scene.payload_mass)
+        assert all(r.feasible for r in statics.batch(path))
         assert all(not scene.robot.limit_violations(q) for q in path)
 
 
@@ -81,8 +85,18 @@ def test_feasible_goals(generated: tuple[Path, dict[str, list[dict]]]) -> None:
         q_goal = np.asarray(witness["path"][-1])
         T = np.asarray(scene.robot.tip_transform(q_goal))
         goal = doc["goal"]
-        assert goal["kind"] == "reach" and goal["tolerance"] == 0.005
-        assert np.linalg.norm(T[:3, 3] - goal["position"]) < 1e-6
+        if row["family"] == "wrap":
+            angle, gap = wrap_measures(scene, q_goal)
+            assert goal["kind"] == "wrap" and goal["sections"] == [2, 3]
+            assert 180 <= goal["angle"] <= 330 and math.degrees(angle) >= goal["angle"]
+            assert 0.0 < gap <= goal["gap"]
+            kind = scene.obstacle(goal["object"]).__class__.__name__.lower()
+            assert kind == WRAP_KINDS[int(row["id"][-4:]) % len(WRAP_KINDS)]
+            assert ("axis" in goal) == (kind == "box")
+            continue
+        unit = UNIT[(doc.get("units") or {}).get("length", "m")]
+        assert goal["kind"] == "reach" and goal["tolerance"] * unit == pytest.approx(0.005)
+        assert np.linalg.norm(T[:3, 3] - np.asarray(goal["position"]) * unit) < 1e-6
         if row["family"] == "detour-direction":
             d = np.asarray(goal["direction"], float)
             assert goal["direction_tolerance"] == 10
@@ -186,3 +200,100 @@ def test_robot_is_cluttered_reach() -> None:
 
     scene_file = Path(__file__).parents[3] / "scenes" / "cluttered-reach.yaml"
     assert yaml.safe_load(scene_file.read_text(encoding="utf-8"))["robot"] == ROBOT
+
+
+def test_wrap_robot_is_wrap_pole() -> None:
+    from planner.bench.certified.families import WRAP_ROBOT
+
+    scene_file = Path(__file__).parents[3] / "scenes" / "wrap-pole.yaml"
+    doc = yaml.safe_load(scene_file.read_text(encoding="utf-8"))
+    assert doc["robot"] == WRAP_ROBOT
+    assert FAMILIES["wrap"].robot.clearance == doc["planner"]["clearance"]
+
+
+def test_air_octor_is_the_shipped_air_octor() -> None:
+    from planner.bench.certified.families import AIR_OCTOR
+
+    scene_file = Path(__file__).parents[3] / "scenes" / "air-octor.yaml"
+    doc = yaml.safe_load(scene_file.read_text(encoding="utf-8"))
+    assert doc["robot"] == AIR_OCTOR
+    spec = FAMILIES["air-octor-detour"].robot
+    assert spec.units == doc["units"]["length"] == "cm"
+    assert list(spec.gravity) == doc["gravity"] and spec.payload == doc["payload"]["mass"]
+
+
+def test_new_families_write_their_robot_and_units(
+        generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    from planner.bench.certified.families import AIR_OCTOR, TRUNK
+
+    for name, block, unit in (("trunk-detour", TRUNK, None), ("air-octor-detour", AIR_OCTOR,
+                                                                "cm")):
+        for row in generated[1][name]:
+            doc, witness, scene = _load(row)
+            assert doc["robot"] == block
+            assert (doc.get("units") or {}).get("length") == unit
+            assert scene.planner.clearance == pytest.approx(0.005)
+            if unit == "cm":
+                assert doc["planner"]["clearance"] == 0.5 and doc["goal"]["tolerance"] == 0.5
+                assert doc["gravity"] == [0.0, 0.0, -9.81] and doc["payload"] == {"mass": 0.02}
+                assert scene.gravity is not None
+                # the start rows are in cm (and 1/cm): the loader's start is what they say
+                row0 = doc["start"][0]
+                assert scene.start[0, 0] == pytest.approx(row0["length"] * 0.01, rel=1e-12)
+            np.testing.assert_allclose(np.asarray(witness["path"])[0], scene.start,
+                                       rtol=0.0, atol=0.0)
+
+
+def test_trunk_robot_limits_and_draws() -> None:
+    """The trunk's block keeps the format's limits (offsets within the radius, rest lengths
+    inside the material range, sizes decreasing base to tip), and random tension draws
+    give usable shapes: most inside the limits, bent and extended to varied tips."""
+    from kinematics import Robot
+    from planner.bench.certified.families import TRUNK
+    from planner.bench.certified.witness import draw_held
+
+    secs = TRUNK["sections"]
+    assert len(secs) == 4
+    for sec in secs:
+        act = sec["actuation"]
+        assert act["kind"] == "cables" and act["count"] == 4
+        assert 0 < act["offset"] <= sec["diameter"] / 2
+        assert sec["length"]["min"] < sec["stiffness"]["rest_length"] < sec["length"]["max"]
+        assert set(sec["stiffness"]) == {"bending", "axial", "rest_length"}
+    for key in (lambda s: s["length"]["max"], lambda s: s["diameter"],
+                lambda s: s["actuation"]["offset"], lambda s: s["actuation"]["tension"]["max"],
+                lambda s: s["stiffness"]["bending"], lambda s: s["stiffness"]["rest_length"]):
+        values = [key(s) for s in secs]
+        assert values == sorted(values, reverse=True) and len(set(values)) == 4
+    robot = Robot.from_dict(TRUNK)
+    statics = Statics(robot)
+    rng = np.random.default_rng(0)
+    qs = [draw_held(rng, robot, statics, tries=1) for _ in range(100)]
+    held = np.array([q for q in qs if q is not None])
+    assert len(held) >= 90  # one try each: nearly every draw is inside the limits
+    assert not statics.unheld(held)
+    kappa = np.hypot(held[..., 1], held[..., 2])
+    assert np.all(np.median(kappa, axis=0) > 1.0)  # every section bends
+    tips = np.array([np.asarray(robot.tip_transform(q))[:3, 3] for q in held])
+    assert np.ptp(tips, axis=0).min() > 0.3  # tips spread over 30 cm or more each way
+
+
+def test_wrap_around_a_box(generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    """Problem 2 of wrap wraps a box (index mod 3): its goal gives the box's axis, the
+    judge and the independent check accept the witness, and the straight line is blocked."""
+    from planner.bench.certified.check import certify_blocked, certify_path
+
+    row = generate_family("wrap", 3, SEED, generated[0] / "wrap3")[2]
+    doc, witness, scene = _load(row)
+    box = next(o for o in doc["obstacles"] if o["name"] == doc["goal"]["object"])
+    assert box["kind"] == "box" and box["size"][0] == box["size"][1]
+    assert doc["goal"]["axis"]["point"] == box["position"]
+    path = np.asarray(witness["path"], float)
+    assert planner.verify(scene, path).accepted
+    angle, gap = wrap_measures(scene, path[-1])
+    assert math.degrees(angle) >= doc["goal"]["angle"] and gap <= doc["goal"]["gap"]
+    assert certify_path(doc, path, margin=witness["margin"]).ok
+    straight = np.stack([scene.start, path[-1]])
+    assert any(v.kind is ViolationKind.COLLISION
+               for v in planner.verify(scene, straight).violations)
+    assert certify_blocked(doc, straight)[0]
