@@ -24,6 +24,8 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -66,16 +68,62 @@ def solve(job: dict[str, Any]) -> dict[str, Any]:
     3)`` or None, ``status``, ``vertices``, ``solve_time``, ``simplify_time`` [s],
     ``states``, ``motions`` (checks made).
 
-    One function of ~100 lines: OMPL's objects and the callbacks that close over them must
-    share one scope for the bindings' object lifetimes."""
+    OMPL's objects and the callbacks that close over them are made in one scope
+    (:func:`_set_up`) and held together (:class:`_Problem`) until the reply is built, for
+    the bindings' object lifetimes."""
+    scene: Scene = job["scene"]
+    checker = PeerChecker(scene)
+    failure: list[BaseException] = []
+    deadline = [job["deadline"]]
+    problem = _set_up(job, checker, failure, deadline)
+    ss = problem.ss
+    ptc = _termination(problem, job, deadline)
+    t = time.perf_counter()
+    status = str(ss.solve(ptc))
+    solve_time = time.perf_counter() - t
+    if failure:
+        raise failure[0]
+    reply: dict[str, Any] = {"status": status, "solve_time": solve_time}
+    if not ss.haveExactSolutionPath():
+        reply.update(path=None, simplify_time=0.0, states=checker.states,
+                     motions=checker.motions)
+        return reply
+    t = time.perf_counter()
+    path = ss.getSolutionPath()
+    _simplify(problem.si, path, deadline)
+    deadline[0] = math.inf  # the path's states are rechecked below, whatever the time
+    if failure:
+        raise failure[0]
+    u = np.array([problem.read(path.getState(i)) for i in range(path.getStateCount())])
+    u[0], u[-1] = job["u_start"], job["u_goal"]
+    simplify_time = time.perf_counter() - t
+    reply.update(path=checker.path(u), vertices=len(u), simplify_time=simplify_time,
+                 states=checker.states, motions=checker.motions)
+    return reply
+
+
+@dataclass
+class _Problem:
+    """The OMPL objects of one solve (``ss`` the ``SimpleSetup``, ``si`` its space
+    information) with ``read`` (an OMPL state as ``(dim,)`` efforts) and ``keep``: the
+    space, states, callbacks and validator they refer to, held for the whole solve."""
+
+    ss: Any
+    si: Any
+    read: Callable[[Any], np.ndarray]
+    keep: list[Any]
+
+
+def _set_up(job: dict[str, Any], checker: PeerChecker, failure: list[BaseException],
+            deadline: list[float]) -> _Problem:
+    """The set-up problem of ``job``: the state space over the normalised efforts, the
+    state validity checker and the batched motion validator of ``checker`` (both False
+    once ``failure`` holds an error or after ``deadline[0]``, recording an error of
+    ``checker`` in ``failure``), the start and goal states and the planner."""
     from ompl import base as ob
     from ompl import geometric as og
 
-    scene: Scene = job["scene"]
-    checker = PeerChecker(scene)
     dim = checker.map.dim
-    failure: list[BaseException] = []
-    deadline = [job["deadline"]]
 
     def read(state: Any) -> np.ndarray:
         return np.array(state[0:dim], dtype=float)
@@ -116,17 +164,24 @@ def solve(job: dict[str, Any]) -> dict[str, Any]:
         for i in range(dim):
             state[i] = float(u[i])
     ss.setStartAndGoalStates(start, goal)
-    name = job["planner_name"]
-    ss.setPlanner(getattr(og, name)(si))
+    ss.setPlanner(getattr(og, job["planner_name"])(si))
     ss.setup()
+    return _Problem(ss, si, read, [space, bounds, is_valid, Motion, validator, start, goal])
+
+
+def _termination(problem: _Problem, job: dict[str, Any], deadline: list[float]) -> Any:
+    """The planner termination condition of ``job`` (see the module docstring); moves
+    ``deadline[0]`` to keep :data:`RESERVE` of the time left. An anytime planner's
+    callback is added to ``problem.keep``."""
+    from ompl import base as ob
 
     remaining = job["deadline"] - time.time()
     # a quarter of what is left stays for simplification, the path and verify
     deadline[0] = job["deadline"] - RESERVE * remaining
     ptc = ob.timedPlannerTerminationCondition(max(0.05 * job["time_limit"],
                                                   (1.0 - RESERVE) * remaining))
-    if name in ANYTIME:
-        pdef = ss.getProblemDefinition()
+    if job["planner_name"] in ANYTIME:
+        pdef = problem.ss.getProblemDefinition()
         calls, first = [0], [math.inf]
 
         def enough() -> bool:
@@ -135,19 +190,16 @@ def solve(job: dict[str, Any]) -> dict[str, Any]:
                 first[0] = calls[0]
             return calls[0] > min(ANYTIME_CAP, first[0] + ANYTIME_EXTRA)
 
+        problem.keep.append(enough)
         ptc = ob.plannerOrTerminationCondition(ptc, ob.PlannerTerminationCondition(enough))
-    t = time.perf_counter()
-    status = str(ss.solve(ptc))
-    solve_time = time.perf_counter() - t
-    if failure:
-        raise failure[0]
-    reply: dict[str, Any] = {"status": status, "solve_time": solve_time}
-    if not ss.haveExactSolutionPath():
-        reply.update(path=None, simplify_time=0.0, states=checker.states,
-                     motions=checker.motions)
-        return reply
-    t = time.perf_counter()
-    path = ss.getSolutionPath()
+    return ptc
+
+
+def _simplify(si: Any, path: Any, deadline: list[float]) -> None:
+    """Simplify ``path`` in place: at most :data:`SIMPLIFY_ROUNDS` rounds, stopping when
+    one changes nothing or after ``deadline[0]``."""
+    from ompl import geometric as og
+
     simplifier = og.PathSimplifier(si)
     for _ in range(SIMPLIFY_ROUNDS):
         changed = simplifier.reduceVertices(path)
@@ -155,15 +207,6 @@ def solve(job: dict[str, Any]) -> dict[str, Any]:
         changed = simplifier.collapseCloseVertices(path) or changed
         if not changed or time.time() > deadline[0]:
             break
-    deadline[0] = math.inf  # the path's states are rechecked below, whatever the time
-    if failure:
-        raise failure[0]
-    u = np.array([read(path.getState(i)) for i in range(path.getStateCount())])
-    u[0], u[-1] = job["u_start"], job["u_goal"]
-    simplify_time = time.perf_counter() - t
-    reply.update(path=checker.path(u), vertices=len(u), simplify_time=simplify_time,
-                 states=checker.states, motions=checker.motions)
-    return reply
 
 
 def peer_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,

@@ -15,7 +15,8 @@ import yaml
 
 import planner
 from kinematics import Statics
-from planner.bench.certified.families import FAMILIES, WRAP_KINDS, generate_family
+from planner.bench.certified.families import FAMILIES, generate_family
+from planner.bench.certified.gen_wrap import WRAP_KINDS
 from planner.verification import ViolationKind
 from planner.verification.goal import wrap_measures
 
@@ -196,14 +197,14 @@ def test_same_seed_same_bytes(generated: tuple[Path, dict[str, list[dict]]],
 
 
 def test_robot_is_cluttered_reach() -> None:
-    from planner.bench.certified.families import ROBOT
+    from planner.bench.certified.gen_robots import ROBOT
 
     scene_file = Path(__file__).parents[3] / "scenes" / "cluttered-reach.yaml"
     assert yaml.safe_load(scene_file.read_text(encoding="utf-8"))["robot"] == ROBOT
 
 
 def test_wrap_robot_is_wrap_pole() -> None:
-    from planner.bench.certified.families import WRAP_ROBOT
+    from planner.bench.certified.gen_robots import WRAP_ROBOT
 
     scene_file = Path(__file__).parents[3] / "scenes" / "wrap-pole.yaml"
     doc = yaml.safe_load(scene_file.read_text(encoding="utf-8"))
@@ -212,7 +213,7 @@ def test_wrap_robot_is_wrap_pole() -> None:
 
 
 def test_air_octor_is_the_shipped_air_octor() -> None:
-    from planner.bench.certified.families import AIR_OCTOR
+    from planner.bench.certified.gen_robots import AIR_OCTOR
 
     scene_file = Path(__file__).parents[3] / "scenes" / "air-octor.yaml"
     doc = yaml.safe_load(scene_file.read_text(encoding="utf-8"))
@@ -224,7 +225,7 @@ def test_air_octor_is_the_shipped_air_octor() -> None:
 
 def test_new_families_write_their_robot_and_units(
         generated: tuple[Path, dict[str, list[dict]]]) -> None:
-    from planner.bench.certified.families import AIR_OCTOR, TRUNK
+    from planner.bench.certified.gen_robots import AIR_OCTOR, TRUNK
 
     for name, block, unit in (("trunk-detour", TRUNK, None), ("air-octor-detour", AIR_OCTOR,
                                                                 "cm")):
@@ -249,7 +250,7 @@ def test_trunk_robot_limits_and_draws() -> None:
     inside the material range, sizes decreasing base to tip), and random tension draws
     give usable shapes: most inside the limits, bent and extended to varied tips."""
     from kinematics import Robot
-    from planner.bench.certified.families import TRUNK
+    from planner.bench.certified.gen_robots import TRUNK
     from planner.bench.certified.witness import draw_held
 
     secs = TRUNK["sections"]

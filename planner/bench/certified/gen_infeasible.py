@@ -1,0 +1,121 @@
+"""The ``infeasible`` family of :mod:`planner.bench.certified.families`: a goal beyond
+reach, inside an obstacle or enclosed by a closed shell of boxes."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from planner.bench.certified.gen_scene import (
+    SWEEP_STEP,
+    TABLE,
+    TOLERANCE,
+    Context,
+    Draw,
+    Reject,
+    clear_of,
+    place_clutter,
+    round_numbers,
+    scene_doc,
+    start_rows,
+)
+from planner.bench.certified.witness import Sweep, draw_held
+
+__all__ = ["infeasible_draw"]
+
+_INFEASIBLE_KINDS = ("beyond-reach", "inside-obstacle", "enclosed")
+
+
+def _reachable_point(rng: np.random.Generator) -> np.ndarray:
+    """A point 0.25-0.55 m from the base, 10 cm or more above it."""
+    while True:
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        p = u * float(rng.uniform(0.25, 0.55))
+        if p[2] >= 0.1:
+            return p
+
+
+def _infeasible(ctx: Context, rng: np.random.Generator, kind: str) -> Draw:
+    robot = ctx.robot
+    q0 = draw_held(rng, robot, ctx.statics, ctx.spec.spread)
+    if q0 is None:
+        raise Reject("no start inside the limits")
+    rows, q_s = start_rows(robot, q0, ctx.spec.scale)
+    sweep = Sweep.of(robot, q_s[None], SWEEP_STEP)
+    base = robot.T_world_base[:3, 3]
+    reach = robot.max_length
+    obstacles: list[dict[str, Any]] = [round_numbers(TABLE)]
+    if kind == "beyond-reach":
+        u = rng.normal(size=3)
+        u[2] = abs(u[2])
+        u /= np.linalg.norm(u)
+        goal_p = base + u * (reach + TOLERANCE + float(rng.uniform(0.05, 0.3)))
+        goal_p = np.asarray(round_numbers(goal_p.tolist()))
+        dist = float(np.linalg.norm(goal_p - base))
+        reason = (f"beyond reach: the goal is {dist:.4f} m from the base, farther than the "
+                  f"sum of the sections' max lengths {reach:.4f} m plus the tolerance "
+                  f"{TOLERANCE} m")
+    elif kind == "inside-obstacle":
+        goal_p = np.asarray(round_numbers(_reachable_point(rng).tolist()))
+        r_sec = max(sec.diameter / 2 for sec in robot.sections)
+        radius = TOLERANCE + r_sec + float(rng.uniform(0.01, 0.04))
+        ball = round_numbers({"name": "goalball", "kind": "sphere", "radius": radius,
+                       "position": goal_p.tolist()})
+        obstacles.append(ball)
+        reason = (f"goal inside an obstacle: sphere goalball of radius {ball['radius']} m "
+                  f"around the goal is larger than the tolerance {TOLERANCE} m plus the "
+                  f"largest section radius {r_sec} m")
+    else:
+        goal_p = np.asarray(round_numbers(_reachable_point(rng).tolist()))
+        walls, (h, w, yaw) = _shell(rng, goal_p)
+        obstacles += walls
+        if np.all(np.abs(_shell_local(goal_p, yaw, base)) <= h + w):
+            raise Reject("the base lies inside the shell")
+        reason = (f"goal enclosed: a closed shell of six boxes (cavity half extent {h} m, "
+                  f"walls {w} m thick) surrounds the goal; the arm's base lies outside")
+    for o in obstacles:
+        if not clear_of(sweep, o, ctx.need):
+            raise Reject(f"the start comes too close to {o['name']}")
+    extra = place_clutter(ctx, rng, sweep, int(rng.integers(3, 9)), obstacles, near=0.3)
+    goal = {"kind": "reach", "position": goal_p.tolist(), "tolerance": TOLERANCE}
+    doc = scene_doc(ctx, rows, obstacles + extra, goal)
+    return Draw(doc, {"feasible": False, "reason": reason, "path": None})
+
+
+def _shell(rng: np.random.Generator, centre: np.ndarray
+           ) -> tuple[list[dict[str, Any]], tuple[float, float, float]]:
+    """Six boxes closing a cube cavity about ``centre`` ``(3,)`` [m], yawed as one, and the
+    shell's ``(inner half extent [m], wall thickness [m], yaw [deg])``."""
+    h = round(float(rng.uniform(0.03, 0.06)), 6)
+    w = round(float(rng.uniform(0.02, 0.03)), 6)
+    yaw = round(float(rng.uniform(-180.0, 180.0)), 6)
+    c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    full = 2.0 * (h + w)
+    walls = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            offset = np.zeros(3)
+            offset[axis] = sign * (h + w / 2.0)
+            size = [full, full, full]
+            size[axis] = w
+            walls.append(round_numbers({"name": f"shell{len(walls)}", "kind": "box", "size": size,
+                                 "position": (centre + R @ offset).tolist(),
+                                 "rpy": [0.0, 0.0, yaw]}))
+    return walls, (h, w, yaw)
+
+
+def _shell_local(centre: np.ndarray, yaw_deg: float, p: np.ndarray) -> np.ndarray:
+    """``p`` ``(3,)`` in the frame of the shell about ``centre`` yawed by ``yaw_deg``."""
+    yaw = math.radians(yaw_deg)
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = p - centre
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+
+
+def infeasible_draw(ctx: Context, rng: np.random.Generator, index: int) -> Draw:
+    return _infeasible(ctx, rng, _INFEASIBLE_KINDS[index % len(_INFEASIBLE_KINDS)])
+
