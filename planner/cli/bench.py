@@ -341,7 +341,6 @@ def _cmd_certified(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def _certified_report(outdir: Path, suite: Any, results: Any, out: TextIO, err: TextIO
                       ) -> int:
-    from planner.bench.certified.check import certify_path
     from planner.bench.certified.report import (
         family_rows,
         independent_rejects,
@@ -360,8 +359,10 @@ def _certified_report(outdir: Path, suite: Any, results: Any, out: TextIO, err: 
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     logs = write_logs(records, outdir / "ompl", suite_name=suite.name, seed=suite.seed,
                       meta=meta)
-    rows = family_rows(records, load_manifest(outdir), independent_rejects(outdir,
-                                                                            certify_path))
+    problems = load_manifest(outdir)
+    jobs = int(meta.get("jobs", 1))
+    rows = family_rows(records, problems, independent_rejects(outdir, records, problems, jobs),
+                       meta.get("planners"))
     header = (f"{meta.get('problems', '?')} problems, {len(records)} runs, "
               f"{meta.get('time_limit', suite.time_limit)} s per run, "
               f"{meta.get('jobs', '?')} job(s); `{meta.get('command', '')}`")

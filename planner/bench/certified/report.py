@@ -41,7 +41,7 @@ NO_PLAN = frozenset(s.name.lower() for s in BenchStatus) - {
     "solved", "timeout", "crash", "error"}
 #: The independent check's margin [m] when it judges a success (see
 #: :func:`independent_rejects`): finer sampling for less, coarser for more.
-JUDGED_MARGIN = 5.0e-4
+JUDGED_MARGIN = 1.0e-3
 #: Stages of a success, in report order (see :func:`stage_of`).
 STAGES = ("straight", "pushed", "nlp:straight", "nlp:leader", "nlp:ompl", "other")
 
@@ -117,14 +117,20 @@ class FamilyRow:
 
 
 def family_rows(records: Iterable[RunRecord], problems: Mapping[str, Problem],
-                rejects: Callable[[Problem, RunRecord], bool]) -> list[FamilyRow]:
-    """The report's rows, in the order families and planners first appear in ``records``.
+                rejects: Callable[[Problem, RunRecord], bool],
+                planners: Sequence[str] | None = None) -> list[FamilyRow]:
+    """The report's rows: families in the order they first appear in ``records``, planners
+    in the order of ``planners`` (default: as they first appear).
 
     ``rejects(problem, record)``: does the generator's own check reject the success
     ``record``'s path on ``problem`` (see :func:`independent_rejects`)?"""
     records = [r for r in records if r.problem in problems]
-    order = list(dict.fromkeys((problems[r.problem].family, r.planner) for r in records))
-    planners = list(dict.fromkeys(r.planner for r in records))
+    seen = list(dict.fromkeys(r.planner for r in records))
+    planners = [p for p in (planners or seen) if p in seen] + [
+        p for p in seen if p not in (planners or seen)]
+    families = list(dict.fromkeys(problems[r.problem].family for r in records))
+    present = {(problems[r.problem].family, r.planner) for r in records}
+    order = [(f, p) for f in families for p in planners if (f, p) in present]
     peer = peer_of(planners)
     by_key = {(r.problem, r.planner): r for r in records}
     rows = []
@@ -154,29 +160,77 @@ def family_rows(records: Iterable[RunRecord], problems: Mapping[str, Problem],
     return rows
 
 
-def independent_rejects(outdir: str | Path, certify: Callable[..., Any]
+def independent_rejects(outdir: str | Path, records: Iterable[RunRecord],
+                        problems: Mapping[str, Problem], jobs: int = 1
                         ) -> Callable[[Problem, RunRecord], bool]:
-    """``rejects`` for :func:`family_rows`: the generator's own check ``certify``
-    (:func:`planner.bench.certified.check.certify_path`) on the record's path, asking the
-    clearance the judge requires (``VerifyOptions().required``, less than the scene's by
-    the judge's slack): the scene's clearance is set to that less :data:`JUDGED_MARGIN`,
-    and the check's margin is :data:`JUDGED_MARGIN`. A success without a path counts as
-    rejected."""
-    from planner.verification import VerifyOptions
+    """``rejects`` for :func:`family_rows`: the generator's own check
+    (:func:`planner.bench.certified.check.certify_path`) on every success's path, asking the
+    clearance the judge requires (``VerifyOptions().required``, less than the scene's by the
+    judge's slack): the scene's clearance is set to that less :data:`JUDGED_MARGIN`, and the
+    check's margin is :data:`JUDGED_MARGIN`. A success without a path counts as rejected.
 
+    The verdicts are kept in ``outdir/independent.jsonl`` (one line per problem x planner,
+    appended as they come), so a report made again checks only new successes; ``jobs``
+    processes check them."""
     outdir = Path(outdir)
+    cache = outdir / "independent.jsonl"
+    verdicts: dict[tuple[str, str], bool] = {}
+    if cache.exists():
+        for line in cache.read_text(encoding="utf-8").splitlines():
+            try:
+                d = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a torn last line: checked again
+            verdicts[(d["problem"], d["planner"])] = bool(d["ok"])
+    todo = [(str(outdir / problems[r.problem].file), r.problem, r.planner, r.path)
+            for r in records if r.solved and r.path is not None and r.problem in problems
+            and (r.problem, r.planner) not in verdicts]
+    if todo:
+        with cache.open("a", encoding="utf-8") as fh:
+            for key, ok, reasons in _map(_certify_one, todo, jobs):
+                verdicts[key] = ok
+                fh.write(json.dumps({"problem": key[0], "planner": key[1], "ok": ok,
+                                     "reasons": list(reasons)}) + "\n")
+                fh.flush()
 
     def rejects(problem: Problem, record: RunRecord) -> bool:
-        if record.path is None:
-            return True
-        doc = yaml.safe_load((outdir / problem.file).read_text(encoding="utf-8"))
-        block = dict(doc.get("planner") or {})
-        required = VerifyOptions().required(float(block.get("clearance", 0.005)))
-        block["clearance"] = required - JUDGED_MARGIN
-        doc = {**doc, "planner": block}
-        return not certify(doc, np.asarray(record.path, float), margin=JUDGED_MARGIN).ok
+        return record.path is None or not verdicts.get((problem.id, record.planner), False)
 
     return rejects
+
+
+def _map(fn: Callable[[Any], Any], items: list[Any], jobs: int) -> Iterable[Any]:
+    """``fn`` over ``items``, in ``jobs`` processes when more than one."""
+    if jobs <= 1 or len(items) <= 1:
+        return map(fn, items)
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"))
+    try:
+        return list(pool.map(fn, items, chunksize=4))
+    finally:
+        pool.shutdown()
+
+
+#: Metres per scene length unit (``units.length`` of a scene file).
+_UNIT_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+def _certify_one(item: tuple[str, str, str, list]) -> tuple[tuple[str, str], bool, tuple]:
+    """The independent verdict on one success: ``((problem, planner), ok, reasons)``."""
+    from planner.bench.certified.check import certify_path
+    from planner.verification import VerifyOptions
+
+    scene_file, problem, planner, path = item
+    doc = yaml.safe_load(Path(scene_file).read_text(encoding="utf-8"))
+    unit = _UNIT_METRES[str((doc.get("units") or {}).get("length", "m"))]
+    block = dict(doc.get("planner") or {})
+    clearance = float(block.get("clearance", 0.005 / unit))  # scene units
+    block["clearance"] = VerifyOptions().required(clearance) - JUDGED_MARGIN / unit
+    cert = certify_path({**doc, "planner": block}, np.asarray(path, float),
+                        margin=JUDGED_MARGIN)
+    return (problem, planner), bool(cert.ok), tuple(cert.reasons)
 
 
 def _cell(x: float, fmt: str) -> str:

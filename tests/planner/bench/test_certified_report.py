@@ -70,3 +70,34 @@ def test_successes_no_plans_false_successes_and_ratios_are_counted() -> None:
     assert math.isnan(peer.peer_ratio)
     text = summary_markdown(rows)
     assert "| fam | pipeline | 2 / 3 (67 %) | 1 / 2 | 1 |" in text
+
+
+def test_the_independent_verdicts_are_the_checks_and_are_kept(tmp_path, monkeypatch) -> None:
+    """A witness is accepted and the blocked straight line rejected by the generator's own
+    check; the verdicts are kept in independent.jsonl and not computed again."""
+    import json
+
+    import numpy as np
+
+    import planner.bench.certified.report as report
+    from planner.bench.certified.families import generate_family
+
+    (row,) = generate_family("detour-reach", 1, 3, tmp_path)
+    witness = json.loads((tmp_path / row["witness"]).read_text())["path"]
+    w = np.asarray(witness)
+    straight = np.linspace(w[0], w[-1], 12).tolist()
+    problem = Problem(row["id"], "detour-reach", row["file"], row["witness"], True)
+    records = [RunRecord(row["id"], "detour-reach", name, "solved", True, 1.0, 0, 10.0,
+                         path=path) for name, path in (("good", witness), ("bad", straight))]
+    rejects = report.independent_rejects(tmp_path, records, {row["id"]: problem})
+    assert not rejects(problem, records[0]) and rejects(problem, records[1])
+    kept = [json.loads(line) for line in (tmp_path / "independent.jsonl").read_text()
+            .splitlines()]
+    assert {(k["planner"], k["ok"]) for k in kept} == {("good", True), ("bad", False)}
+
+    def unused(item):
+        raise AssertionError("checked again")
+
+    monkeypatch.setattr(report, "_certify_one", unused)
+    again = report.independent_rejects(tmp_path, records, {row["id"]: problem})
+    assert not again(problem, records[0]) and again(problem, records[1])
