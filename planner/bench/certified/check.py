@@ -156,21 +156,22 @@ def _required(scene: SceneData) -> np.ndarray:
     return req
 
 
-def _limit_reasons(scene: SceneData, qs: np.ndarray, seg: np.ndarray, ts: np.ndarray
-                   ) -> list[str]:
-    """The first sample breaking each material or actuator-length limit (eqs. 2-4)."""
+def _limit_reasons(scene: SceneData, qs: np.ndarray, seg: np.ndarray, ts: np.ndarray,
+                   tol: float = LIMIT_TOLERANCE) -> list[str]:
+    """The first sample breaking each material or actuator-length limit (eqs. 2-4) by more
+    than ``tol`` [m]."""
     out = []
     s, kappa = qs[..., 0], np.hypot(qs[..., 1], qs[..., 2])
     for k, sec in enumerate(scene.sections):
         half = kappa[:, k] * sec.diameter / 2
         outer = s[:, k] * (1 + half)
         inner = s[:, k] * (1 - half)
-        too_long = outer > sec.s_max + LIMIT_TOLERANCE
+        too_long = outer > sec.s_max + tol
         if too_long.any():
             i = int(np.argmax(too_long))
             out.append(f"{_label(seg[i], ts[i])}: section {k + 1} outer fibre "
                        f"{outer[i]:.6g} m above length.max {sec.s_max:.6g} m (eqs. 2-4)")
-        too_short = inner < sec.s_min - LIMIT_TOLERANCE
+        too_short = inner < sec.s_min - tol
         if too_short.any():
             i = int(np.argmax(too_short))
             out.append(f"{_label(seg[i], ts[i])}: section {k + 1} inner fibre "
@@ -179,8 +180,7 @@ def _limit_reasons(scene: SceneData, qs: np.ndarray, seg: np.ndarray, ts: np.nda
             continue
         for a, psi in enumerate(sec.psi):
             length = _actuator_length(scene, qs, k, psi)
-            bad = (length < sec.length[0] - LIMIT_TOLERANCE) | \
-                (length > sec.length[1] + LIMIT_TOLERANCE)
+            bad = (length < sec.length[0] - tol) | (length > sec.length[1] + tol)
             if bad.any():
                 i = int(np.argmax(bad))
                 word = "cable" if sec.kind == "cables" else "chamber"
@@ -266,7 +266,8 @@ def _shape_reason(scene: SceneData, path: np.ndarray) -> str | None:
 
 
 def certify_path(doc: dict, path: np.ndarray, *, margin: float,
-                 gap_samples: int | None = None) -> Certificate:
+                 gap_samples: int | None = None,
+                 limit_tolerance: float = LIMIT_TOLERANCE) -> Certificate:
     """Check a witness ``path`` for the scene ``doc``, independently of the planner.
 
     Args:
@@ -279,6 +280,8 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
             between samples and between backbone points (see the module docstring).
         gap_samples: interior samples per segment at least (None: as many as the margin
             needs, which are always taken).
+        limit_tolerance: [m] by which a material or actuator-length limit may be exceeded
+            (a judge's own tolerance, when its verdicts are checked).
 
     Checks (1) the start, (2) at every sample the material limits ``s (1 + kappa d/2) <=
     s_max``, ``s (1 - kappa d/2) >= s_min`` and the actuator length bounds, (3) the
@@ -301,7 +304,7 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
         reasons.append("waypoint 0: differs from the scene's start")
     qs, seg, ts = _samples(path, margin, 1 + (gap_samples or 0))
     _log.debug("certify_path: %d samples for %d waypoints", qs.shape[0], path.shape[0])
-    reasons += _limit_reasons(scene, qs, seg, ts)
+    reasons += _limit_reasons(scene, qs, seg, ts, limit_tolerance)
     min_distance = min_margin = math.inf
     if scene.obstacles:
         required = _required(scene)

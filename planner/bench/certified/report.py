@@ -166,8 +166,11 @@ def independent_rejects(outdir: str | Path, records: Iterable[RunRecord],
     """``rejects`` for :func:`family_rows`: the generator's own check
     (:func:`planner.bench.certified.check.certify_path`) on every success's path, asking the
     clearance the judge requires (``VerifyOptions().required``, less than the scene's by the
-    judge's slack): the scene's clearance is set to that less :data:`JUDGED_MARGIN`, and the
-    check's margin is :data:`JUDGED_MARGIN`. A success without a path counts as rejected.
+    judge's slack) and the judge's limit tolerance: the scene's clearance is set to that
+    less :data:`JUDGED_MARGIN`, and the check's margin is :data:`JUDGED_MARGIN`; a path it
+    rejects is checked again with a quarter of the margin (finer samples: a path that the
+    judge lets touch, a wrapping section on its object, needs them), and counts as rejected
+    only if rejected then too. A success without a path counts as rejected.
 
     The verdicts are kept in ``outdir/independent.jsonl`` (one line per problem x planner,
     appended as they come), so a report made again checks only new successes; ``jobs``
@@ -227,9 +230,13 @@ def _certify_one(item: tuple[str, str, str, list]) -> tuple[tuple[str, str], boo
     unit = _UNIT_METRES[str((doc.get("units") or {}).get("length", "m"))]
     block = dict(doc.get("planner") or {})
     clearance = float(block.get("clearance", 0.005 / unit))  # scene units
-    block["clearance"] = VerifyOptions().required(clearance) - JUDGED_MARGIN / unit
-    cert = certify_path({**doc, "planner": block}, np.asarray(path, float),
-                        margin=JUDGED_MARGIN)
+    judge = VerifyOptions()
+    for margin in (JUDGED_MARGIN, JUDGED_MARGIN / 4):
+        block["clearance"] = judge.required(clearance) - margin / unit
+        cert = certify_path({**doc, "planner": block}, np.asarray(path, float),
+                            margin=margin, limit_tolerance=judge.limit_tolerance)
+        if cert.ok:
+            break
     return (problem, planner), bool(cert.ok), tuple(cert.reasons)
 
 
