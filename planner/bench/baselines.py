@@ -154,17 +154,18 @@ def run_nlp_straight(scene: Scene, *, seed: int, time_limit: float, workspace: A
                            workspace=workspace))
 
 
-def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
-             planner_name: str) -> Attempt:
-    """IK goal configuration, one OMPL solve with what is left of ``time_limit``, verify
-    (cut at the deadline like the pipeline's)."""
-    from planner.guesses.ompl_guess import InvalidEndpointError, ompl_solve
+def _ompl_alone(scene: Scene, *, seed: int, time_limit: float, workspace: Any, label: str,
+                solve: Callable[[np.ndarray, int, float], Attempt | tuple[Any, str]]
+                ) -> Attempt:
+    """What the OMPL-only configurations share: the start check, the IK goal
+    configuration, ``solve(q_goal, seed, seconds_left)`` (an :class:`Attempt` when it
+    refuses, else ``(path or None, OMPL's status)``), and verify as judge, all within
+    ``time_limit`` [s] (verify cut at the deadline like the pipeline's)."""
     from planner.nlp.ik import IKStatus, solve_ik
     from planner.pipeline import check_start
     from planner.verification import verify
 
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit
+    deadline = time.perf_counter() + time_limit
     why = check_start(scene, workspace)
     if why is not None:
         return Attempt(BenchStatus.INVALID_START, message=why)
@@ -178,20 +179,35 @@ def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
     remaining = deadline - time.perf_counter()
     if remaining < 0.05:
         return Attempt(BenchStatus.TIME_LIMIT, message="no time left after IK")
-    try:
-        res = ompl_solve(scene, ik.solutions[0], seed=int(rng.integers(0, 2**31 - 1)),
-                         time_limit=remaining, planner_name=planner_name,
-                         waypoints=scene.planner.waypoints)
-    except InvalidEndpointError as exc:
-        return Attempt(BenchStatus.INVALID_START if exc.which == "start"
-                       else BenchStatus.SOLVER_FAILED, message=str(exc))
-    label = f"ompl:{planner_name}"
-    if res.path is None:
-        status = BenchStatus.TIME_LIMIT if res.status == "killed" else BenchStatus.NO_PATH
-        return Attempt(status, won=label, message=f"OMPL: {res.status}")
-    v = verify(scene, res.path, statics=workspace.statics(scene), deadline=deadline)
+    outcome = solve(ik.solutions[0], int(rng.integers(0, 2**31 - 1)), remaining)
+    if isinstance(outcome, Attempt):
+        return outcome
+    path, ompl_status = outcome
+    if path is None:
+        status = BenchStatus.TIME_LIMIT if ompl_status == "killed" else BenchStatus.NO_PATH
+        return Attempt(status, won=label, message=f"OMPL: {ompl_status}")
+    v = verify(scene, path, statics=workspace.statics(scene), deadline=deadline)
     status = BenchStatus.SOLVED if v.accepted else BenchStatus.VERIFICATION_FAILED
-    return Attempt(status, res.path, v, None, label, v.message)
+    return Attempt(status, path, v, None, label, v.message)
+
+
+def run_ompl(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
+             planner_name: str) -> Attempt:
+    """IK goal configuration, one OMPL solve in configuration space with what is left of
+    ``time_limit``, verify (see :func:`_ompl_alone`)."""
+    from planner.guesses.ompl_guess import InvalidEndpointError, ompl_solve
+
+    def solve(q_goal: np.ndarray, solve_seed: int, left: float) -> Attempt | tuple[Any, str]:
+        try:
+            res = ompl_solve(scene, q_goal, seed=solve_seed, time_limit=left,
+                             planner_name=planner_name, waypoints=scene.planner.waypoints)
+        except InvalidEndpointError as exc:
+            return Attempt(BenchStatus.INVALID_START if exc.which == "start"
+                           else BenchStatus.SOLVER_FAILED, message=str(exc))
+        return res.path, res.status
+
+    return _ompl_alone(scene, seed=seed, time_limit=time_limit, workspace=workspace,
+                       label=f"ompl:{planner_name}", solve=solve)
 
 
 def run_rrtconnect(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -> Attempt:
@@ -208,45 +224,27 @@ def run_bitstar(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -
 
 def run_peer(scene: Scene, *, seed: int, time_limit: float, workspace: Any,
              planner_name: str) -> Attempt:
-    """The peer configuration: IK goal configuration, one actuator-space OMPL solve with
-    what is left of ``time_limit`` [s], verify as judge (cut at the same deadline). Returns
-    an :class:`Attempt`."""
+    """The peer configuration: IK goal configuration, one actuator-space OMPL solve
+    (:func:`planner.bench.peer_worker.peer_solve`) with what is left of ``time_limit`` [s],
+    verify as judge (see :func:`_ompl_alone`)."""
     from planner.bench.peer_worker import peer_solve
-    from planner.nlp.ik import IKStatus, solve_ik
-    from planner.pipeline import check_start
-    from planner.verification import verify
 
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit
     label = f"ompl-peer:{planner_name}"
     if isinstance(scene.goal, WrapGoal):
         return Attempt(BenchStatus.ERROR, won=label, message="the peer plans reach goals only")
-    why = check_start(scene, workspace)
-    if why is not None:
-        return Attempt(BenchStatus.INVALID_START, message=why)
-    rng = np.random.default_rng(seed)
-    ik = solve_ik(scene, workspace, rng, deadline=deadline)
-    if not ik.found:
-        status = {IKStatus.TIME_LIMIT: BenchStatus.TIME_LIMIT,
-                  IKStatus.OUT_OF_REACH: BenchStatus.UNREACHABLE_GOAL}.get(
-                      ik.status, BenchStatus.SOLVER_FAILED)
-        return Attempt(status, message=f"IK: {ik.status.value}")
-    remaining = deadline - time.perf_counter()
-    if remaining < 0.05:
-        return Attempt(BenchStatus.TIME_LIMIT, message="no time left after IK")
-    try:
-        res = peer_solve(scene, ik.solutions[0], seed=int(rng.integers(0, 2**31 - 1)),
-                         time_limit=remaining, planner_name=planner_name)
-    except ValueError as exc:
-        status = (BenchStatus.INVALID_START if str(exc).startswith("start")
-                  else BenchStatus.SOLVER_FAILED)
-        return Attempt(status, won=label, message=str(exc))
-    if res.path is None:
-        status = BenchStatus.TIME_LIMIT if res.status == "killed" else BenchStatus.NO_PATH
-        return Attempt(status, won=label, message=f"OMPL: {res.status}")
-    v = verify(scene, res.path, statics=workspace.statics(scene), deadline=deadline)
-    status = BenchStatus.SOLVED if v.accepted else BenchStatus.VERIFICATION_FAILED
-    return Attempt(status, res.path, v, None, label, v.message)
+
+    def solve(q_goal: np.ndarray, solve_seed: int, left: float) -> Attempt | tuple[Any, str]:
+        try:
+            res = peer_solve(scene, q_goal, seed=solve_seed, time_limit=left,
+                             planner_name=planner_name)
+        except ValueError as exc:
+            status = (BenchStatus.INVALID_START if str(exc).startswith("start")
+                      else BenchStatus.SOLVER_FAILED)
+            return Attempt(status, won=label, message=str(exc))
+        return res.path, res.status
+
+    return _ompl_alone(scene, seed=seed, time_limit=time_limit, workspace=workspace,
+                       label=label, solve=solve)
 
 
 def run_peer_rrtconnect(scene: Scene, *, seed: int, time_limit: float, workspace: Any

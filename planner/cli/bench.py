@@ -269,20 +269,26 @@ def _logs(outdir: Path) -> Path:
     return path
 
 
-def _report(outdir: Path, suite: object, results: object, out: TextIO, err: TextIO) -> int:
+def _report(outdir: Path, suite: Any, results: Any, out: TextIO, err: TextIO,
+            summarise: Callable[[list, dict], str] | None = None) -> int:
+    """Write OMPL logs, ``summary.md`` and plots from ``results`` and print the summary;
+    ``summarise(records, run_meta)`` makes its text (default: the suite's tables)."""
     from planner.bench.ompl_log import write_logs
     from planner.bench.report import summary_markdown, write_plots
     from planner.cli.args import EXIT_OK, EXIT_USAGE
 
-    records = results.records()  # type: ignore[attr-defined]
+    records = results.records()
     if not records:
         print(f"tentacle bench: no results in {outdir}", file=err)
         return EXIT_USAGE
     meta_path = outdir / "run.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    logs = write_logs(records, outdir / "ompl", suite_name=suite.name,  # type: ignore[attr-defined]
-                      seed=suite.seed, meta=meta)  # type: ignore[attr-defined]
-    text = summary_markdown(records, title=f"{suite.name}", meta=meta)  # type: ignore[attr-defined]
+    logs = write_logs(records, outdir / "ompl", suite_name=suite.name, seed=suite.seed,
+                      meta=meta)
+    if summarise is None:
+        text = summary_markdown(records, title=f"{suite.name}", meta=meta)
+    else:
+        text = summarise(records, meta)
     (outdir / "summary.md").write_text(text, encoding="utf-8")
     plots = write_plots(records, outdir / "plots")
     print(text, file=out)
@@ -341,35 +347,22 @@ def _cmd_certified(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def _certified_report(outdir: Path, suite: Any, results: Any, out: TextIO, err: TextIO
                       ) -> int:
+    """:func:`_report` with the certified families' table
+    (:mod:`planner.bench.certified.report`)."""
     from planner.bench.certified.report import (
         family_rows,
         independent_rejects,
         load_manifest,
         summary_markdown,
     )
-    from planner.bench.ompl_log import write_logs
-    from planner.bench.report import write_plots
-    from planner.cli.args import EXIT_OK, EXIT_USAGE
 
-    records = results.records()
-    if not records:
-        print(f"tentacle bench: no results in {outdir}", file=err)
-        return EXIT_USAGE
-    meta_path = outdir / "run.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    logs = write_logs(records, outdir / "ompl", suite_name=suite.name, seed=suite.seed,
-                      meta=meta)
-    problems = load_manifest(outdir)
-    jobs = int(meta.get("jobs", 1))
-    rows = family_rows(records, problems, independent_rejects(outdir, records, problems, jobs),
-                       meta.get("planners"))
-    header = (f"{meta.get('problems', '?')} problems, {len(records)} runs, "
-              f"{meta.get('time_limit', suite.time_limit)} s per run, "
-              f"{meta.get('jobs', '?')} job(s); `{meta.get('command', '')}`")
-    text = summary_markdown(rows, title=suite.name, header=header)
-    (outdir / "summary.md").write_text(text, encoding="utf-8")
-    plots = write_plots(records, outdir / "plots")
-    print(text, file=out)
-    print(f"tentacle bench: wrote {outdir / 'summary.md'}, {len(logs)} OMPL logs in "
-          f"{outdir / 'ompl'}, {len(plots)} plots", file=err)
-    return EXIT_OK
+    def summarise(records: list, meta: dict) -> str:
+        problems = load_manifest(outdir)
+        rejects = independent_rejects(outdir, records, problems, int(meta.get("jobs", 1)))
+        rows = family_rows(records, problems, rejects, meta.get("planners"))
+        header = (f"{meta.get('problems', '?')} problems, {len(records)} runs, "
+                  f"{meta.get('time_limit', suite.time_limit)} s per run, "
+                  f"{meta.get('jobs', '?')} job(s); `{meta.get('command', '')}`")
+        return summary_markdown(rows, title=suite.name, header=header)
+
+    return _report(outdir, suite, results, out, err, summarise)

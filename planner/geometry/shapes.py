@@ -3,7 +3,8 @@
 Every shape has a ``name`` and a pose ``T_world_shape`` (flat row-major tuple of 16; use
 :func:`pose_matrix`). Local frames follow FCL: boxes, spheres and meshes are centred on
 their frame origin; cylinders and capsules are centred with their axis along local z.
-Collision objects and distance fields are built from these elsewhere (``collision``).
+Collision objects and distance fields are built from these elsewhere
+(:mod:`planner.geometry.fcl_objects`, :mod:`planner.nlp.mesh_field`).
 """
 
 from __future__ import annotations

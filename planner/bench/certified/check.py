@@ -122,9 +122,10 @@ def _fractions(scene: SceneData, spacing: float) -> list[np.ndarray]:
 def _distances(scene: SceneData, qs: np.ndarray, fractions: list[np.ndarray],
                near: float) -> np.ndarray:
     """``(N, n, n_obstacles)``: per sample, section and obstacle, the smallest backbone
-    sample distance minus the section's radius [m]. A mesh (refused for now) is measured only
-    where its bounding ball comes within ``near`` [m] of the tube; farther, its ball's
-    distance stands in (a lower bound, larger than ``near``)."""
+    sample distance minus the section's radius [m]. A mesh (its distance raises, see
+    :mod:`planner.bench.certified.indep_distance`) is measured only where its bounding ball
+    comes within ``near`` [m] of the tube; farther, its ball's distance stands in (a lower
+    bound, larger than ``near``)."""
     N, n = qs.shape[:2]
     out = np.empty((N, n, len(scene.obstacles)))
     per = max(1, CHUNK_POINTS // sum(len(f) for f in fractions))

@@ -28,21 +28,21 @@ Families (:data:`FAMILIES`):
 - ``trunk-detour``: ``detour-reach`` with :data:`~planner.bench.certified.gen_robots.TRUNK`, a
   four-section trunk of four cables per section (its ``A`` is 12 x 16: statics is an LP
   on both sides);
-- ``air-octor-detour``: ``detour-reach`` with the Air-Octor of ``scenes/air-octor.yaml``
+- ``air-octor-detour``: ``detour-reach`` with the Air-Octor-like trunk
   (:data:`~planner.bench.certified.gen_robots.AIR_OCTOR`, written in centimetres, with its
   gravity, masses, payload and central chambers; a chamber's pressure is drawn through the
   section length it sets, see :func:`~planner.bench.certified.witness.draw_held`; statics
   is checked at every sample since gravity makes it nonlinear);
-- ``wrap``: sections 2 and 3 of the ``scenes/wrap-pole.yaml`` arm wind 180-330 deg
-  (the goal's ``angle``; the witness 15 deg more) around a cylinder, capsule or square box
-  (problem ``i``: kind ``i mod 3``) 3-9 cm across. The witness goal puts sections 2 and 3
-  on one circle about the object's axis (lengths chosen where their own cables hold the
-  drawn curvature), the object
-  :data:`~planner.bench.certified.gen_wrap.WRAP_STANDOFF` inside it; the path goes start ->
-  via -> pre-wrap (the same with the distal curvature scaled down, section 1 unchanged:
-  every circle between contains the wrap's, so the last leg keeps off the object) ->
-  wrap. ``gap`` is the farthest the wrapping sections get from the object plus half the
-  margin plus 0.5 mm (about 1 cm for round objects, more for a box's faces);
+- ``wrap``: sections 2 and 3 of :data:`~planner.bench.certified.gen_robots.WRAP_ROBOT` wind
+  180-330 deg (the goal's ``angle``; the witness 15 deg more) around a cylinder, capsule or
+  square box (problem ``i``: kind ``i mod 3``) 3-9 cm across. The witness goal puts sections
+  2 and 3 on one circle about the object's axis (lengths chosen where their own cables hold
+  the drawn curvature), the object :data:`~planner.bench.certified.gen_wrap.WRAP_STANDOFF`
+  inside it; the path goes start -> via -> pre-wrap (the same with the distal curvature
+  scaled down, section 1 unchanged: every circle between contains the wrap's, so the last
+  leg keeps off the object) -> wrap. ``gap`` is the farthest the wrapping sections get from
+  the object plus half the margin plus 0.5 mm (about 1 cm for round objects, more for a
+  box's faces);
 - ``infeasible``: problem ``i`` is of kind ``i mod 3``: beyond reach (the goal farther
   from the base than the sum of the sections' max lengths plus the tolerance), goal inside
   an obstacle (a sphere about it larger than the tolerance plus the largest section

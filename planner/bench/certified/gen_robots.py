@@ -1,6 +1,9 @@
 """The robots of the certified families (:mod:`planner.bench.certified.families`): their
 scene-file ``robot:`` blocks and :class:`RobotSpec`, a block with the units, gravity,
-payload, effort spread and clearance of the scenes that carry it."""
+payload, effort spread and clearance of the scenes that carry it.
+
+The blocks are written out here rather than read from the example scenes, so that a
+family's problems stay the same when an example is edited."""
 
 from __future__ import annotations
 
@@ -22,7 +25,8 @@ __all__ = [
     "RobotSpec",
 ]
 
-#: The robot block of ``scenes/cluttered-reach.yaml``: three cable sections, metres.
+#: A three-section cable arm (three cables per section, patterns turned 40 deg per
+#: section), metres: the arm of the cluttered-reach example.
 ROBOT: dict[str, Any] = {
     "base": {"position": [0, 0, 0]},
     "sections": [
@@ -64,7 +68,7 @@ TRUNK: dict[str, Any] = {
          "stiffness": {"bending": 0.012, "axial": 2000.0, "rest_length": 0.15}},
     ],
 }
-#: The robot block of ``scenes/air-octor.yaml`` (centimetres, ``units: {length: cm}``): two
+#: The Air-Octor-like trunk (centimetres, ``units: {length: cm}``) of the example: two
 #: cable sections (three cables, four guides) with a pressurised central chamber each,
 #: masses 0.15 kg; the scenes add its gravity and 20 g payload.
 AIR_OCTOR: dict[str, Any] = {
@@ -82,8 +86,8 @@ AIR_OCTOR: dict[str, Any] = {
          "pressure": {"min": 0, "max": 200000, "area": 0.00045}, "mass": 0.15},
     ],
 }
-#: The robot block of ``scenes/wrap-pole.yaml``: three slim cable sections (nine guides),
-#: metres.
+#: A three-section slim cable arm (nine guides per section), metres: the arm of the
+#: wrap example.
 WRAP_ROBOT: dict[str, Any] = {
     "sections": [
         {"length": {"min": 0.10, "max": 0.30}, "diameter": 0.022,
@@ -138,6 +142,6 @@ TRUNK4 = RobotSpec(TRUNK)
 #: soft trunk, EI 0.02 N m^2: larger differences bend it past the material limits), chamber
 #: pressures set for section lengths at 45-90 % of the material range.
 AIR_OCTOR_SPEC = RobotSpec(AIR_OCTOR, "cm", (0.0, 0.0, -9.81), 0.02, spread=(0.08, 0.2))
-#: The robot of wrap: the clearance of ``scenes/wrap-pole.yaml`` (2 mm: section 1 ends
-#: where the wrap starts, next to the object), small tension draws for gentle starts.
+#: The robot of wrap: a clearance of 2 mm (section 1 ends where the wrap starts, next to
+#: the object), small tension draws for gentle starts.
 WRAP_SPEC = RobotSpec(WRAP_ROBOT, spread=(0.05, 0.25), clearance=0.002)
