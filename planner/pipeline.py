@@ -285,8 +285,7 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         A :class:`PlanResult`; ``success`` iff verify accepted its path.
     """
     t_start = time.perf_counter()
-    options = (options or PlanOptions()).replace(**overrides) if overrides else (
-        options or PlanOptions())
+    options = (options or PlanOptions()).replace(**overrides)
     options = options.resolved(scene.planner.seed, scene.planner.time_limit,
                                scene.planner.waypoints)
     if workspace is None:
@@ -307,22 +306,8 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         return goal
     ctx, outcome = goal, _Outcome(goal)
     # ---- candidates judged as they are ----
-    for i, name in enumerate(n for n in DIRECT if n in guesses):
-        cand = next(_timed(ctx, guesses[name].propose(ctx)), None)
-        if cand is None:
-            continue
-        t0 = time.perf_counter()
-        v = ctx.judge(cand.path)
-        if i == 0:
-            # An NLP solve stops this much before the deadline, so that its path can still
-            # be judged.
-            ctx.clock.reserve = max(VERIFY_RESERVE * (time.perf_counter() - t0),
-                                    VERIFY_RESERVE_FRACTION * options.time_limit)
-        logger.info("%s: verify %s", cand.source, v.message)
-        if v.accepted:
-            if outcome.accept(cand, v):
-                return _result(ctx, PlanStatus.SOLVED, cand, v)
-            break
+    if (solved := _judge_direct(ctx, guesses, outcome)) is not None:
+        return solved
     # ---- candidates refined by the NLP, then judged ----
     seeds = [guesses[n].propose(ctx) for n in SEEDS if n in guesses]  # draws in plan order
     for proposals in seeds:
@@ -335,6 +320,27 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         if ctx.clock.expired():
             break
     return _final(ctx, outcome)
+
+
+def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome
+                  ) -> PlanResult | None:
+    """Judge the candidates of the :data:`DIRECT` guesses as they are, until one is
+    accepted: the plan when that ends it (first path wins), else None. The first check's
+    time sets the clock's reserve: an NLP solve stops that much before the deadline, so
+    that its path can still be judged."""
+    for name in (n for n in DIRECT if n in guesses):
+        for cand in _timed(ctx, guesses[name].propose(ctx)):
+            t0 = time.perf_counter()
+            v = ctx.judge(cand.path)
+            if not ctx.clock.reserve:
+                ctx.clock.reserve = max(VERIFY_RESERVE * (time.perf_counter() - t0),
+                                        VERIFY_RESERVE_FRACTION * ctx.options.time_limit)
+            logger.info("%s: verify %s", cand.source, v.message)
+            if v.accepted:
+                if outcome.accept(cand, v):
+                    return _result(ctx, PlanStatus.SOLVED, cand, v)
+                return None  # kept as the best so far; the NLP's candidates follow
+    return None
 
 
 def _until_expired(ctx: PlanContext, it: Iterator[Candidate]) -> Iterator[Candidate]:

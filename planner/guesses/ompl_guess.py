@@ -52,8 +52,8 @@ process, on the first solve.
 Planners that stop at their first solution (RRTConnect, RRT, KPIECE1, ...) and the
 fixed-iteration simplification make the path a function of ``(scene, q_goal, seed)``
 alone, provided the solve finishes within its time. Asymptotically optimal planners
-(:data:`ANYTIME_PLANNERS`) keep improving until stopped; they are stopped after
-``anytime_iterations`` evaluations of the termination condition (or at the time limit,
+(:data:`~planner.options.OMPL_ANYTIME_PLANNERS`) keep improving until stopped; they are
+stopped after ``anytime_iterations`` evaluations of the termination condition (or at the time limit,
 whichever comes first), which is deterministic when the iteration cap is reached first.
 
 Timeouts: the worker gives ``solve`` what is left of ``time_limit`` after
@@ -92,15 +92,13 @@ from planner.context import Candidate, PlanContext
 from planner.geometry.motion import displacement_bound
 from planner.guesses.ompl_space import Validity, edge_resolution
 from planner.guesses.ompl_worker import OmplWorkerError, run_worker
-from planner.options import OMPL_ANYTIME_PLANNERS, OMPL_PLANNERS, OMPL_REFUSED_PLANNERS
+from planner.options import ompl_planner_problem
 from planner.scene.model import Scene
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
-    "ANYTIME_PLANNERS",
     "KILL_GRACE",
-    "PLANNERS",
     "InvalidEndpointError",
     "OmplGuesses",
     "OmplResult",
@@ -111,11 +109,6 @@ __all__ = [
     "ompl_solve",
 ]
 
-#: OMPL geometric planners accepted by name, those refused (with the reason) and the
-#: asymptotically optimal ones, which run until stopped (see the module docstring).
-PLANNERS = OMPL_PLANNERS
-REFUSED_PLANNERS = OMPL_REFUSED_PLANNERS
-ANYTIME_PLANNERS = OMPL_ANYTIME_PLANNERS
 #: OMPL guesses per plan, at most.
 ATTEMPTS = 3
 #: Each OMPL guess gets half the time left, at least this much [s] (worker start-up
@@ -184,7 +177,8 @@ def ompl_path(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,
         seed: OMPL's random seed: same scene, goal and seed give the same path.
         time_limit: [s] for the whole call (worker start-up included); the worker is
             killed after ``time_limit + KILL_GRACE``.
-        planner_name: an ``ompl.geometric`` planner, one of :data:`PLANNERS`.
+        planner_name: an ``ompl.geometric`` planner, one of
+            :data:`~planner.options.OMPL_PLANNERS`.
         waypoints: rows of the result (>= 2).
 
     Returns:
@@ -207,15 +201,12 @@ def ompl_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float
     """:func:`ompl_path` with its diagnostics (:class:`OmplResult`).
 
     ``clearance`` [m] overrides the scene's margin; ``anytime_iterations`` caps the
-    termination-condition evaluations of :data:`ANYTIME_PLANNERS` (determinism).
+    termination-condition evaluations of :data:`~planner.options.OMPL_ANYTIME_PLANNERS`
+    (determinism).
     """
     t0 = time.perf_counter()
-    if planner_name in REFUSED_PLANNERS:
-        raise ValueError(f"planner {planner_name!r} is not supported: "
-                         f"{REFUSED_PLANNERS[planner_name]}; choose one of {', '.join(PLANNERS)}")
-    if planner_name not in PLANNERS:
-        raise ValueError(f"unknown OMPL planner {planner_name!r}; choose one of "
-                         f"{', '.join(PLANNERS)}")
+    if (why := ompl_planner_problem(planner_name)) is not None:
+        raise ValueError(why)
     if waypoints < 2:
         raise ValueError(f"waypoints must be >= 2, got {waypoints}")
     if not time_limit > 0.0:
