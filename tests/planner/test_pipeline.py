@@ -343,11 +343,21 @@ def test_a_reused_workspace_plans_a_scene_as_a_fresh_one_does() -> None:
 
 # ---- the spine: options, guesses, candidates ----
 
-def test_options_and_keyword_overrides_give_the_same_plan() -> None:
+def test_options_and_keyword_overrides_give_the_same_plan(monkeypatch) -> None:
     """``plan(scene, PlanOptions(...))`` and today's keyword calls are one thing: the same
-    path to the last bit, and an override replaces the option it names."""
+    path to the last bit, and an override replaces the option it names (the options the
+    plan runs with are seen where its context is made)."""
+    import planner.pipeline as pp
     from planner.options import PlanOptions
 
+    seen = []
+    real_create = pp.PlanContext.create
+
+    def create(scene, options, workspace, t_start):
+        seen.append(options)
+        return real_create(scene, options, workspace, t_start)
+
+    monkeypatch.setattr(pp.PlanContext, "create", create)
     scene, _, _ = _detour_scene()
     ws = PlannerWorkspace()
     by_keywords = plan(scene, workspace=ws, seed=5, use_ompl=False, use_leader=False)
@@ -359,6 +369,9 @@ def test_options_and_keyword_overrides_give_the_same_plan() -> None:
     for other in (by_options, overridden):
         assert other.status is by_keywords.status and other.seed == by_keywords.seed
         assert np.array_equal(other.path, by_keywords.path)
+    want = PlanOptions(seed=5, time_limit=scene.planner.time_limit,
+                       waypoints=scene.planner.waypoints, use_ompl=False, use_leader=False)
+    assert seen == [want, want, want]
 
 
 def test_the_waypoints_option_replaces_the_scenes() -> None:
