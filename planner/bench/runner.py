@@ -9,6 +9,11 @@ so; from then on it has ``time_limit + grace`` s, after which the parent kills i
 ``timeout`` and starts a fresh worker. A worker that dies records ``crash``; an exception
 in a planner records ``error``. Nothing of that stops the batch.
 
+With ``fresh=True`` every task gets a new worker process (one process per run): nothing
+built or imported for one problem helps the next, and the record's ``build_time`` is what
+a user's first plan of that scene pays. With ``pin=True`` worker ``i`` runs on one core of
+the parent's allowed set (core ``i mod n``), so runs do not migrate or share a core.
+
 Every finished run is appended to ``results.jsonl`` (:class:`ResultsFile`: one JSON object
 per line, flushed and fsynced), so a killed batch resumed with the same file repeats no
 (problem, planner) pair already recorded and loses none that finished.
@@ -155,10 +160,14 @@ def execute(task: Task, workspace: Any, started: Callable[[float], None] | None 
         return error_record(task, exc, time.perf_counter() - t0)
 
 
-def _worker_main(conn: Any, log_path: str | None, options: Any = None) -> None:
+def _worker_main(conn: Any, log_path: str | None, options: Any = None,
+                 cpu: int | None = None) -> None:
     """Entry point of a worker process: tasks in, ``("started", s)`` and ``("done",
     record)`` out, until it receives None. ``options``: the workspace's
-    :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
+    :class:`~planner.nlp.SolverOptions` (None: the defaults); ``cpu``: the one core to run
+    on (None: any)."""
+    if cpu is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {cpu})
     from planner.nlp import PlannerWorkspace
 
     root = logging.getLogger()
@@ -177,12 +186,20 @@ def _worker_main(conn: Any, log_path: str | None, options: Any = None) -> None:
         conn.send(("done", record.to_dict()))
 
 
+def worker_cpus(jobs: int) -> list[int]:
+    """The core of each of ``jobs`` pinned workers: the parent's allowed cores, in order,
+    reused round robin when there are fewer cores than jobs."""
+    allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
+    return [allowed[i % len(allowed)] for i in range(jobs)]
+
+
 class _Worker:
-    def __init__(self, ctx: Any, log_path: str | None, options: Any = None) -> None:
+    def __init__(self, ctx: Any, log_path: str | None, options: Any = None,
+                 cpu: int | None = None) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_worker_main, args=(child, log_path, options),
+        self.proc = ctx.Process(target=_worker_main, args=(child, log_path, options, cpu),
                                 daemon=False)
-        self.options = options
+        self.options, self.cpu = options, cpu
         self.proc.start()
         child.close()
         self.task: Task | None = None
@@ -211,17 +228,20 @@ class _Worker:
 
 def run_local(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs: int = 1,
               grace: float = DEFAULT_GRACE, warm_timeout: float = DEFAULT_WARM_TIMEOUT,
-              log_dir: str | Path | None = None, options: Any = None) -> None:
-    """Run ``tasks`` on ``jobs`` long-lived worker processes; ``sink`` gets each record as
-    it finishes (in completion order). See the module docstring for timeouts. ``options``:
-    the workers' :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
+              log_dir: str | Path | None = None, options: Any = None, fresh: bool = False,
+              pin: bool = False) -> None:
+    """Run ``tasks`` on ``jobs`` worker processes; ``sink`` gets each record as it finishes
+    (in completion order). See the module docstring for timeouts, ``fresh`` and ``pin``.
+    ``options``: the workers' :class:`~planner.nlp.SolverOptions` (None: the defaults)."""
     ctx = mp.get_context("spawn")
     pending = deque(tasks)
     if not pending:
         return
     logs = [None if log_dir is None else str(Path(log_dir) / f"worker-{i}.log")
             for i in range(jobs)]
-    workers = [_Worker(ctx, logs[i], options) for i in range(min(jobs, len(pending)))]
+    cpus: list[int | None] = list(worker_cpus(jobs)) if pin else [None] * jobs
+    workers = [_Worker(ctx, logs[i], options, cpus[i])
+               for i in range(min(jobs, len(pending)))]
     try:
         while pending or any(w.task is not None for w in workers):
             for w in workers:
@@ -256,6 +276,8 @@ def run_local(tasks: Iterable[Task], sink: Callable[[RunRecord], None], *, jobs:
                 else:
                     sink(RunRecord.from_dict(payload))
                     w.task = None
+                    if fresh:
+                        _replace(workers, w, ctx, logs, kill=False)
             now = time.perf_counter()
             for w in list(workers):
                 if w.task is not None and now > w.deadline:
@@ -278,7 +300,7 @@ def _replace(workers: list[_Worker], w: _Worker, ctx: Any, logs: list[str | None
     i = workers.index(w)
     w.task = None
     w.stop(kill=kill)
-    workers[i] = _Worker(ctx, logs[i], w.options)
+    workers[i] = _Worker(ctx, logs[i], w.options, w.cpu)
 
 
 # ---- progress ----

@@ -61,6 +61,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--compile", action="store_true",
                    help="compile the IK's and the trajectory NLP's derivatives with the C compiler "
                    "(cached; see tentacle plan --compile); compile time counts as build time")
+    p.add_argument("--fresh", action="store_true",
+                   help="run every (problem, planner) in a new worker process: nothing "
+                   "built for one problem helps the next; build time is recorded per run")
+    p.add_argument("--pin", action="store_true",
+                   help="pin worker i to one core (the i-th allowed core, round robin)")
     p.add_argument("--family", action="append", default=None, metavar="NAME",
                    help="run certified families instead of a suite file: a family name "
                    "(repeat for more) or 'all'; each problem has a witness that proves it "
@@ -154,6 +159,9 @@ def _check_run(args: argparse.Namespace, results: Any, err: TextIO) -> None:
         print(f"tentacle bench: {results.path} exists: pass --resume to continue it or "
               "choose another OUTDIR", file=err)
         raise _Stop(EXIT_USAGE)
+    if args.backend == "ray" and (args.fresh or args.pin):
+        print("tentacle bench: --fresh and --pin go with --backend local", file=err)
+        raise _Stop(EXIT_USAGE)
     if args.backend == "ray" and not args.generate_only:
         try:
             import ray  # noqa: F401
@@ -210,6 +218,7 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
     meta.update({"suite": suite.name, "suite_file": str(args.suite), "seed": suite.seed,
                  "time_limit": time_limit, "planners": list(args.planners),
                  "jobs": args.jobs, "backend": args.backend, "host": platform.node(),
+                 "fresh": bool(args.fresh), "pin": bool(args.pin),
                  "command": "tentacle " + " ".join(sys.argv[1:]) if sys.argv else "",
                  "problems": len(problems)})
     meta.setdefault("started", datetime.now(UTC).isoformat(timespec="seconds"))
@@ -253,7 +262,7 @@ def _run(args: argparse.Namespace, todo: list, sink: Callable, grace: float,
         from planner.bench.runner import run_local
 
         run_local(todo, sink, jobs=args.jobs, grace=grace, log_dir=_logs(outdir),
-                  options=_options(args))
+                  options=_options(args), fresh=args.fresh, pin=args.pin)
 
 
 def _options(args: argparse.Namespace) -> Any:

@@ -46,3 +46,6 @@ def test_usage_errors_name_the_problem(tmp_path) -> None:
     code, _, err = run_cli("bench", "benchmarks/suites/continuum.yaml", "--count", "3",
                            "-o", str(tmp_path))
     assert code == EXIT_USAGE and "--count goes with --family" in err
+    code, _, err = run_cli("bench", "benchmarks/suites/continuum.yaml", "--backend", "ray",
+                           "--fresh", "-o", str(tmp_path / "ray"))
+    assert code == EXIT_USAGE and "--fresh and --pin go with --backend local" in err

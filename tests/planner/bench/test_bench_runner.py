@@ -61,6 +61,13 @@ def fake_options(scene, *, seed, time_limit, workspace):
                    message=f"compile={workspace.options.compile_derivatives}")
 
 
+def fake_where(scene, *, seed, time_limit, workspace):
+    """Fails, saying which process and which cores it ran on."""
+    cores = sorted(os.sched_getaffinity(0))
+    where = f"pid={os.getpid()} cores={json.dumps(cores, separators=(',', ':'))}"
+    return Attempt(BenchStatus.SOLVER_FAILED, message=where)
+
+
 def _task(problem: str, planner: str, seed: int = 1) -> Task:
     return Task(problem, "fam", SCENE, f"test_bench_runner:{planner}", seed, 0.5)
 
@@ -93,6 +100,30 @@ def test_the_workers_solver_options_survive_a_worker_restart():
     by = {r.problem: r for r in got}
     assert by["p1"].status == "crash"
     assert "compile=True" in by["p0"].message and "compile=True" in by["p2"].message
+
+
+def _where(records: list[RunRecord]) -> dict[str, tuple[str, str]]:
+    out = {}
+    for r in records:
+        pid, cores = r.message.split()
+        out[r.problem] = (pid, cores)
+    return out
+
+
+def test_fresh_runs_every_task_in_its_own_process_and_pin_keeps_one_core():
+    tasks = [_task(f"p{i}", "fake_where") for i in range(4)]
+    warm: list[RunRecord] = []
+    run_local(tasks, warm.append, jobs=1, grace=5.0)
+    assert len({pid for pid, _ in _where(warm).values()}) == 1
+    fresh: list[RunRecord] = []
+    run_local(tasks, fresh.append, jobs=2, grace=5.0, fresh=True, pin=True)
+    where = _where(fresh)
+    assert sorted(where) == ["p0", "p1", "p2", "p3"]
+    assert len({pid for pid, _ in where.values()}) == 4
+    allowed = sorted(os.sched_getaffinity(0))
+    for _, cores in where.values():
+        got = json.loads(cores.removeprefix("cores="))
+        assert len(got) == 1 and got[0] in allowed
 
 
 def test_results_file_ignores_a_torn_line_and_appends_after_it(tmp_path):
