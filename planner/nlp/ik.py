@@ -41,7 +41,9 @@ from kinematics import Statics
 from planner.geometry.sdf import signed_distance
 from planner.nlp.ik_starts import Start
 from planner.nlp.ik_starts import starts as start_stream
-from planner.nlp.params import MARGIN_LADDER, initial_efforts, parameters
+from planner.nlp.params import MARGIN_LADDER, initial_efforts, parameters, slots_at
+from planner.nlp.refine import SLOT_RETRIES
+from planner.nlp.slots import Slots, uncovered
 from planner.nlp.solve import clearance_holds, solve
 from planner.nlp.workspace import PlannerWorkspace
 from planner.scene.model import ReachGoal, Scene, WrapGoal
@@ -150,16 +152,48 @@ class _Search:
         self.ipopt = not (self.fast and sqp_only)  # IPOPT after (or instead of) the SQP
         self.worlds = worlds or Worlds.of(scene, workspace.judging)  # for every candidate
 
+    def slotted_at(self, p: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, Slots | None]:
+        """``p`` with the obstacle slots taken at the scaled configuration ``z``
+        (:func:`planner.nlp.params.slots_at`), and those slots; ``(p, None)`` when the IK
+        has no slots."""
+        slots = slots_at(self.scene, self.built, self.built.scaling.to_q(z)[None])
+        if slots is None:
+            return p, None
+        return self.built.p_layout.replace(p, slots=slots.params.ravel()), slots
+
+    def uncovered_at(self, p: np.ndarray, slots: Slots | None, z: np.ndarray) -> bool:
+        """Whether a sample of ``z`` comes closer than its need (under ``p``'s clearance
+        and margin scale) to an obstacle outside ``slots`` (never without slots)."""
+        if slots is None:
+            return False
+        ctx, layout = self.built.context, self.built.p_layout
+        need = ctx.slot_need(float(p[layout.clearance][0]), float(p[layout.margin_scale][0]))
+        q = self.built.scaling.to_q(z)[None]
+        return uncovered(ctx.slotted(self.scene), ctx.points(q), slots, need)
+
     def run_once(self, z0: np.ndarray, e0: np.ndarray, p: np.ndarray, gauss_newton: bool,
                  clearance: bool = True) -> tuple[np.ndarray, np.ndarray, bool, float]:
-        """One solve from ``(z0, e0)``: ``(z, e, converged, cost)``."""
+        """One solve from ``(z0, e0)``: ``(z, e, converged, cost)``. With the clearance rows
+        and obstacle slots, the slots are taken at ``z0``, and taken again at the solution
+        (solving again from there, at most :data:`planner.nlp.refine.SLOT_RETRIES` times)
+        while a sample of the solution comes near an obstacle outside them."""
         layout = self.built.x_layout
-        x, stats, cost = solve(self.built, p, layout.pack(z0, e0), self.deadline,
-                               gauss_newton, clearance)
-        self.solves += 1
-        self.iterations += int(stats.get("iter_count", 0))
-        label = ("gn:" if gauss_newton else "") + ("" if clearance else "free:")
-        self.returns.append(label + str(stats.get("return_status", "")))
+        x = layout.pack(z0, e0)
+        slots = None
+        if clearance:
+            p, slots = self.slotted_at(p, z0)
+        for attempt in range(1 + SLOT_RETRIES):
+            x, stats, cost = solve(self.built, p, x, self.deadline, gauss_newton, clearance)
+            self.solves += 1
+            self.iterations += int(stats.get("iter_count", 0))
+            label = ("gn:" if gauss_newton else "") + ("" if clearance else "free:")
+            self.returns.append(label + str(stats.get("return_status", "")))
+            z = layout.z_of(x)[0]
+            if (not clearance or attempt == SLOT_RETRIES or time.perf_counter() > self.deadline
+                    or not self.uncovered_at(p, slots, z)):
+                break
+            logger.debug("IK: a sample came near an obstacle outside its slots: again")
+            p, slots = self.slotted_at(p, z)
         return layout.z_of(x)[0], layout.e_of(x)[0], bool(stats.get("success")), cost
 
     def efforts(self, z0: np.ndarray) -> np.ndarray:
@@ -193,7 +227,10 @@ class _Search:
             z, e, ok, cost = self.run_once(z0, e0, p, True, clearance=False)
             if ok:
                 x = self.built.x_layout.pack(z, e)
-                return _FreeSolve(z, e, True, cost, clearance_holds(self.built, p, x))
+                p_at, slots = self.slotted_at(p, z)  # the obstacles nearest the solution
+                kept = (clearance_holds(self.built, p_at, x)
+                        and not self.uncovered_at(p_at, slots, z))
+                return _FreeSolve(z, e, True, cost, kept)
         if fallback and self.ipopt:
             p_off = self.built.p_layout.replace(p, clearance=FREE_CLEARANCE)
             z, e, ok, cost = self.run_once(z0, e0, p_off, False)
@@ -218,7 +255,9 @@ class _Search:
     def try_start(self, attempt: int, start: Start, z0: np.ndarray) -> bool:
         """Solve the ``attempt``-th start, scaled to ``z0``, in stages (see the module
         docstring); whether it gave an accepted goal."""
-        p_full = parameters(self.scene, self.built, None, wrap_sign=start.sign)  # no slots
+        # every full solve takes the slots again where it starts
+        slots = slots_at(self.scene, self.built, self.built.scaling.to_q(z0)[None])
+        p_full = parameters(self.scene, self.built, slots, wrap_sign=start.sign)
         accepted = False
         free = None  # stage 1's solution, when already computed
         if attempt == 0 and not isinstance(self.scene.goal, WrapGoal):

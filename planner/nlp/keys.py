@@ -1,14 +1,16 @@
 """What a built solver depends on: the scene's structure as a :class:`ProblemKey`, and how
 the scene's obstacles are split between rows of their own and obstacle slots.
 
-Which obstacles have rows of their own (:func:`split_obstacles`): the IK, and any NLP of a
-scene with no more primitives than :attr:`planner.nlp.options.SolverOptions.obstacle_slots`
-(a wrap goal's object not counted), has rows for every sample and every obstacle (typed
-distances). The trajectory NLP of a more cluttered scene keeps only a wrap goal's object
-and the meshes that way; every other primitive enters through *slots*
-(:mod:`planner.nlp.slots`): each sample of each configuration has rows for the ``S``
-primitives nearest it on the guess, as parameters of the kind-generic distance. That cuts
-the rows of a cluttered scene by a large factor, and each IPOPT iteration with them.
+Which obstacles have rows of their own (:func:`split_obstacles`): an NLP of a scene with no
+more primitives than its slots (:attr:`planner.nlp.options.SolverOptions.obstacle_slots`
+for the trajectory NLP, ``ik_slots`` for the IK; a wrap goal's object not counted) has rows
+for every sample and every obstacle (typed distances). The NLPs of a more cluttered scene
+keep only a wrap goal's object and the meshes that way; every other primitive enters
+through *slots* (:mod:`planner.nlp.slots`): each sample of each configuration has rows for
+the ``S`` primitives nearest it (on the guess; for the IK, where each solve starts), as
+parameters of the kind-generic distance. That cuts the rows of a cluttered scene by a
+large factor, and each IPOPT iteration with them, and one built solver then serves every
+such scene of the robot.
 """
 
 from __future__ import annotations

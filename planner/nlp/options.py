@@ -52,10 +52,14 @@ class SolverOptions:
     #: where compiled blocks are kept; None: :func:`planner.nlp.compiled.cache_dir`
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.nlp.slots`): the
-    #: primitives nearest each sample of the guess (the IK, one configuration, has typed
-    #: rows for every obstacle instead). Fewer slots make smaller NLPs that miss more
+    #: primitives nearest each sample of the guess. Fewer slots make smaller NLPs that miss more
     #: obstacles a path moves towards; more make each iteration dearer.
     obstacle_slots: int = 3
+    #: obstacle slots per backbone sample of the IK: the primitives nearest each sample
+    #: where a solve starts, taken again at its solution while it comes near another. One
+    #: IK then serves every scene of a robot with more primitives than slots, instead of a
+    #: build per scene (its rows' kinds are the scene's); 0: every obstacle its own rows.
+    ik_slots: int = 4
 
     def ipopt(self) -> dict[str, Any]:
         """The ``nlpsol`` options of an IPOPT solver with these settings (silent)."""

@@ -69,6 +69,15 @@ def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None 
     return np.array([goal.angle + WRAP_EXTRA, goal.gap, wrap_sign])
 
 
+def slots_at(scene: Scene, built: BuiltProblem, qs: np.ndarray) -> Slots | None:
+    """The obstacle slots of ``built`` at configurations ``qs`` ``(C, n_sections, 3)`` (its
+    slotted obstacles nearest their samples), or None when ``built`` has no slots. The IK
+    takes them where each solve starts (``C = 1``)."""
+    if not built.key.slots:
+        return None
+    return built.context.assign_slots(scene, np.asarray(qs, float))
+
+
 def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
                wrap_sign: float = 1.0,
                step: float = 1.0, travel: float | None = None, margin_scale: float = 1.0,
@@ -76,10 +85,11 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
                ) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene`` (laid out by ``built.p_layout``,
     :class:`planner.nlp.layout.ParameterLayout`): ``slots`` of its configurations
-    (``built.context.assign_slots(scene, slot_configs(path))`` of a trajectory; None
-    for a problem without slots, such as every IK), ``step`` bounds the normalised step
-    between waypoints (trajectory), ``travel`` [m] every backbone sample's displacement
-    between them (trajectory; None: twice the arm's length, which no step exceeds),
+    (``built.context.assign_slots(scene, slot_configs(path))`` of a trajectory,
+    :func:`slots_at` of an IK's configuration; None for a problem without slots),
+    ``step`` bounds the normalised step between waypoints (trajectory), ``travel`` [m]
+    every backbone sample's displacement between them (trajectory; None: twice the arm's
+    length, which no step exceeds),
     ``margin_scale`` is ``mu`` of the sample margins,
     ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
     see :func:`goal_params`.

@@ -34,7 +34,7 @@ class PlannerWorkspace:
 
     def ik(self, scene: Scene) -> BuiltProblem:
         """The IK of ``scene`` (built on first use)."""
-        key = problem_key(scene, 1, 0)  # one configuration: every obstacle its own rows
+        key = problem_key(scene, 1, self.options.ik_slots)
         if ("ik", key) not in self._built:
             self._built[("ik", key)] = build_ik(scene, key, self.options, self._fields)
         return self._built[("ik", key)]

@@ -260,13 +260,14 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
     scene's start its goal is feasible (rows and bounds within 1e-6, tip within the NLP's
     tolerance by forward kinematics) and its cost is no worse than IPOPT's to 1e-6."""
     from planner.nlp import initial_efforts, parameters
+    from planner.nlp.params import slots_at
     from planner.nlp.solve import solve
 
     scene = load_scene(f"{SCENES}/octarm.yaml")
     ws = PlannerWorkspace()
     built = ws.ik(scene)
     assert built.gauss_newton is not None
-    p = parameters(scene, built, None)
+    p = parameters(scene, built, slots_at(scene, built, np.array(scene.start)[None]))
     z0 = built.scaling.to_z(scene.start)
     x0 = np.concatenate([z0.ravel(), initial_efforts(ws.statics(scene), built.context,
                                                      np.array(scene.start)[None])[0]])
@@ -286,11 +287,13 @@ def test_gauss_newton_solves_the_ipopt_problem_to_the_same_cost() -> None:
 
 def _scene_start_x(scene, ws: PlannerWorkspace) -> tuple[object, np.ndarray, np.ndarray]:
     from planner.nlp import initial_efforts, parameters
+    from planner.nlp.params import slots_at
 
     built = ws.ik(scene)
     z0 = built.scaling.to_z(scene.start)
     e0 = initial_efforts(ws.statics(scene), built.context, np.array(scene.start)[None])
-    return built, parameters(scene, built, None), np.concatenate([z0.ravel(), e0[0]])
+    slots = slots_at(scene, built, np.array(scene.start)[None])
+    return built, parameters(scene, built, slots), np.concatenate([z0.ravel(), e0[0]])
 
 
 @pytest.mark.parametrize("name", ["octarm.yaml", "cluttered-reach.yaml"])

@@ -133,3 +133,48 @@ def test_parameters_refuse_slots_of_another_size() -> None:
         parameters(scene, built, ctx.assign_slots(scene, slot_configs(path)))
     good = parameters(scene, built, ctx.assign_slots(scene, slot_configs(path[:K])))
     assert good.size == built.solver.size1_in(built.solver.index_in("p"))
+
+
+def test_one_ik_serves_every_scene_of_a_robot_with_more_primitives_than_slots() -> None:
+    """The IK of scenes of the same robot whose obstacles differ in number, place and kind
+    is one built solver (no build per scene) once they have more primitives than the IK's
+    slots; with no more than that, every obstacle keeps rows of its own."""
+    ws = PlannerWorkspace(SolverOptions(ik_slots=2))
+    built = ws.ik(_scene(3))
+    assert built.key.slots == 2 and built.key.kinds == ()
+    assert ws.ik(_scene(4, shift=0.05)) is built
+    doc = one_section([0.12, 0.0, 0.3], obstacles=[
+        {"name": "b", "kind": "box", "size": [0.02, 0.02, 0.02], "position": [0.3, 0, 0.1]},
+        {"name": "c", "kind": "capsule", "radius": 0.01, "length": 0.05,
+         "position": [-0.3, 0, 0.1]},
+        {"name": "s", "kind": "sphere", "radius": 0.01, "position": [0, 0.3, 0.1]}])
+    assert ws.ik(scene_from_dict(doc)) is built
+    assert len(ws) == 1
+    assert ws.ik(_scene(2)).key.kinds == ("sphere", "sphere")
+
+
+def test_the_ik_with_one_slot_keeps_clear_of_every_obstacle() -> None:
+    """With one slot per sample, the IK's goal in ``scenes/cluttered-reach.yaml`` is still
+    clear of every obstacle: verify accepts it, and every backbone sample (33 per section)
+    keeps its section's radius plus the clearance from every obstacle by their exact
+    signed distances."""
+    from pathlib import Path
+
+    from planner import load_scene
+    from planner.nlp.ik import solve_ik
+    from planner.nlp.slots import distances
+    from planner.verification import verify
+
+    root = Path(__file__).resolve().parents[3]
+    scene = load_scene(root / "scenes" / "cluttered-reach.yaml")
+    ws = PlannerWorkspace(SolverOptions(ik_slots=1))
+    ik = solve_ik(scene, ws, np.random.default_rng(3))
+    assert ws.ik(scene).key.slots == 1 and len(scene.obstacles) > 1
+    assert ik.found
+    q = ik.solutions[0]
+    assert {v.kind.name for v in verify(scene, q[None]).violations} <= {"START"}
+    m = 33
+    pts, _ = scene.robot.backbone(q[None], m)
+    need = np.repeat([sec.diameter / 2 for sec in scene.robot.sections], m)
+    D = distances(list(scene.obstacles), pts.reshape(-1, 3))
+    assert (D - need[None]).min() >= scene.planner.clearance - 1e-6
