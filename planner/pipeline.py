@@ -313,6 +313,7 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
     for proposals in seeds:
         for seed in _timed(ctx, _until_expired(ctx, proposals)):
             for cand, v in _refinements(ctx, seed):
+                _count_solve(ctx, cand, v)
                 if not v.accepted:
                     outcome.reject(cand, v)
                 elif outcome.accept(cand, v):
@@ -320,6 +321,16 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         if ctx.clock.expired():
             break
     return _final(ctx, outcome)
+
+
+def _count_solve(ctx: PlanContext, cand: Candidate, v: Verification) -> None:
+    """Count a judged NLP solution in ``timings``: ``nlp_converged`` solves that IPOPT
+    called converged, ``nlp_rejected`` of those that verify rejected (the NLP's rows
+    missed something between or at its samples)."""
+    if cand.status is None or not cand.status.converged:
+        return
+    ctx.timings["nlp_converged"] += 1
+    ctx.timings["nlp_rejected"] += not v.accepted
 
 
 def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome

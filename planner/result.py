@@ -70,7 +70,9 @@ class PlanResult:
         tip_error: final tip distance from a reach goal [m], else None.
         seed: the winning initial guess, e.g. ``"straight"`` or ``"ompl:RRTConnect:3"``.
         timings: seconds per stage (``build``, ``ik``, ``guess``, ``solve``, ``verify``,
-            ``total``).
+            ``total``), and counts: ``trajectory_solves``, ``ik_iterations``,
+            ``nlp_converged`` (trajectory solves IPOPT called converged) and
+            ``nlp_rejected`` (of those, the ones verify rejected).
         iterations: IPOPT iterations of the winning solve; solver_status: IPOPT's return
             status string.
         verification: the verdict on ``path`` (None when there is no path).

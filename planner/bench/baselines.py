@@ -74,6 +74,8 @@ class Attempt:
     iterations: int | None = None
     won: str | None = None
     message: str = ""
+    nlp_converged: int | None = None
+    nlp_rejected: int | None = None
 
 
 @dataclass(frozen=True)
@@ -84,8 +86,9 @@ class RunRecord:
     excluded: they are ``build_time``); ``path_length`` [m] of the tip polyline;
     ``smoothness`` OMPL's measure of it; ``clearance`` [m] verify's smallest obstacle
     distance; ``tip_error`` [m]; ``min_tension`` [N]; ``limit_utilisation`` (0 mid range, 1
-    on a material limit); ``path`` ``K x n x 3`` nested lists (None without a path).
-    Unmeasured values are None.
+    on a material limit); ``path`` ``K x n x 3`` nested lists (None without a path);
+    ``nlp_converged`` trajectory NLP solves that converged and ``nlp_rejected`` of those
+    that verify rejected (the pipeline's configurations). Unmeasured values are None.
     """
 
     problem: str
@@ -106,6 +109,8 @@ class RunRecord:
     winning_seed: str | None = None
     build_time: float = 0.0
     message: str = ""
+    nlp_converged: int | None = None
+    nlp_rejected: int | None = None
     path: list | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -127,8 +132,10 @@ def _finite(x: Any) -> float | None:
 # ---- the configurations ----
 def _from_plan(result: Any) -> Attempt:
     path = result.path if result.path.size else None
+    counts = {k: int(result.timings[k]) for k in ("nlp_converged", "nlp_rejected")
+              if k in result.timings}
     return Attempt(BenchStatus[result.status.name], path, result.verification,
-                   result.iterations, result.seed, result.message)
+                   result.iterations, result.seed, result.message, **counts)
 
 
 #: The options of the ``pipeline`` configuration: :func:`planner.plan`'s defaults.
@@ -352,7 +359,9 @@ def measure(scene: Scene, planner: str, problem: str, family: str, seed: int,
                      solved=attempt.status is BenchStatus.SOLVED, time=float(seconds),
                      seed=int(seed), time_limit=float(time_limit),
                      iterations=attempt.iterations, winning_seed=attempt.won,
-                     build_time=float(build_time), message=attempt.message[:500], **kw)
+                     build_time=float(build_time), message=attempt.message[:500],
+                     nlp_converged=attempt.nlp_converged, nlp_rejected=attempt.nlp_rejected,
+                     **kw)
 
 
 def failure(status: BenchStatus, *, planner: str, problem: str, family: str, seed: int,

@@ -18,7 +18,7 @@ from planner.nlp.status import SolveStatus
 from planner.pipeline import clearance_deficit, path_cost, plan, tunnels
 from planner.result import PlanStatus
 from planner.scene.model import load_scene, scene_from_dict
-from planner.verification import VerifyOptions, ViolationKind, verify
+from planner.verification import Violation, VerifyOptions, ViolationKind, verify
 
 SCENES = "scenes"
 
@@ -135,6 +135,34 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
     assert result.seed == "nlp:straight" and result.timings["trajectory_solves"] >= 1
     assert verify(scene, result.path).accepted
     assert result.min_clearance >= 0.9 * scene.planner.clearance
+
+
+def test_converged_nlp_solutions_and_their_rejections_are_counted(monkeypatch) -> None:
+    """``nlp_converged`` counts the trajectory solves IPOPT called converged and
+    ``nlp_rejected`` those of them verify rejected: with the judge made to reject the
+    first NLP path it sees (and only that), the plan still succeeds, with one rejection
+    counted and one more converged solve than rejections."""
+    import planner.context as pc
+
+    scene, _, _ = _detour_scene()
+    real = pc.verify
+    rejected: list[int] = []
+
+    def first_nlp_path_rejected(scene_, path, *args, **kwargs):
+        v = real(scene_, path, *args, **kwargs)
+        if len(path) > 2 and not rejected and v.accepted and not np.allclose(
+                path, straight_line(path[0], path[-1], len(path))):
+            rejected.append(1)
+            why = Violation(ViolationKind.COLLISION, "rejected by the test")
+            return dataclasses.replace(v, accepted=False, violations=(why,))
+        return v
+
+    monkeypatch.setattr(pc, "verify", first_nlp_path_rejected)
+    result = plan(scene, use_ompl=False, use_pushed=False)
+    assert result.success and result.seed.startswith("nlp:")
+    assert rejected == [1]
+    assert result.timings["nlp_rejected"] == 1
+    assert result.timings["nlp_converged"] == 2
 
 
 def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
