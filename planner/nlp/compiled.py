@@ -11,7 +11,8 @@ functions ``sqpmethod`` evaluates (:func:`compile_library`, loaded back by ``nlp
 for a compile once per problem structure.
 
 A compiled library is named by a hash of its functions (CasADi's serialisation), the
-compiler command and the CasADi version, and kept in :func:`cache_dir`: the first build of
+compiler command and the versions of CasADi and of this project, and kept in
+:func:`cache_dir`: the first build of
 a problem structure pays the compile (the libraries of one build are compiled in
 parallel), later ones in any process load the library. A library is written under a
 temporary name and renamed into place, so concurrent processes never load a half-written
@@ -21,6 +22,7 @@ file.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import logging
 import os
 import subprocess
@@ -29,6 +31,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
+import platformdirs
 
 logger = logging.getLogger(__name__)
 
@@ -43,12 +46,21 @@ class CompileError(RuntimeError):
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept: ``$TENTACLE_CACHE``, else
-    ``$XDG_CACHE_HOME/tentacle-planner``, else ``~/.cache/tentacle-planner``."""
+    """Where compiled libraries are kept: ``$TENTACLE_CACHE``, else the user's cache
+    directory for ``tentacle-planner`` (:func:`platformdirs.user_cache_dir`: on Linux
+    ``$XDG_CACHE_HOME/tentacle-planner``, by default ``~/.cache/tentacle-planner``)."""
     if os.environ.get("TENTACLE_CACHE"):
         return Path(os.environ["TENTACLE_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "tentacle-planner"
+    return Path(platformdirs.user_cache_dir("tentacle-planner", appauthor=False))
+
+
+def project_version() -> str:
+    """This project's installed version (part of every library's key), or
+    ``"uninstalled"`` when it runs from a source tree that pip never installed."""
+    try:
+        return importlib.metadata.version("tentacle-planner")
+    except importlib.metadata.PackageNotFoundError:
+        return "uninstalled"
 
 
 def _source(name: str, fns: Sequence[ca.Function]) -> str:
@@ -65,12 +77,14 @@ def library_path(fns: ca.Function | Sequence[ca.Function], directory: Path,
     """Where the compiled library of ``fns`` is kept in ``directory``: named ``name``
     (default: the one function's name) and a hash of the functions (CasADi's
     serialisation: cheaper than generating the source, so a cache hit costs little), the
-    compiler command, the CasADi version, the code-generator options and ``cse`` (see
+    compiler command, the versions of CasADi and of this project
+    (:func:`project_version`), the code-generator options and ``cse`` (see
     :func:`compile_library`)."""
     fns = [fns] if isinstance(fns, ca.Function) else list(fns)
     name = fns[0].name() if name is None else name
     digest = hashlib.sha256()
-    for part in (name, " ".join(COMPILER), ca.__version__, repr(_CODEGEN_OPTIONS),
+    for part in (name, " ".join(COMPILER), ca.__version__, project_version(),
+                 repr(_CODEGEN_OPTIONS),
                  f"cse={cse}", *(fn.serialize() for fn in fns)):
         digest.update(part.encode())
         digest.update(b"\0")
