@@ -4,7 +4,8 @@ Written for the family generator without the planner's or ``kinematics``' code (
 import contract ``certified-independent`` in ``pyproject.toml`` keeps it so): its own
 scene reading (:mod:`~planner.bench.certified.indep_scene`), forward kinematics
 (:mod:`~planner.bench.certified.indep_fk`), analytic distances
-(:mod:`~planner.bench.certified.indep_distance`) and statics
+(:mod:`~planner.bench.certified.indep_distance`, meshes in
+:mod:`~planner.bench.certified.indep_mesh`) and statics
 (:mod:`~planner.bench.certified.indep_statics`). A path ``(K, n, 3)`` moves along straight
 lines in ``(s, kx, ky)`` between its waypoints.
 
@@ -23,6 +24,12 @@ capsules models). Its clearance is proven between samples, not merely sampled:
 - distances are 1-Lipschitz, so a sample at ``clearance + margin`` keeps ``clearance``
   everywhere between.
 
+A mesh obstacle (a closed surface, read from its file relative to ``base_dir``, the scene
+file's folder) has the same signed distance, so the same argument: FCL's exact distance
+from a backbone point to its triangles, negative inside (the winding number, carried
+along the backbone where the side cannot change; see
+:mod:`~planner.bench.certified.indep_mesh`).
+
 Wrapping sections of a wrap goal may touch their object (they need ``0 + margin`` from it;
 every other pair needs ``clearance + margin``). Limits and statics are checked at every
 sample (they hold at the samples; no bound between them is claimed).
@@ -33,16 +40,23 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from planner.bench.certified.indep_distance import bounding_radius, signed_distance
+from planner.bench.certified.indep_distance import chain_signed_distance, signed_distance
 from planner.bench.certified.indep_fk import (
     backbone_points,
     segment_speed_bound,
     tip_poses,
 )
-from planner.bench.certified.indep_scene import ReachData, SceneData, WrapData, read_scene
+from planner.bench.certified.indep_scene import (
+    Obstacle,
+    ReachData,
+    SceneData,
+    WrapData,
+    read_scene,
+)
 from planner.bench.certified.indep_statics import StaticsCheck
 
 __all__ = ["Certificate", "certify_blocked", "certify_path"]
@@ -122,28 +136,35 @@ def _fractions(scene: SceneData, spacing: float) -> list[np.ndarray]:
 def _distances(scene: SceneData, qs: np.ndarray, fractions: list[np.ndarray],
                near: float) -> np.ndarray:
     """``(N, n, n_obstacles)``: per sample, section and obstacle, the smallest backbone
-    sample distance minus the section's radius [m]. A mesh (its distance raises, see
-    :mod:`planner.bench.certified.indep_distance`) is measured only where its bounding ball
-    comes within ``near`` [m] of the tube; farther, its ball's distance stands in (a lower
-    bound, larger than ``near``)."""
+    sample distance minus the section's radius [m]. A mesh is measured exactly only at the
+    backbone points whose ball (the section's radius) comes within ``near`` [m] of its
+    bounding ball; farther, the bounding ball's distance stands in (a lower bound, larger
+    than ``near``) -- see :func:`_mesh_distances`."""
     N, n = qs.shape[:2]
     out = np.empty((N, n, len(scene.obstacles)))
     per = max(1, CHUNK_POINTS // sum(len(f) for f in fractions))
-    balls = [bounding_radius(o) if o.kind == "mesh" else None for o in scene.obstacles]
     for a in range(0, N, per):
         pts = backbone_points(qs[a:a + per], scene.base_R, scene.base_p, fractions)
-        for k, sec in enumerate(scene.sections):
-            for j, o in enumerate(scene.obstacles):
-                if balls[j] is None:
-                    d = signed_distance(o, pts[k])
-                else:
-                    c, r = balls[j]
-                    d = np.linalg.norm(pts[k] - c, axis=-1) - r
-                    close = d - sec.radius < near
-                    if close.any():
-                        d[close] = signed_distance(o, pts[k][close])
+        for j, o in enumerate(scene.obstacles):
+            per_section = (_mesh_distances(scene, o, pts, near) if o.kind == "mesh" else
+                           [signed_distance(o, p) for p in pts])
+            for k, (sec, d) in enumerate(zip(scene.sections, per_section, strict=True)):
                 out[a:a + per, k, j] = d.min(axis=1) - sec.radius
     return out
+
+
+def _mesh_distances(scene: SceneData, o: Obstacle, pts: list[np.ndarray], near: float
+                    ) -> list[np.ndarray]:
+    """Per section ``(N, m_k)`` [m]: the signed distances of the backbone points ``pts``
+    (per section ``(N, m_k, 3)``) from the mesh ``o``, exact where a point's ball of the
+    section's radius comes within ``near`` of ``o``'s bounding ball, that ball's distance
+    elsewhere. The sections' points make one chain per sample, base to tip (a section's
+    last point is the next one's first), along which the inside/outside side is carried
+    (:func:`~planner.bench.certified.indep_distance.chain_signed_distance`)."""
+    radii = np.concatenate([np.full(p.shape[1], sec.radius)
+                            for p, sec in zip(pts, scene.sections, strict=True)])
+    d = chain_signed_distance(o, np.concatenate(pts, axis=1), radii[None, :] + near)
+    return np.split(d, np.cumsum([p.shape[1] for p in pts])[:-1], axis=1)
 
 
 def _required(scene: SceneData) -> np.ndarray:
@@ -268,13 +289,13 @@ def _shape_reason(scene: SceneData, path: np.ndarray) -> str | None:
 
 def certify_path(doc: dict, path: np.ndarray, *, margin: float,
                  gap_samples: int | None = None,
-                 limit_tolerance: float = LIMIT_TOLERANCE) -> Certificate:
+                 limit_tolerance: float = LIMIT_TOLERANCE,
+                 base_dir: str | Path = ".") -> Certificate:
     """Check a witness ``path`` for the scene ``doc``, independently of the planner.
 
     Args:
         doc: the scene document (the mapping ``yaml.safe_load`` gives; format v1, any
-            ``units.length``, read in metres; relative mesh files resolve against the
-            working directory).
+            ``units.length``, read in metres).
         path: ``(K, n_sections, 3)`` configurations ``(s [m], kx, ky [1/m])``, linear
             interpolation between waypoints.
         margin: [m] > 0, kept beyond the clearance at every sample; it covers the motion
@@ -283,6 +304,7 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
             needs, which are always taken).
         limit_tolerance: [m] by which a material or actuator-length limit may be exceeded
             (a judge's own tolerance, when its verdicts are checked).
+        base_dir: the folder relative mesh files resolve against (the scene file's).
 
     Checks (1) the start, (2) at every sample the material limits ``s (1 + kappa d/2) <=
     s_max``, ``s (1 - kappa d/2) >= s_min`` and the actuator length bounds, (3) the
@@ -290,12 +312,12 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
     has stiffness, (5) the goal at the last waypoint.
 
     Raises:
-        ValueError: ``margin <= 0``, or a malformed ``doc``.
-        NotImplementedError: mesh obstacles.
+        ValueError: ``margin <= 0``, a malformed ``doc``, or a mesh file that cannot be
+            read or is not closed.
     """
     if not margin > 0:
         raise ValueError(f"margin must be > 0, got {margin}")
-    scene = read_scene(doc)
+    scene = read_scene(doc, base_dir)
     path = np.asarray(path, dtype=float)
     bad = _shape_reason(scene, path)
     if bad is not None:
@@ -336,18 +358,20 @@ def certify_path(doc: dict, path: np.ndarray, *, margin: float,
                        int(qs.shape[0]))
 
 
-def certify_blocked(doc: dict, path: np.ndarray) -> tuple[bool, str]:
+def certify_blocked(doc: dict, path: np.ndarray, base_dir: str | Path = "."
+                    ) -> tuple[bool, str]:
     """Whether ``path`` ``(K, n_sections, 3)`` (e.g. the straight line in configuration
     space from the start to the witness's goal) is in collision somewhere: some sample's
     tube overlaps an obstacle (distance < 0). Sampled with backbone points at most
     :data:`BLOCKED_RESOLUTION` apart and configurations whose points move at most that
     between samples, walked in path order; a collision found is a real one (at that
-    configuration), none found is no proof of freedom.
+    configuration), none found is no proof of freedom. Relative mesh files resolve against
+    ``base_dir`` (the scene file's folder).
 
     Returns:
         ``(True, where)`` for the first collision along the path, else ``(False, "")``.
     """
-    scene = read_scene(doc)
+    scene = read_scene(doc, base_dir)
     path = np.asarray(path, dtype=float)
     bad = _shape_reason(scene, path)
     if bad is not None:

@@ -1,9 +1,9 @@
 """Certified problem families: scenes generated from a seed with a witness of their answer.
 
 This module is the registry (:data:`FAMILIES`) and the draw/certify loop every family shares;
-the families' draws are in ``gen_detour``, ``gen_wrap`` and ``gen_infeasible``, their robots
-in ``gen_robots``, the drawing context and scene helpers in ``gen_scene``
-(all :mod:`planner.bench.certified`).
+the families' draws are in ``gen_detour``, ``gen_narrow``, ``gen_wrap``, ``gen_mesh`` and
+``gen_infeasible``, their robots in ``gen_robots``, the drawing context and scene helpers
+in ``gen_scene`` (all :mod:`planner.bench.certified`).
 
 Every problem is a scene file (format v1; metres, or the unit of its robot's
 :class:`~planner.bench.certified.gen_robots.RobotSpec`) and a witness file (SI). A feasible
@@ -43,6 +43,21 @@ Families (:data:`FAMILIES`):
   leg keeps off the object) -> wrap. ``gap`` is the farthest the wrapping sections get from
   the object plus half the margin plus 0.5 mm (about 1 cm for round objects, more for a
   box's faces);
+- ``narrow-passage``: a reach goal (5 mm) through a square hole in a plate of four boxes
+  (0.5-0.8 m square, 10-25 mm thick) across the arm's way
+  (:mod:`planner.bench.certified.gen_narrow`). The hole is as wide as the thickest passing
+  section plus twice the clearance plus 5-15 mm. The witness goes start -> via -> goal;
+  the via and goal bend every section alike (0.5-5 /m, one plane), so the arm is one
+  circular arc, and the last leg only grows the section lengths, sliding the arm along
+  that circle through the hole (follow the leader). The hole sits on the arc, shifted by
+  half the arc's sagitta across the plate; the straight line to the goal hits the wall;
+- ``mesh-clutter``: ``detour-reach`` among 10-20 obstacles of which about half are closed
+  triangle meshes (:mod:`planner.bench.certified.gen_mesh`: noisy blobs as STL, rings as
+  OBJ, bowls and open-ended hollow boxes as PLY, 128-672 faces each), the first of the
+  1-3 blockers on the straight sweep a mesh. The mesh files are written beside the scene
+  file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
+  independent check measures them with FCL (exact point-triangle distances, the inside
+  by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
 - ``infeasible``: problem ``i`` is of kind ``i mod 3``: beyond reach (the goal farther
   from the base than the sum of the sections' max lengths plus the tolerance), goal inside
   an obstacle (a sphere about it larger than the tolerance plus the largest section
@@ -52,8 +67,9 @@ Families (:data:`FAMILIES`):
 Determinism: problem ``i`` of family ``name`` with seed ``seed`` draws only from
 ``numpy.random.default_rng(problem_seed(seed, name, i))``, redrawing (at most
 :data:`MAX_DRAWS` times, each rejection logged) until a draw is certified; the same seed
-gives byte-identical files. Numbers in the scene are rounded to 7 decimals before the
-scene is built, so the written file is what was certified.
+gives byte-identical files (mesh files too). Numbers in the scene are rounded to 7
+decimals before the scene is built, and a draw's mesh files are written (to a temporary
+folder) before it is loaded and certified, so the written files are what was certified.
 """
 
 from __future__ import annotations
@@ -62,6 +78,7 @@ import copy
 import importlib.util
 import json
 import logging
+import tempfile
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -74,6 +91,8 @@ import yaml
 
 from planner.bench.certified.gen_detour import detour_direction, detour_reach
 from planner.bench.certified.gen_infeasible import infeasible_draw
+from planner.bench.certified.gen_mesh import mesh_draw
+from planner.bench.certified.gen_narrow import narrow_draw
 from planner.bench.certified.gen_robots import (
     AIR_OCTOR_SPEC,
     CABLE3,
@@ -84,7 +103,7 @@ from planner.bench.certified.gen_robots import (
 from planner.bench.certified.gen_scene import MARGIN, Context, Draw, Reject
 from planner.bench.certified.gen_wrap import wrap_draw
 from planner.scene.model import Scene, scene_from_dict
-from planner.verification import ViolationKind, verify
+from planner.verification import VerifyOptions, ViolationKind, verify
 
 __all__ = [
     "FAMILIES",
@@ -137,6 +156,12 @@ FAMILIES: dict[str, FamilySpec] = {
     "air-octor-detour": FamilySpec("air-octor-detour", True, "detour-reach with the "
                                    "Air-Octor (centimetres, gravity, central chambers)",
                                    detour_reach, AIR_OCTOR_SPEC),
+    "narrow-passage": FamilySpec("narrow-passage", True, "reach goal through a square hole "
+                                 "5-15 mm wider than the passing section plus twice the "
+                                 "clearance, in a wall across the way", narrow_draw),
+    "mesh-clutter": FamilySpec("mesh-clutter", True, "detour-reach among clutter about half "
+                               "of which is meshes (blobs, rings, shells), some blocking",
+                               mesh_draw),
 }
 
 
@@ -150,9 +175,11 @@ def _independent_check() -> ModuleType | None:
     return check
 
 
-def _certify(draw: Draw, doc: dict[str, Any], scene: Scene) -> np.ndarray | None:
+def _certify(draw: Draw, doc: dict[str, Any], scene: Scene, base_dir: Path
+             ) -> np.ndarray | None:
     """The witness path ``(K, n, 3)`` if every certification of a feasible draw holds;
-    raises :class:`Reject` naming the first that fails."""
+    raises :class:`Reject` naming the first that fails. Mesh files resolve against
+    ``base_dir``."""
     path = np.asarray(draw.witness["path"], float)
     if not np.allclose(path[0], scene.start, rtol=0.0, atol=1e-12):
         raise Reject("the witness does not start at the scene's start")
@@ -163,7 +190,12 @@ def _certify(draw: Draw, doc: dict[str, Any], scene: Scene) -> np.ndarray | None
     assert draw.straight is not None
     straight = draw.straight.copy()
     straight[0] = scene.start
-    blocked = verify(scene, straight)
+    # First asking no clearance and stopping at the first violation: then the first motion
+    # violation is a collision, and the penetration depth of a mesh, costly, is measured at
+    # one sample rather than at all of them; the full verdict only if that finds none.
+    blocked = verify(scene, straight, VerifyOptions(clearance_slack=1.0, first_violation=True))
+    if not any(v.kind is ViolationKind.COLLISION for v in blocked.violations):
+        blocked = verify(scene, straight)
     if not any(v.kind is ViolationKind.COLLISION for v in blocked.violations):
         raise Reject(f"verify finds no collision on the straight line: {blocked.message}")
     check = _independent_check()
@@ -171,46 +203,73 @@ def _certify(draw: Draw, doc: dict[str, Any], scene: Scene) -> np.ndarray | None
         logger.warning("planner.bench.certified.check is missing: the independent check "
                        "is skipped")
         return path
-    cert = check.certify_path(doc, path, margin=MARGIN)
+    cert = check.certify_path(doc, path, margin=MARGIN, base_dir=base_dir)
     if not cert.ok:
         raise Reject(f"the independent check rejects the witness: {cert.reasons}")
-    is_blocked, why = check.certify_blocked(doc, straight)
+    is_blocked, why = check.certify_blocked(doc, straight, base_dir)
     if not is_blocked:
         raise Reject(f"the independent check finds the straight line free: {why}")
     return path
 
 
 def _texts(pid: str, family: str, pseed: int, draws: int, draw: Draw
-           ) -> tuple[str, dict[str, Any]]:
+           ) -> tuple[str, dict[str, Any], dict[str, bytes]]:
+    """The scene text, its mapping and its mesh files (name -> bytes) of ``draw`` as
+    problem ``pid``: each mesh file named ``<pid>.<file>`` (unique in a family's folder)."""
     doc = copy.deepcopy(draw.doc)
     doc["name"] = pid
+    meshes = {}
+    for o in doc.get("obstacles") or ():
+        if o.get("kind") == "mesh" and o["file"] in draw.meshes:
+            meshes[f"{pid}.{o['file']}"] = draw.meshes[o["file"]]
+            o["file"] = f"{pid}.{o['file']}"
     header = (f"# {pid}: generated certified benchmark problem (family {family}, "
               f"problem seed {pseed}, draw {draws})\n")
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
-                                   width=100), doc
+                                   width=100), doc, meshes
+
+
+def _write_meshes(folder: Path, meshes: dict[str, bytes]) -> None:
+    """Write each of ``meshes`` (file name -> bytes) into ``folder``."""
+    for name, data in meshes.items():
+        (folder / name).write_bytes(data)
+
+
+def _attempt(ctx: Context, spec: FamilySpec, index: int, pseed: int, n: int,
+             rng: np.random.Generator, folder: Path
+             ) -> tuple[str, dict[str, bytes], Draw, np.ndarray | None]:
+    """Draw ``n`` of problem ``index``: its scene text, mesh files (written to ``folder``
+    first, where the scene is loaded and certified from), the draw and the certified
+    witness path (None when infeasible); raises :class:`Reject`."""
+    pid = f"{spec.name}-{index:04d}"
+    draw = spec.draw(ctx, rng, index)
+    text, _, meshes = _texts(pid, spec.name, pseed, n, draw)
+    _write_meshes(folder, meshes)
+    doc = yaml.safe_load(text)
+    scene = scene_from_dict(doc, base_dir=folder, source=pid)
+    path = _certify(draw, doc, scene, folder) if spec.feasible else None
+    return text, meshes, draw, path
 
 
 def _one(ctx: Context, spec: FamilySpec, index: int, seed: int
-         ) -> tuple[str, dict[str, Any], int]:
-    """The scene text, witness mapping and draws of problem ``index``."""
+         ) -> tuple[str, dict[str, Any], int, dict[str, bytes]]:
+    """The scene text, witness mapping, draws and mesh files of problem ``index``."""
     pid = f"{spec.name}-{index:04d}"
     pseed = problem_seed(seed, spec.name, index)
     rng = np.random.default_rng(pseed)
     for n in range(1, MAX_DRAWS + 1):
-        try:
-            draw = spec.draw(ctx, rng, index)
-            text, _ = _texts(pid, spec.name, pseed, n, draw)
-            doc = yaml.safe_load(text)
-            scene = scene_from_dict(doc, source=pid)
-            path = _certify(draw, doc, scene) if spec.feasible else None
-        except Reject as exc:
-            logger.info("%s draw %d rejected: %s", pid, n, exc)
-            continue
+        with tempfile.TemporaryDirectory(prefix=f"{pid}-") as tmp:
+            try:
+                text, meshes, draw, path = _attempt(ctx, spec, index, pseed, n, rng,
+                                                      Path(tmp))
+            except Reject as exc:
+                logger.info("%s draw %d rejected: %s", pid, n, exc)
+                continue
         witness = {"feasible": spec.feasible, "reason": draw.witness["reason"],
                    "path": None if path is None else path.tolist(), "margin": MARGIN,
                    "straight_blocked": spec.feasible, "seed": pseed}
         logger.info("%s accepted at draw %d", pid, n)
-        return text, witness, n
+        return text, witness, n, meshes
     raise RuntimeError(f"{pid}: no certified problem in {MAX_DRAWS} draws (seed {seed})")
 
 
@@ -218,7 +277,8 @@ def generate_family(name: str, count: int, seed: int, out_dir: Path) -> list[dic
     """Generate ``count`` problems of family ``name`` (see :data:`FAMILIES`) from ``seed``.
 
     Writes ``<out_dir>/<name>/<name>-NNNN.yaml`` (the scene, format v1, in the unit of
-    the family's robot) and
+    the family's robot), its mesh files beside it (``<name>-NNNN.<obstacle>.<format>``,
+    referenced by that relative name) and
     ``<name>-NNNN.witness.json`` (``feasible``, ``reason``, ``path`` ``(K, n, 3)`` or null,
     ``margin`` [m], ``straight_blocked``, ``seed``: the problem's own seed).
 
@@ -236,8 +296,9 @@ def generate_family(name: str, count: int, seed: int, out_dir: Path) -> list[dic
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
     for index in range(count):
-        text, witness, _ = _one(ctx, spec, index, seed)
+        text, witness, _, meshes = _one(ctx, spec, index, seed)
         pid = f"{name}-{index:04d}"
+        _write_meshes(folder, meshes)
         scene_file, witness_file = folder / f"{pid}.yaml", folder / f"{pid}.witness.json"
         scene_file.write_text(text, encoding="utf-8")
         witness_file.write_text(json.dumps(witness) + "\n", encoding="utf-8")

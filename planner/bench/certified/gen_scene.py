@@ -1,13 +1,16 @@
 """What every draw of the certified families (:mod:`planner.bench.certified.families`)
 shares: the drawing context, the candidate problem, the rejection of a draw, the scenes'
 constants, the scene mapping and the obstacles placed about a witness sweep (clutter kept
-clear of it, blockers on the straight line)."""
+clear of it, blockers on the straight line). The placements make primitives unless told
+otherwise: a family may pass its own entry maker and clearance test (the mesh obstacles of
+:mod:`planner.bench.certified.gen_mesh`)."""
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,12 +29,17 @@ __all__ = [
     "SWEEP_STEP",
     "TABLE",
     "TOLERANCE",
+    "BlockerMaker",
+    "ClearTest",
+    "ClutterMaker",
     "Context",
     "Draw",
     "Reject",
     "clear_of",
     "place_blockers",
     "place_clutter",
+    "primitive_blocker",
+    "primitive_clutter",
     "round_numbers",
     "scene_doc",
     "start_rows",
@@ -82,15 +90,30 @@ class Context:
 class Draw:
     """One candidate problem: the scene mapping (in its unit, rounded) and the witness fields;
     ``straight`` is the straight line ``(K, n, 3)`` that must be blocked (None when
-    infeasible)."""
+    infeasible); ``meshes`` maps the ``file`` of each mesh obstacle of ``doc`` (a bare file
+    name) to the file's bytes, written beside the scene file
+    (:func:`planner.bench.certified.families.generate_family` prefixes the names with the
+    problem's id)."""
 
     doc: dict[str, Any]
     witness: dict[str, Any]
     straight: np.ndarray | None = None
+    meshes: Mapping[str, bytes] = field(default_factory=dict)
 
+
+#: Makes a clutter obstacle entry: ``(rng, kind, name, centre (3,) [m], radius [m])``, the
+#: whole shape within ``radius`` of ``centre`` (rounded, metres).
+ClutterMaker = Callable[[np.random.Generator, str, str, np.ndarray, float], dict[str, Any]]
+#: Makes a blocker entry: ``(rng, name, centre (3,) [m], radius [m])``, the whole shape
+#: within ``radius`` of ``centre`` and ``centre`` inside its solid (rounded, metres).
+BlockerMaker = Callable[[np.random.Generator, str, np.ndarray, float], dict[str, Any]]
+#: Whether an entry keeps a distance [m] from a sweep's capsules: ``(sweep, entry, need)``.
+ClearTest = Callable[[Sweep, dict[str, Any], float], bool]
 
 
 def round_numbers(x: Any) -> Any:
+    """``x`` with every float (and NumPy float) rounded to 7 decimals, NumPy integers and
+    arrays as Python ones, inside lists, tuples and dicts too."""
     if isinstance(x, float | np.floating):
         return round(float(x), 7)
     if isinstance(x, np.integer):
@@ -183,22 +206,40 @@ def scene_doc(ctx: Context, start_rows: list[dict[str, float]],
 
 
 def clear_of(sweep: Sweep, entry: dict[str, Any], need: float) -> bool:
+    """Whether the primitive ``entry`` keeps ``need`` [m] from ``sweep``'s capsules."""
     centre = np.asarray(entry["position"], float)
     return sweep.shape_distance(shape_of(entry), centre, bounding_radius(entry), need) >= need
 
 
+def primitive_clutter(rng: np.random.Generator, kind: str, name: str, centre: np.ndarray,
+                      radius: float) -> dict[str, Any]:
+    """A primitive of ``kind`` (:data:`KINDS`) within ``radius`` [m] of ``centre``."""
+    return _entry(rng, kind, name, centre, radius)
+
+
+def primitive_blocker(rng: np.random.Generator, name: str, centre: np.ndarray,
+                      radius: float) -> dict[str, Any]:
+    """A primitive of a random kind (:data:`KINDS`) centred at ``centre`` within ``radius``."""
+    return _entry(rng, KINDS[int(rng.integers(len(KINDS)))], name, centre, radius)
+
+
 def place_clutter(ctx: Context, rng: np.random.Generator, sweep: Sweep, count: int,
-             taken: list[dict[str, Any]], near: float = 0.6) -> list[dict[str, Any]]:
-    """``count`` random primitives, each keeping ``ctx.need`` from ``sweep``: a fraction
-    ``near`` placed within 12 cm of the sweep's capsules, the rest uniformly in
-    :data:`REGION`. Raises :class:`Reject` when they do not fit."""
+                  taken: list[dict[str, Any]], near: float = 0.6,
+                  kinds: Sequence[str] = KINDS, radii: tuple[float, float] = (0.015, 0.05),
+                  make: ClutterMaker = primitive_clutter, clear: ClearTest = clear_of
+                  ) -> list[dict[str, Any]]:
+    """``count`` random obstacles of ``kinds`` made by ``make`` (primitives by default),
+    each within a ball of radius drawn in ``radii`` [m] and keeping ``ctx.need`` from
+    ``sweep`` by ``clear``: a fraction ``near`` placed within 12 cm of the sweep's
+    capsules, the rest uniformly in :data:`REGION`. Raises :class:`Reject` when they do
+    not fit."""
     items: list[dict[str, Any]] = []
     mids = 0.5 * (sweep.starts + sweep.ends)[::7]
     for _ in range(150 * max(count, 1)):
         if len(items) == count:
             return items
-        kind = KINDS[int(rng.integers(len(KINDS)))]
-        radius = float(rng.uniform(0.015, 0.05))
+        kind = kinds[int(rng.integers(len(kinds)))]
+        radius = float(rng.uniform(*radii))
         if rng.uniform() < near:
             u = rng.normal(size=3)
             c = mids[int(rng.integers(mids.shape[0]))] + u / np.linalg.norm(u) * float(
@@ -207,18 +248,20 @@ def place_clutter(ctx: Context, rng: np.random.Generator, sweep: Sweep, count: i
             c = rng.uniform(*REGION)
         if c[2] < radius - 0.035:  # keep it above the table's top
             continue
-        entry = _entry(rng, kind, f"clutter{len(items) + len(taken)}", c, radius)
-        if clear_of(sweep, entry, ctx.need):
+        entry = make(rng, kind, f"clutter{len(items) + len(taken)}", c, radius)
+        if clear(sweep, entry, ctx.need):
             items.append(entry)
     raise Reject(f"placed {len(items)} of {count} clutter obstacles")
 
 
 def place_blockers(ctx: Context, rng: np.random.Generator, sweep: Sweep, straight: np.ndarray,
-              count: int) -> list[dict[str, Any]]:
-    """Up to ``count`` obstacles centred on backbone points of the straight line
-    ``straight`` ``(K, n, 3)`` (its inner 70 %), each keeping ``ctx.need`` from ``sweep``
-    (the witness). Raises :class:`Reject` when no backbone point is far enough from the
-    witness."""
+                   count: int, make: BlockerMaker = primitive_blocker
+                   ) -> list[dict[str, Any]]:
+    """Up to ``count`` obstacles made by ``make`` (primitives by default) about backbone
+    points of the straight line ``straight`` ``(K, n, 3)`` (its inner 70 %), each point
+    inside its obstacle's solid and the obstacle within a ball about it that keeps
+    ``ctx.need`` from ``sweep`` (the witness). Raises :class:`Reject` when no backbone
+    point is far enough from the witness."""
     K = straight.shape[0]
     inner = straight[int(0.15 * K):math.ceil(0.85 * K)]
     points = np.asarray(ctx.robot.backbone(inner, 10)[0]).reshape(-1, 3)
@@ -235,7 +278,5 @@ def place_blockers(ctx: Context, rng: np.random.Generator, sweep: Sweep, straigh
             break
         c = int(far[int(rng.integers(far.size))])
         radius = min(float(rng.uniform(0.02, 0.05)), float(room[c]))
-        out.append(_entry(rng, KINDS[int(rng.integers(len(KINDS)))], f"block{b}",
-                          points[c], radius))
+        out.append(make(rng, f"block{b}", points[c], radius))
     return out
-

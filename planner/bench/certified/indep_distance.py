@@ -5,14 +5,17 @@ Negative inside. Every shape is posed by ``(R, p)``: a world point ``x`` is
 ``|x| - r``; a box of half extents ``h`` is ``|max(q, 0)| + min(max_i q_i, 0)`` with
 ``q = |x| - h``; a cylinder (radius ``r``, length ``L`` along z, flat ends) is the same
 box-like combination of ``(rho - r, |z| - L/2)``; a capsule is the distance to its
-segment ``z in [-L/2, L/2]`` minus ``r``. Meshes are not supported yet
-(``NotImplementedError``).
+segment ``z in [-L/2, L/2]`` minus ``r``. A mesh (closed) is measured in its frame by
+:mod:`planner.bench.certified.indep_mesh`: FCL's exact distance to its triangles, negative
+where the winding number says inside; along a backbone, :func:`chain_signed_distance`
+computes the winding number only where the side can change.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from planner.bench.certified.indep_mesh import MeshData, mesh_chain_distance, mesh_distance
 from planner.bench.certified.indep_scene import Obstacle
 
 
@@ -45,15 +48,33 @@ def signed_distance(o: Obstacle, points: np.ndarray) -> np.ndarray:
         z = np.clip(x[..., 2], -o.length / 2.0, o.length / 2.0)
         return np.sqrt(x[..., 0] ** 2 + x[..., 1] ** 2 + (x[..., 2] - z) ** 2) - o.radius
     if o.kind == "mesh":
-        return _mesh_distance(o.file, o.scale, x)
+        return mesh_distance(_mesh(o), x)
     raise ValueError(f"obstacle {o.name!r}: no distance for kind {o.kind!r}")
 
 
-def _mesh_distance(file: str | None, scale: float, x: np.ndarray) -> np.ndarray:
-    """Not supported yet: trimesh's signed distance needs ``rtree``, which this environment
-    lacks, and a python-fcl route is not written."""
-    raise NotImplementedError(f"mesh obstacles ({file}) are not supported by the independent "
-                              "check yet (trimesh's signed distance needs rtree)")
+def _mesh(o: Obstacle) -> MeshData:
+    if o.mesh is None:
+        raise ValueError(f"mesh obstacle {o.name!r} was read without its file")
+    return o.mesh
+
+
+def chain_signed_distance(o: Obstacle, chains: np.ndarray, reach: np.ndarray | float
+                          ) -> np.ndarray:
+    """Signed distances [m] from the points of chains ``(N, M, 3)`` [m] (backbones, base
+    first: consecutive points are neighbours) to the mesh obstacle ``o``, ``(N, M)``: exact
+    where a point comes within ``reach`` [m] (broadcast to ``(N, M)``, positive) of ``o``'s
+    bounding ball (:func:`bounding_radius`), elsewhere its distance from that ball (a lower
+    bound, at least ``reach``). See
+    :func:`planner.bench.certified.indep_mesh.mesh_chain_distance`."""
+    chains = np.asarray(chains, float)
+    centre, radius = bounding_radius(o)
+    ball = np.linalg.norm(chains - centre, axis=-1) - radius
+    evaluate = ball < reach
+    rows = np.flatnonzero(evaluate.any(axis=1))
+    if rows.size:  # only the chains that come near
+        ball[rows] = mesh_chain_distance(_mesh(o), chains[rows], ball[rows], evaluate[rows],
+                                         lambda x: _local(o, x))
+    return ball
 
 
 def bounding_radius(o: Obstacle) -> tuple[np.ndarray, float]:
@@ -67,4 +88,7 @@ def bounding_radius(o: Obstacle) -> tuple[np.ndarray, float]:
         return o.p, float(np.hypot(o.radius, o.length / 2.0))
     if o.kind == "capsule":
         return o.p, o.radius + o.length / 2.0
-    return _mesh_distance(o.file, o.scale, np.zeros((0, 3)))
+    if o.kind == "mesh":
+        centre, radius = _mesh(o).ball
+        return o.p + o.R @ centre, radius
+    raise ValueError(f"obstacle {o.name!r}: no bounding ball for kind {o.kind!r}")

@@ -11,7 +11,10 @@ lengths, actuator length limits, start lengths (and start curvatures by its inve
 reach goal's position and tolerance, a wrap goal's gap and axis point, the clearance, and
 mesh vertices (through the mesh's ``scale``); stiffness, areas, pressures, tensions,
 masses and gravity stay SI, and so do the defaults of fields left out. Angles become
-radians, poses ``(3, 3)`` rotations and ``(3,)`` positions.
+radians, poses ``(3, 3)`` rotations and ``(3,)`` positions. A mesh obstacle's file (a
+path relative to ``base_dir``, the scene file's folder) is read here
+(:func:`planner.bench.certified.indep_mesh.load_mesh`: a closed surface, vertices in the
+scene's unit times ``scale``, then metres, in the obstacle's frame).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from planner.bench.certified.indep_mesh import MeshData, load_mesh
 
 #: Defaults of the format [m, deg] (SI, whatever the units).
 DEFAULT_CLEARANCE = 0.005
@@ -70,7 +75,8 @@ class Obstacle:
     """A posed shape: ``kind`` (sphere, box, cylinder, capsule, mesh), world rotation ``R``
     ``(3, 3)`` and position ``p`` ``(3,)`` [m]; ``size`` (box full extents ``(3,)`` [m]),
     ``radius`` and ``length`` [m] (cylinder: full length; capsule: its straight part),
-    ``file`` and ``scale`` (mesh)."""
+    ``file`` (as resolved), ``scale`` (metres per file unit) and the ``mesh`` read from it
+    (mesh)."""
 
     name: str
     kind: str
@@ -81,6 +87,7 @@ class Obstacle:
     length: float = 0.0
     file: str | None = None
     scale: float = 1.0
+    mesh: MeshData | None = None
 
 
 @dataclass(frozen=True)
@@ -223,8 +230,9 @@ def _obstacle(block: dict, base_dir: Path, scale: float) -> Obstacle:
     if kind == "mesh":
         file = Path(str(block["file"]))
         file = file if file.is_absolute() else base_dir / file
-        return Obstacle(name, kind, R, p, file=str(file),
-                        scale=float(block.get("scale", 1.0)) * scale)
+        metres = float(block.get("scale", 1.0)) * scale
+        return Obstacle(name, kind, R, p, file=str(file), scale=metres,
+                        mesh=load_mesh(file, metres))
     raise ValueError(f"obstacle {name!r}: unknown kind {kind!r}")
 
 
@@ -284,8 +292,8 @@ def read_scene(doc: dict, base_dir: str | Path = ".") -> SceneData:
     :class:`SceneData` in metres; relative mesh files resolve against ``base_dir``.
 
     Raises:
-        ValueError: a field the check needs is missing or malformed, or an unknown
-            ``units.length``.
+        ValueError: a field the check needs is missing or malformed, an unknown
+            ``units.length``, or a mesh file that cannot be read or is not closed.
     """
     units = (doc.get("units") or {}).get("length", "m")
     if units not in LENGTH_UNITS:

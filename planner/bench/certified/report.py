@@ -221,7 +221,8 @@ _UNIT_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
 def _certify_one(item: tuple[str, str, str, list]) -> tuple[tuple[str, str], bool, tuple]:
-    """The independent verdict on one success: ``((problem, planner), ok, reasons)``."""
+    """The independent verdict on one success: ``((problem, planner), ok, reasons)``; the
+    scene's mesh files resolve against its folder."""
     from planner.bench.certified.check import certify_path
     from planner.verification import VerifyOptions
 
@@ -234,7 +235,8 @@ def _certify_one(item: tuple[str, str, str, list]) -> tuple[tuple[str, str], boo
     for margin in (JUDGED_MARGIN, JUDGED_MARGIN / 4):
         block["clearance"] = judge.required(clearance) - margin / unit
         cert = certify_path({**doc, "planner": block}, np.asarray(path, float),
-                            margin=margin, limit_tolerance=judge.limit_tolerance)
+                            margin=margin, limit_tolerance=judge.limit_tolerance,
+                            base_dir=Path(scene_file).parent)
         if cert.ok:
             break
     return (problem, planner), bool(cert.ok), tuple(cert.reasons)

@@ -149,11 +149,17 @@ def test_distances_match_planner_sdf_and_brute_force():
     assert np.all(brute - d[d > 0] <= 1.5e-3)
 
 
-def test_mesh_obstacles_are_refused_clearly():
+def test_mesh_obstacles_resolve_against_the_scene_folder():
+    """Mesh files are read relative to ``base_dir`` (a missing one is named); the start of
+    the mesh scene is clear (only the goal fails). Mesh distances are tested in
+    test_certified_mesh.py."""
     doc = _doc("mesh-obstacles.yaml")
     path = read_scene(doc, base_dir=SCENES).start[None]
-    with pytest.raises(NotImplementedError, match="mesh obstacles"):
-        certify_path(doc, path, margin=1e-3)
+    cert = certify_path(doc, path, margin=1e-3, base_dir=SCENES)
+    assert cert.reasons and all(r.startswith("final waypoint") for r in cert.reasons)
+    assert cert.min_distance > 0.05
+    with pytest.raises(ValueError, match=r"ring\.ply"):
+        certify_path(doc, path, margin=1e-3, base_dir=SCENES / "meshes")
 
 
 # ---- statics ----

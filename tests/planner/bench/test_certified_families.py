@@ -113,9 +113,10 @@ def test_feasible_independent_check(generated: tuple[Path, dict[str, list[dict]]
     for row in _feasible_rows(generated):
         doc, witness, scene = _load(row)
         path = np.asarray(witness["path"], float)
-        cert = check.certify_path(doc, path, margin=witness["margin"])
+        folder = Path(row["file"]).parent  # mesh files resolve against it
+        cert = check.certify_path(doc, path, margin=witness["margin"], base_dir=folder)
         assert cert.ok, cert.reasons
-        blocked, where = check.certify_blocked(doc, np.stack([scene.start, path[-1]]))
+        blocked, where = check.certify_blocked(doc, np.stack([scene.start, path[-1]]), folder)
         assert blocked and where
 
 
