@@ -35,20 +35,22 @@ JUDGE = VerifyOptions(first_violation=True)
 
 @dataclass
 class Clock:
-    """The plan's deadline [s, ``time.perf_counter()``].
+    """The plan's deadline [s, ``time.perf_counter()``]: the start plus the time limit.
 
-    Solver builds (once per problem structure, cached by the workspace) extend it by their
-    duration (``build``). ``reserve`` [s] is the time an NLP solve leaves before the
-    deadline so that its path can still be judged (set once the first check is timed)."""
+    Solver builds (once per problem structure, cached by the workspace) count against it
+    like every other stage; ``build`` sums their seconds, for reporting. A build that has
+    begun runs to its end (CasADi cannot stop one), so a plan whose first build outlasts
+    the limit returns once that build is done. ``reserve`` [s] is the time an NLP solve
+    leaves before the deadline so that its path can still be judged (set once the first
+    check is timed)."""
 
     deadline: float
     build: float = 0.0
     reserve: float = 0.0
 
     def charge_build(self, seconds: float) -> None:
-        """Extend the deadline by a build's ``seconds``."""
+        """Count a build's ``seconds`` (the deadline stays where it is)."""
         self.build += seconds
-        self.deadline += seconds
 
     def expired(self) -> bool:
         """Is the deadline past?"""
@@ -148,7 +150,8 @@ class PlanContext:
         return self.options.waypoints
 
     def build(self, get: Callable[[], BuiltProblem]) -> BuiltProblem:
-        """``get()`` a built problem from the workspace, charging a new build to the clock."""
+        """``get()`` a built problem from the workspace, a new build's time counted by the
+        clock."""
         n_built = len(self.workspace)
         built = get()
         if len(self.workspace) > n_built:

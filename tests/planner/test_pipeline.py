@@ -166,7 +166,7 @@ def test_converged_nlp_solutions_and_their_rejections_are_counted(monkeypatch) -
 
 
 def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
-    """verify gets the plan's deadline (the time limit, extended by solver builds only), so
+    """verify gets the plan's deadline (the time limit, builds included), so
     a check cannot run past it (a cut check rejects its path, see test_verification); the
     NLP's solves stop earlier, leaving the check its time."""
     import time
@@ -468,7 +468,7 @@ def test_the_straight_line_guess_proposes_the_line_to_the_goal_configuration() -
         np.testing.assert_allclose(cand.path[k], q0 + t[k] * (qg - q0), rtol=0, atol=1e-15)
 
 
-def test_the_clock_charges_builds_and_keeps_the_reserve() -> None:
+def test_the_clock_counts_builds_inside_the_limit_and_keeps_the_reserve() -> None:
     import time
 
     from planner.context import Clock
@@ -476,9 +476,9 @@ def test_the_clock_charges_builds_and_keeps_the_reserve() -> None:
     now = time.perf_counter()
     clock = Clock(now + 10.0)
     clock.charge_build(2.0)
-    assert clock.deadline == pytest.approx(now + 12.0) and clock.build == 2.0
+    assert clock.deadline == pytest.approx(now + 10.0) and clock.build == 2.0
     clock.reserve = 1.0
-    assert clock.solve_deadline() == pytest.approx(now + 11.0)
+    assert clock.solve_deadline() == pytest.approx(now + 9.0)
     share = clock.share(0.5)  # half the time left before the solve deadline
-    assert now + 5.0 < share <= now + 5.5 + 1e-3
+    assert now + 4.0 < share <= now + 4.5 + 1e-3
     assert not clock.expired() and Clock(now - 1.0).expired()
