@@ -11,8 +11,13 @@ Per family and planner (:func:`family_rows`, :func:`summary_markdown`):
 - the median, p90 and p98 of the run time [s] over every run of the family's feasible
   problems (time-limited runs count at their time), and the median on the infeasible ones;
 - the median tip path length [m] of the successes;
-- the median over problems of the time ratio planner/peer, on problems both solved
-  (``peer``: the first OMPL-only configuration in the run, see :func:`peer_of`);
+- the median over problems of the time ratio planner/peer, and of the tip path ratio
+  planner/peer, on problems both solved (``peer``: the first OMPL-only configuration in
+  the run, see :func:`peer_of`);
+- the median solver build time [s] of the feasible runs (untimed, outside the run's time:
+  what a fresh process pays first, measured with ``tentacle bench --fresh``);
+- the trajectory NLP's converged solves and how many of them verify rejected (the NLP's
+  rows missed something between or at its samples);
 - which stage produced each success (``RunRecord.winning_seed``: straight line, pushed
   line, NLP from the straight line, from follow-the-leader, from OMPL), so that the
   optimiser's own share is visible.
@@ -114,6 +119,10 @@ class FamilyRow:
     median_length: float
     peer_ratio: float
     stages: dict[str, int] = field(default_factory=dict)
+    length_ratio: float = math.nan
+    median_build: float = math.nan
+    nlp_converged: int = 0
+    nlp_rejected: int = 0
 
 
 def family_rows(records: Iterable[RunRecord], problems: Mapping[str, Problem],
@@ -142,12 +151,14 @@ def family_rows(records: Iterable[RunRecord], problems: Mapping[str, Problem],
         wins = [r for r in feas if r.solved]
         false = sum(1 for r in infeas if r.solved) + sum(
             1 for r in wins if rejects(problems[r.problem], r))
-        ratios = []
+        ratios, length_ratios = [], []
         if peer is not None and planner != peer:
             for r in wins:
                 other = by_key.get((r.problem, peer))
                 if other is not None and other.solved and other.time > 0:
                     ratios.append(r.time / other.time)
+                    if r.path_length is not None and other.path_length:
+                        length_ratios.append(r.path_length / other.path_length)
         times = [r.time for r in feas]
         lengths = [r.path_length for r in wins if r.path_length is not None]
         stages = Counter(stage_of(r.winning_seed) for r in wins)
@@ -156,7 +167,9 @@ def family_rows(records: Iterable[RunRecord], problems: Mapping[str, Problem],
             sum(1 for r in infeas if r.status in NO_PLAN), false,
             _quantile(times, 0.5), _quantile(times, 0.9), _quantile(times, 0.98),
             _quantile([r.time for r in infeas], 0.5), _quantile(lengths, 0.5),
-            _quantile(ratios, 0.5), {s: stages[s] for s in STAGES if stages[s]}))
+            _quantile(ratios, 0.5), {s: stages[s] for s in STAGES if stages[s]},
+            _quantile(length_ratios, 0.5), _quantile([r.build_time for r in feas], 0.5),
+            sum(r.nlp_converged or 0 for r in mine), sum(r.nlp_rejected or 0 for r in mine)))
     return rows
 
 
@@ -254,8 +267,9 @@ def summary_markdown(rows: Sequence[FamilyRow], *, title: str = "certified famil
         lines += [header, ""]
     lines += ["| family | planner | success (feasible) | no plan (infeasible) | false "
               "successes | median / p90 / p98 time [s] | median time, infeasible [s] | "
-              "median tip path [m] | time / peer | stages of the successes |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "median tip path [m] | time / peer | tip path / peer | median build [s] | "
+              "NLP rejected / converged | stages of the successes |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         success = f"{r.solved} / {r.feasible}" if r.feasible else "–"
         if r.feasible:
@@ -268,5 +282,6 @@ def summary_markdown(rows: Sequence[FamilyRow], *, title: str = "certified famil
                      f"{r.false_successes} | {times} | "
                      f"{_cell(r.median_infeasible_time, '.3g')} | "
                      f"{_cell(r.median_length, '.3g')} | {_cell(r.peer_ratio, '.3g')}× | "
-                     f"{stages} |")
+                     f"{_cell(r.length_ratio, '.3g')}× | {_cell(r.median_build, '.3g')} | "
+                     f"{r.nlp_rejected} / {r.nlp_converged} | {stages} |")
     return "\n".join(lines) + "\n"

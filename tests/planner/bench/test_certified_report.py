@@ -17,9 +17,11 @@ from planner.bench.certified.report import (
 
 
 def _record(problem: str, planner: str, status: str, time: float, seed: str | None = None,
-            length: float | None = None) -> RunRecord:
+            length: float | None = None, build: float = 0.0, nlp: tuple[int, int] = (0, 0)
+            ) -> RunRecord:
     return RunRecord(problem, "fam", planner, status, status == "solved", time, 0, 10.0,
-                     path_length=length, winning_seed=seed,
+                     path_length=length, winning_seed=seed, build_time=build,
+                     nlp_converged=nlp[0], nlp_rejected=nlp[1],
                      path=[[[0.1, 0.0, 0.0]]] if status == "solved" else None)
 
 
@@ -44,9 +46,9 @@ def test_stages_and_the_peer_are_named_from_labels() -> None:
 
 def test_successes_no_plans_false_successes_and_ratios_are_counted() -> None:
     records = [
-        _record("p0", "pipeline", "solved", 0.1, "straight", 0.5),
-        _record("p1", "pipeline", "solved", 0.4, "nlp:leader", 0.7),
-        _record("p2", "pipeline", "time_limit", 10.0),
+        _record("p0", "pipeline", "solved", 0.1, "straight", 0.5, build=1.0),
+        _record("p1", "pipeline", "solved", 0.4, "nlp:leader", 0.7, build=3.0, nlp=(2, 1)),
+        _record("p2", "pipeline", "time_limit", 10.0, build=2.0, nlp=(1, 1)),
         _record("q0", "pipeline", "unreachable_goal", 0.05),
         _record("q1", "pipeline", "solved", 0.2, "nlp:straight", 0.9),  # false: infeasible
         _record("p0", "ompl-peer-rrtconnect", "solved", 0.5, "ompl", 1.0),
@@ -65,11 +67,15 @@ def test_successes_no_plans_false_successes_and_ratios_are_counted() -> None:
     assert mine.median_infeasible_time == pytest.approx(0.125)
     assert mine.median_length == pytest.approx(0.6)
     assert mine.peer_ratio == pytest.approx((0.1 / 0.5 + 0.4 / 0.8) / 2)  # median of two
+    assert mine.length_ratio == pytest.approx((0.5 / 1.0 + 0.7 / 1.2) / 2)
     assert mine.stages == {"straight": 1, "nlp:leader": 1}
+    assert mine.median_build == pytest.approx(2.0)  # of the feasible runs' 1, 3, 2
+    assert (mine.nlp_converged, mine.nlp_rejected) == (3, 2)
     assert (peer.solved, peer.no_plan, peer.false_successes) == (3, 1, 1)
-    assert math.isnan(peer.peer_ratio)
+    assert math.isnan(peer.peer_ratio) and math.isnan(peer.length_ratio)
     text = summary_markdown(rows)
     assert "| fam | pipeline | 2 / 3 (67 %) | 1 / 2 | 1 |" in text
+    assert "| 2 / 3 | straight 1, nlp:leader 1 |" in text
 
 
 def test_the_independent_verdicts_are_the_checks_and_are_kept(tmp_path, monkeypatch) -> None:
