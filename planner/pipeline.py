@@ -3,9 +3,11 @@
 
 1. **Start**: limits, collision (:class:`~planner.geometry.world.CollisionWorld`) and
    statics; a start that fails is ``INVALID_START``.
-2. **Goal configurations**: the goal-only IK (:mod:`planner.nlp.ik`); ``UNREACHABLE_GOAL``
-   only when the goal is provably out of reach, ``SOLVER_FAILED`` when no start led to a
-   goal configuration.
+2. **Goal configurations**: first the certificates of :mod:`planner.nlp.unreachable` (a
+   reach goal beyond the reach bound, a wrap object out of reach or a winding longer than
+   the wrapping sections: ``UNREACHABLE_GOAL`` with the reason, before anything is built),
+   then the goal-only IK (:mod:`planner.nlp.ik`); ``UNREACHABLE_GOAL`` only when the goal
+   is provably out of reach, ``SOLVER_FAILED`` when no start led to a goal configuration.
 3. **Direct candidates** (:data:`DIRECT`), judged as they are: the straight line in
    configuration space to the goal configuration (``"straight"``), then, for a reach goal,
    that line pushed clear of the obstacles (``"pushed"``). The first accepted ends this
@@ -48,6 +50,7 @@ from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.ik import IKStatus, out_of_reach, solve_ik
 from planner.nlp.refine import refine, step_bound
 from planner.nlp.status import SolveStatus
+from planner.nlp.unreachable import unreachable
 from planner.options import PlanOptions
 from planner.result import PlanResult, PlanStatus
 from planner.scene.model import Scene, WrapGoal
@@ -238,6 +241,10 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
 def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
     """The context with the IK's goal configuration, or the failed plan's result."""
     scene = ctx.scene
+    why = unreachable(scene)  # a certificate from bounds: nothing built or solved
+    if why is not None:
+        return _result(ctx, PlanStatus.UNREACHABLE_GOAL,
+                       message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
     if not out_of_reach(scene):
         ctx.build(lambda: ctx.workspace.ik(scene))
     t0 = time.perf_counter()
