@@ -58,11 +58,14 @@ Families (:data:`FAMILIES`):
   file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
   independent check measures them with FCL (exact point-triangle distances, the inside
   by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
-- ``infeasible``: problem ``i`` is of kind ``i mod 3``: beyond reach (the goal farther
+- ``infeasible``: problem ``i`` is of kind ``i mod 4``: beyond reach (the goal farther
   from the base than the sum of the sections' max lengths plus the tolerance), goal inside
   an obstacle (a sphere about it larger than the tolerance plus the largest section
   radius), goal enclosed (a closed shell of six boxes, walls 2-3 cm thick, the base
-  outside).
+  outside), a wrap longer than the arm can wind (sections 2 and 3 about a horizontal bar
+  longer than twice the arm, centred on the base's projection, of radius 1.1-1.5 times
+  their greatest total length over the goal's 180-330 deg: a curve kept ``rho`` from an
+  axis turns at most its length over ``rho``).
 
 Determinism: problem ``i`` of family ``name`` with seed ``seed`` draws only from
 ``numpy.random.default_rng(problem_seed(seed, name, i))``, redrawing (at most
@@ -146,8 +149,9 @@ FAMILIES: dict[str, FamilySpec] = {
                                "straight sweep; witness via one configuration", detour_reach),
     "detour-direction": FamilySpec("detour-direction", True, "detour-reach with the witness "
                                    "goal's tip direction (10 deg)", detour_direction),
-    "infeasible": FamilySpec("infeasible", False, "goal beyond reach, inside an obstacle or "
-                             "enclosed by a shell of boxes (index mod 3)", infeasible_draw),
+    "infeasible": FamilySpec("infeasible", False, "goal beyond reach, inside an obstacle, "
+                             "enclosed by a shell of boxes, or a wrap longer than the arm "
+                             "can wind (index mod 4)", infeasible_draw),
     "trunk-detour": FamilySpec("trunk-detour", True, "detour-reach with a four-section "
                                "four-cable trunk", detour_reach, TRUNK4),
     "wrap": FamilySpec("wrap", True, "sections 2-3 wind 180-330 deg around a cylinder, "

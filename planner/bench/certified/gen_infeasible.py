@@ -1,5 +1,6 @@
 """The ``infeasible`` family of :mod:`planner.bench.certified.families`: a goal beyond
-reach, inside an obstacle or enclosed by a closed shell of boxes."""
+reach, inside an obstacle, enclosed by a closed shell of boxes, or a wrap longer than the
+arm can wind."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from kinematics.spec import rpy_matrix
 from planner.bench.certified.gen_scene import (
     SWEEP_STEP,
     TABLE,
@@ -25,7 +27,9 @@ from planner.bench.certified.witness import Sweep, draw_held
 
 __all__ = ["infeasible_draw"]
 
-_INFEASIBLE_KINDS = ("beyond-reach", "inside-obstacle", "enclosed")
+_INFEASIBLE_KINDS = ("beyond-reach", "inside-obstacle", "enclosed", "wrap-too-long")
+#: Sections of the ``wrap-too-long`` goal (1-based).
+WRAP_SECTIONS = (2, 3)
 
 
 def _reachable_point(rng: np.random.Generator) -> np.ndarray:
@@ -68,6 +72,9 @@ def _infeasible(ctx: Context, rng: np.random.Generator, kind: str) -> Draw:
         reason = (f"goal inside an obstacle: sphere goalball of radius {ball['radius']} m "
                   f"around the goal is larger than the tolerance {TOLERANCE} m plus the "
                   f"largest section radius {r_sec} m")
+    elif kind == "wrap-too-long":
+        bar, goal, reason = _long_bar(rng, robot, base)
+        obstacles.append(bar)
     else:
         goal_p = np.asarray(round_numbers(_reachable_point(rng).tolist()))
         walls, (h, w, yaw) = _shell(rng, goal_p)
@@ -80,9 +87,47 @@ def _infeasible(ctx: Context, rng: np.random.Generator, kind: str) -> Draw:
         if not clear_of(sweep, o, ctx.need):
             raise Reject(f"the start comes too close to {o['name']}")
     extra = place_clutter(ctx, rng, sweep, int(rng.integers(3, 9)), obstacles, near=0.3)
-    goal = {"kind": "reach", "position": goal_p.tolist(), "tolerance": TOLERANCE}
+    if kind != "wrap-too-long":
+        goal = {"kind": "reach", "position": goal_p.tolist(), "tolerance": TOLERANCE}
     doc = scene_doc(ctx, rows, obstacles + extra, goal)
     return Draw(doc, {"feasible": False, "reason": reason, "path": None})
+
+
+def _long_bar(rng: np.random.Generator, robot: Any, base: np.ndarray
+              ) -> tuple[dict[str, Any], dict[str, Any], str]:
+    """A horizontal cylinder ``bar`` too thick for :data:`WRAP_SECTIONS` to wind the goal's
+    angle about it, the wrap goal and the reason.
+
+    A curve kept ``rho`` or more from an axis turns about it by at most its length over
+    ``rho``. The bar is centred on the base's projection onto its axis and reaches farther
+    than the arm on both sides, so every point the arm can reach lies beside the bar, and
+    a wrapping backbone (never inside the bar) keeps the bar's radius from the axis: the
+    sections (``L`` m at most in all) turn at most ``L / radius``. The radius is 1.1-1.5
+    times ``L / angle``, the angle 180-330 deg."""
+    wound = sum(robot.sections[k - 1].length[1] for k in WRAP_SECTIONS)
+    angle = round(float(rng.uniform(180.0, 330.0)), 3)
+    radius = round(float(rng.uniform(1.1, 1.5)) * wound / math.radians(angle), 6)
+    length = round(2.0 * (robot.max_length + float(rng.uniform(0.2, 0.4))), 6)
+    yaw = round(float(rng.uniform(-180.0, 180.0)), 6)
+    axis = rpy_matrix(math.radians(90.0), 0.0, math.radians(yaw)) @ np.array([0.0, 0.0, 1.0])
+    across = np.cross(axis, [0.0, 0.0, 1.0])
+    across /= np.linalg.norm(across)
+    away = radius + float(rng.uniform(0.05, 0.2))  # the base's distance from the axis
+    tilt = float(rng.uniform(0.3, 1.2))  # [rad] above the horizontal, seen from the base
+    centre = base + away * (math.cos(tilt) * across + math.sin(tilt) * np.array([0, 0, 1.0]))
+    bar = round_numbers({"name": "bar", "kind": "cylinder", "radius": radius,
+                         "length": length, "position": centre.tolist(),
+                         "rpy": [90.0, 0.0, yaw]})
+    goal = {"kind": "wrap", "object": "bar", "sections": list(WRAP_SECTIONS),
+            "angle": angle, "gap": 0.005}
+    most = math.degrees(wound / bar["radius"])
+    reason = (f"wrap longer than the arm can wind: sections 2 and 3 are at most {wound:.4f} m "
+              f"long; the bar (radius {bar['radius']} m, {length} m long, centred on the "
+              f"base's projection onto its axis, longer than twice the arm's "
+              f"{robot.max_length:.4f} m) keeps every reachable backbone point outside it "
+              f"{bar['radius']} m or more from its axis, so they wind at most "
+              f"{most:.2f} deg about it, less than the goal's {angle} deg")
+    return bar, goal, reason
 
 
 def _shell(rng: np.random.Generator, centre: np.ndarray

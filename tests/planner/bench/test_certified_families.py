@@ -138,7 +138,8 @@ def _local(p: np.ndarray, centre: np.ndarray, yaw: float) -> np.ndarray:
 
 def test_infeasible_reasons_hold(generated: tuple[Path, dict[str, list[dict]]]) -> None:
     out, _ = generated
-    rows = generate_family("infeasible", 3, SEED + 1, out / "three")  # one of each kind
+    rows = generate_family("infeasible", 4, SEED + 1, out / "four")  # one of each kind
+    kinds = set()
     for row in rows + generated[1]["infeasible"]:
         doc, witness, scene = _load(row)
         assert witness["feasible"] is False and witness["path"] is None
@@ -146,11 +147,18 @@ def test_infeasible_reasons_hold(generated: tuple[Path, dict[str, list[dict]]]) 
         # the start is valid: inside the limits, clear of every obstacle
         start_only = planner.verify(scene, scene.start[None])
         assert not [v for v in start_only.violations if v.kind is not ViolationKind.GOAL]
-        goal = np.asarray(doc["goal"]["position"], float)
-        tol = doc["goal"]["tolerance"]
         base = np.asarray(doc["robot"]["base"]["position"], float)
         sections = doc["robot"]["sections"]
         reason = witness["reason"]
+        kinds.add(reason.split(":")[0])
+        if reason.startswith("wrap longer than the arm can wind"):
+            _wrap_too_long_holds(doc, base, sections)
+            result = planner.plan(scene, use_ompl=False)  # refused from bounds alone
+            assert result.status.name == "UNREACHABLE_GOAL" and not result.success
+            assert result.timings["build"] == 0.0
+            continue
+        goal = np.asarray(doc["goal"]["position"], float)
+        tol = doc["goal"]["tolerance"]
         if reason.startswith("beyond reach"):
             bound = sum(sec["length"]["max"] for sec in sections)
             assert np.linalg.norm(goal - base) > bound + tol
@@ -185,6 +193,35 @@ def test_infeasible_reasons_hold(generated: tuple[Path, dict[str, list[dict]]]) 
                     assert covered.all()
             assert np.all(np.abs(_local(goal, centre, yaw)) + tol < h)  # tip ball in cavity
             assert np.any(np.abs(_local(base, centre, yaw)) > h + thickness)  # base outside
+    assert len(kinds) == 4, kinds
+
+
+def _wrap_too_long_holds(doc: dict, base: np.ndarray, sections: list[dict]) -> None:
+    """The bar's numbers, read from the scene file: a cylinder whose straight part reaches
+    past the arm on both sides of the base's projection onto its axis, so a wrapping
+    backbone stays its radius or more from the axis and turns at most (greatest length of
+    the wrapping sections) / radius, less than the goal's angle."""
+    goal = doc["goal"]
+    bar = next(o for o in doc["obstacles"] if o["name"] == goal["object"])
+    assert goal["kind"] == "wrap" and bar["kind"] == "cylinder"
+    roll, pitch, yaw = (math.radians(a) for a in bar["rpy"])
+    axis = _rotation(roll, pitch, yaw) @ np.array([0.0, 0.0, 1.0])
+    along = float(np.dot(base - np.asarray(bar["position"], float), axis))
+    reach = sum(sec["length"]["max"] for sec in sections)
+    assert abs(along) + reach < bar["length"] / 2
+    wound = sum(sections[k - 1]["length"]["max"] for k in goal["sections"])
+    assert math.degrees(wound / bar["radius"]) < goal["angle"]
+    dist = np.linalg.norm(np.cross(base - np.asarray(bar["position"], float), axis))
+    assert dist > bar["radius"]  # the base is outside the bar
+
+
+def _rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``, written out here."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch),
+                              math.sin(pitch), math.cos(yaw), math.sin(yaw))
+    return (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+            @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+            @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
 
 
 def test_same_seed_same_bytes(generated: tuple[Path, dict[str, list[dict]]],
