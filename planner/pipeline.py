@@ -27,8 +27,8 @@ time limit; a check cut by the deadline rejects its candidate (``TIME_LIMIT``). 
 stop early enough to leave their check its time (:data:`VERIFY_RESERVE`). Solver builds
 count against the time limit (``timings["build"]`` says how much of it they took). Every
 random draw comes from one ``numpy.random.Generator`` seeded by the options' seed, in a
-fixed order, and IPOPT is deterministic: the same scene, options and seed give the same path when no solve is cut by
-the clock.
+fixed order, and IPOPT is deterministic: the same scene, options and seed give the same
+path when no solve is cut by the clock.
 """
 
 from __future__ import annotations

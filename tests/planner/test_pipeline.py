@@ -18,7 +18,7 @@ from planner.nlp.status import SolveStatus
 from planner.pipeline import clearance_deficit, path_cost, plan, tunnels
 from planner.result import PlanStatus
 from planner.scene.model import load_scene, scene_from_dict
-from planner.verification import Violation, VerifyOptions, ViolationKind, verify
+from planner.verification import VerifyOptions, Violation, ViolationKind, verify
 
 SCENES = "scenes"
 

@@ -37,8 +37,9 @@ def _scene(radius: float, length: float, angle_deg: float, kind: str = "cylinder
 
 
 def test_a_winding_longer_than_the_sections_is_refused_with_the_reason() -> None:
-    """A 2 m pole of radius 0.2 m (the arm reaches 0.9 m along it): sections of 0.6 m in all wind at most 0.6 / 0.2 rad
-    = 171.9 deg about it, so 200 deg has no configuration, and 150 deg no certificate."""
+    """A 2 m pole of radius 0.2 m (the arm reaches 0.9 m along it): sections of 0.6 m in
+    all wind at most 0.6 / 0.2 rad = 171.9 deg about it, so 200 deg has no configuration,
+    and 150 deg no certificate."""
     why = unreachable(_scene(0.2, 2.0, 200))
     assert why is not None and "171.9 deg" in why and "200 deg" in why
     assert unreachable(_scene(0.2, 2.0, 150)) is None
@@ -90,9 +91,9 @@ def test_a_reach_goal_beyond_the_reach_bound_is_refused() -> None:
     scene = scene_from_dict(doc)
     longest = scene.robot.max_length
     base = scene.robot.T_world_base[:3, 3]
-    doc["goal"]["position"] = (base + [0, 0, longest + 0.05]).tolist()
+    doc["goal"]["position"] = (base + np.array([0, 0, longest + 0.05])).tolist()
     why = unreachable(scene_from_dict(doc))
     assert why is not None and "beyond the arm's reach" in why
-    doc["goal"]["position"] = (base + [0, 0, longest - 0.05]).tolist()
+    doc["goal"]["position"] = (base + np.array([0, 0, longest - 0.05])).tolist()
     assert unreachable(scene_from_dict(doc)) is None
     assert math.isfinite(longest)
