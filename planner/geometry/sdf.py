@@ -15,12 +15,20 @@ from collections.abc import Callable
 from functools import singledispatch
 
 import numpy as np
-import trimesh
 
 from planner.geometry.shapes import Box, Capsule, Cylinder, Mesh, Shape, Sphere, pose_matrix
 
 #: Point-triangle pairs evaluated per chunk in the mesh routines (bounds memory).
 _CHUNK_PAIRS = 1 << 20
+
+
+def _closest_point(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``trimesh.triangles.closest_point``: the nearest point of each triangle ``(N, 3, 3)``
+    to its point ``(N, 3)`` [m] (trimesh imported here: a slow import that scenes without
+    meshes never need)."""
+    import trimesh
+
+    return trimesh.triangles.closest_point(triangles, points)
 
 
 def to_local(shape: Shape, points: np.ndarray) -> np.ndarray:
@@ -105,7 +113,7 @@ def closest_points_on_triangles(triangles: np.ndarray,
     step = max(1, _CHUNK_PAIRS // max(n_f, 1))
     for i in range(0, p.shape[0], step):
         chunk = p[i:i + step]
-        c = trimesh.triangles.closest_point(
+        c = _closest_point(
             np.broadcast_to(tri, (chunk.shape[0], *tri.shape)).reshape(-1, 3, 3),
             np.repeat(chunk, n_f, axis=0)).reshape(chunk.shape[0], n_f, 3)
         d = np.linalg.norm(c - chunk[:, None, :], axis=-1)
@@ -324,8 +332,7 @@ def segment_triangle_distance(a: np.ndarray, b: np.ndarray, triangles: np.ndarra
     """
     tri = np.asarray(triangles, float)
     n = tri.shape[0]
-    ends = trimesh.triangles.closest_point(np.concatenate([tri, tri]),
-                                           np.concatenate([a, b]))
+    ends = _closest_point(np.concatenate([tri, tri]), np.concatenate([a, b]))
     cand_d = [np.linalg.norm(ends[:n] - a, axis=1), np.linalg.norm(ends[n:] - b, axis=1)]
     cand_t = [np.zeros(n), np.ones(n)]
     for k in range(3):

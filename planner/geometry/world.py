@@ -26,7 +26,6 @@ from collections.abc import Iterable
 
 import fcl
 import numpy as np
-import trimesh
 
 from kinematics.robot import Robot
 from planner.geometry.broadphase import ObstacleBoxes
@@ -83,6 +82,8 @@ def _mesh_data(shapes: tuple[Shape, ...]) -> MeshData:
     meshes: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for j, s in enumerate(shapes):
         if isinstance(s, Mesh):
+            import trimesh  # deferred: a slow import, and most scenes have no mesh
+
             if not trimesh.Trimesh(s.vertices, s.faces, process=False).is_watertight:
                 logger.warning("mesh %r is not closed: its inside (containment, "
                                "penetration depth) is unreliable", s.name)
