@@ -350,7 +350,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return EXIT_OK if result.success else EXIT_NO_PLAN
 
 
-# ---- show, bench: their own modules (imported when the parser is built) ----
+# ---- show, bench, warmup: their own modules (imported when the parser is built) ----
 def _add_show(subparsers: argparse._SubParsersAction) -> None:
     from planner.cli.show import add_parser
 
@@ -363,9 +363,15 @@ def _add_bench(subparsers: argparse._SubParsersAction) -> None:
     add_parser(subparsers)
 
 
+def _add_warmup(subparsers: argparse._SubParsersAction) -> None:
+    from planner.cli.warmup import add_parser
+
+    add_parser(subparsers)
+
+
 # ---- the command ----
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _add_check, _add_schema, _add_kin, _add_plan, _add_show, _add_bench)
+    _add_check, _add_schema, _add_kin, _add_plan, _add_show, _add_bench, _add_warmup)
 
 
 def _version() -> str:
