@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import signal
 import sys
@@ -214,7 +215,7 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
     done = results.done() if args.resume else set()
     todo = [t for t in tasks if t.key not in done]
     meta_path = outdir / "run.json"
-    meta = json.loads(meta_path.read_text()) if args.resume and meta_path.exists() else {}
+    meta = _read_meta(meta_path, err) if args.resume else {}
     meta.update({"suite": suite.name, "suite_file": str(args.suite), "seed": suite.seed,
                  "time_limit": time_limit, "planners": list(args.planners),
                  "jobs": args.jobs, "backend": args.backend, "host": platform.node(),
@@ -222,7 +223,7 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
                  "command": "tentacle " + " ".join(sys.argv[1:]) if sys.argv else "",
                  "problems": len(problems)})
     meta.setdefault("started", datetime.now(UTC).isoformat(timespec="seconds"))
-    meta_path.write_text(json.dumps(meta, indent=2))
+    _write_meta(meta_path, meta)
     print(f"tentacle bench: {len(tasks)} runs, {len(tasks) - len(todo)} already recorded, "
           f"{len(todo)} to go ({args.jobs} job{'s' * (args.jobs != 1)}, {time_limit:g} s "
           "each)", file=err)
@@ -241,10 +242,33 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
     finally:
         signal.signal(signal.SIGTERM, previous)
         meta["seconds"] = float(meta.get("seconds", 0.0)) + time.perf_counter() - t0
-        meta_path.write_text(json.dumps(meta, indent=2))
+        _write_meta(meta_path, meta)
     progress.draw(final=True)
     meta["finished"] = datetime.now(UTC).isoformat(timespec="seconds")
-    meta_path.write_text(json.dumps(meta, indent=2))
+    _write_meta(meta_path, meta)
+
+
+def _read_meta(path: Path, err: TextIO | None = None) -> dict[str, Any]:
+    """``run.json``'s mapping; empty when it is missing, or unreadable (a batch killed while
+    an older version wrote it non-atomically), which ``err`` is told."""
+    if not path.exists():
+        return {}
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        if err is not None:
+            print(f"tentacle bench: {path} unreadable ({exc}); its run notes start afresh",
+                  file=err)
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def _write_meta(path: Path, meta: dict[str, Any]) -> None:
+    """Write ``run.json`` under a temporary name and rename it into place, so a kill at
+    any moment leaves the old file or the new one, never half of one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -290,8 +314,7 @@ def _report(outdir: Path, suite: Any, results: Any, out: TextIO, err: TextIO,
     if not records:
         print(f"tentacle bench: no results in {outdir}", file=err)
         return EXIT_USAGE
-    meta_path = outdir / "run.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    meta = _read_meta(outdir / "run.json", err)
     logs = write_logs(records, outdir / "ompl", suite_name=suite.name, seed=suite.seed,
                       meta=meta)
     if summarise is None:

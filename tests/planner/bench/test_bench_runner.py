@@ -195,6 +195,57 @@ def test_resume_after_a_kill_repeats_nothing_and_loses_nothing(tmp_path):
     assert results.read_text().splitlines() == after
 
 
+def test_twenty_kill_9s_of_the_driver_lose_and_repeat_no_row(tmp_path):
+    """The driver killed with SIGKILL at 20 seeded random moments (during start-up, while
+    workers run, while it writes), each time resumed: at the end every (problem, planner)
+    pair is recorded exactly once, and what a kill left is never rewritten."""
+    import random
+
+    suite, out = _suite(tmp_path), tmp_path / "out"
+    suite.write_text(suite.read_text().replace("count: 3", "count: 60"))
+    planners = ["test_bench_runner:fake_slow", "test_bench_runner:fake_ok"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), str(ROOT)]))
+    results = out / "results.jsonl"
+    rng = random.Random(20)
+    kept: list[str] = []
+    grew = 0
+    for kill in range(20):
+        args = [sys.executable, "-m", "planner", "bench", str(suite), "-o", str(out),
+                "--planners", *planners, "--jobs", "2"] + (["--resume"] if kill else [])
+        proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        time.sleep(rng.uniform(0.5, 3.5))
+        proc.kill()  # SIGKILL: no handler runs
+        proc.wait(timeout=30)
+        if _alive_group(proc.pid):  # orphaned workers
+            os.killpg(proc.pid, signal.SIGKILL)
+        now = results.read_text().splitlines(keepends=True) if results.exists() else []
+        complete = [line for line in now if line.endswith("\n")]
+        assert complete[:len(kept)] == kept  # nothing a kill left is rewritten
+        grew += len(complete) > len(kept)
+        kept = complete
+    assert grew >= 10 and len(kept) < 120  # kills between rows, before the batch ended
+    sys.path.insert(0, str(HERE))
+    try:
+        code = main(["bench", str(suite), "-o", str(out), "--planners", *planners,
+                     "--resume", "--jobs", "2"])
+    finally:
+        sys.path.remove(str(HERE))
+    assert code == 0
+    after = results.read_text().splitlines()
+    keys = [(json.loads(line)["problem"], json.loads(line)["planner"]) for line in after]
+    assert len(keys) == len(set(keys)) == 120  # 60 problems x 2 planners: no repeat, no loss
+    assert json.loads((out / "run.json").read_text())["problems"] == 60
+
+
+def _alive_group(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except (ProcessLookupError, PermissionError):
+        return False
+    return True
+
+
 def test_bad_input_gives_exit_codes_not_tracebacks(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("version: 1\nname: x\nseed: 1\nfamilies:\n  - name: a\n    count: 1\n")
