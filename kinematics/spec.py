@@ -16,6 +16,14 @@ import numpy as np
 
 Path = tuple[str | int, ...]
 
+#: The largest magnitude of any number of a description: far beyond every physical
+#: quantity a continuum arm's description holds (forces [N], stiffnesses, pressures [Pa]),
+#: yet small enough that squares and sums of such numbers stay finite.
+MAX_MAGNITUDE = 1e12
+#: The largest magnitude of a length [m] (a number read with a length ``scale``): a
+#: kilometre, far beyond every arm, obstacle and distance of a scene.
+MAX_LENGTH = 1e3
+
 
 def format_path(path: Path) -> str:
     """``("a", 1, "b") -> "a[1].b"``."""
@@ -89,8 +97,10 @@ class Reader:
         *,
         positive: bool = False,
         nonnegative: bool = False,
-        scale: float = 1.0,
+        scale: float | None = None,
     ) -> float | None:
+        """The number at ``key``; ``scale``, given for a length, converts it to metres
+        (and bounds it by :data:`MAX_LENGTH`)."""
         value = self.raw(key, default)
         if value is None:
             return None
@@ -99,7 +109,9 @@ class Reader:
             raise SpecError((*self.path, key), f"must be > 0, got {value}")
         if nonnegative and not value >= 0:
             raise SpecError((*self.path, key), f"must be >= 0, got {value}")
-        return value * scale
+        if scale is None:
+            return value
+        return float(_length(np.array([value]), scale, (*self.path, key))[0])
 
     def integer(self, key: str, default: int | None = ..., *, minimum: int | None = None):  # type: ignore[assignment]
         value = self.raw(key, default)
@@ -119,11 +131,14 @@ class Reader:
             )
         return value
 
-    def vector(self, key: str, size: int, default: Any = ..., *, scale: float = 1.0):
+    def vector(self, key: str, size: int, default: Any = ..., *, scale: float | None = None):
+        """The ``size`` numbers at ``key``; ``scale``, given for lengths, as for
+        :meth:`number`."""
         value = self.raw(key, default)
         if value is None:
             return None
-        return as_vector(value, size, (*self.path, key)) * scale
+        v = as_vector(value, size, (*self.path, key))
+        return v if scale is None else _length(v, scale, (*self.path, key))
 
     def done(self) -> None:
         self._reject_unknown(sorted(self._seen))
@@ -138,12 +153,31 @@ def _type_name(value: Any) -> str:
 
 
 def as_number(value: Any, path: Path) -> float:
-    """A finite real number (bool is not a number)."""
+    """A finite real number (bool is not a number) of magnitude at most
+    :data:`MAX_MAGNITUDE`."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise SpecError(path, f"must be a number, got {_type_name(value)}")
+    if isinstance(value, int) and abs(value) > MAX_MAGNITUDE:
+        raise SpecError(path, f"must be at most {MAX_MAGNITUDE:g} in magnitude (far outside "
+                        f"any robot's scale), got {value:.3g}")
     if not math.isfinite(value):
         raise SpecError(path, f"must be finite, got {value}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise SpecError(path, f"must be at most {MAX_MAGNITUDE:g} in magnitude (far outside "
+                        f"any robot's scale), got {value:.3g}")
     return float(value)
+
+
+def _length(values: np.ndarray, scale: float, path: Path) -> np.ndarray:
+    """``values`` in the description's length unit, times ``scale`` [m per unit]; refused
+    beyond :data:`MAX_LENGTH` metres in magnitude."""
+    metres = values * scale
+    for i, m in enumerate(metres):
+        if abs(m) > MAX_LENGTH:
+            where = path if metres.size == 1 else (*path, i)
+            raise SpecError(where, f"must be at most {MAX_LENGTH:g} m in magnitude (far "
+                            f"outside any robot's scale), got {m:.3g} m")
+    return metres
 
 
 def as_vector(value: Any, size: int, path: Path) -> np.ndarray:
@@ -155,7 +189,7 @@ def as_vector(value: Any, size: int, path: Path) -> np.ndarray:
 
 
 def read_interval(
-    reader: Reader, key: str, *, scale: float = 1.0, nonnegative: bool = False,
+    reader: Reader, key: str, *, scale: float | None = None, nonnegative: bool = False,
     positive: bool = False, strict: bool = True, required: bool = True,
 ) -> tuple[float, float] | None:
     """A ``{min, max}`` block; ``max > min`` (``>=`` when ``strict`` is False)."""
@@ -168,8 +202,8 @@ def read_interval(
     if hi < lo or (strict and hi == lo):
         raise SpecError(
             (*block.path, "max"),
-            f"must be greater than {key}.min ({lo / scale:g})" if strict
-            else f"must be at least {key}.min ({lo / scale:g})",
+            f"must be greater than {key}.min ({lo / (scale or 1.0):g})" if strict
+            else f"must be at least {key}.min ({lo / (scale or 1.0):g})",
         )
     return lo, hi
 
