@@ -16,7 +16,10 @@ compiler command and the versions of CasADi and of this project, and kept in
 a problem structure pays the compile (the libraries of one build are compiled in
 parallel), later ones in any process load the library. A library is written under a
 temporary name and renamed into place, so concurrent processes never load a half-written
-file.
+file; beside it, ``<library>.sha256`` holds the SHA-256 of its bytes (written the same
+way, after it). A library without that record, or whose bytes no longer match it
+(truncated, corrupted, or half of a pair two builders wrote at once), is compiled again,
+never loaded.
 """
 
 from __future__ import annotations
@@ -97,15 +100,44 @@ def _directory(directory: Path | str | None) -> Path:
     return directory
 
 
+def _digest_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def is_intact(path: Path) -> bool:
+    """Whether the library ``path`` exists with the SHA-256 its record beside it holds."""
+    try:
+        return _digest_path(path).read_text().strip() == _sha256(path)
+    except OSError:
+        return False
+
+
+def _install(target: Path, path: Path) -> None:
+    """Move the freshly compiled ``target`` to ``path``, then record its digest (both by
+    atomic renames)."""
+    digest = _sha256(target)
+    os.replace(target, path)
+    record = target.with_name(target.name + ".sha256")
+    record.write_text(digest + "\n")
+    os.replace(record, _digest_path(path))
+
+
 def _compile(libraries: Sequence[tuple[str, Path, Callable[[], str]]], directory: Path
              ) -> None:
-    """Compile each ``(name, path, source)`` whose ``path`` is missing, concurrently
-    (``source()`` generates the C source)."""
+    """Compile each ``(name, path, source)`` whose ``path`` is missing or not intact
+    (:func:`is_intact`), concurrently (``source()`` generates the C source)."""
     jobs = []
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
         for name, path, source in libraries:
-            if path.exists():
+            if is_intact(path):
                 continue
+            if path.exists():
+                logger.warning("compiled library %s does not match its digest: compiling "
+                               "it again", path)
             c_file = Path(tmp) / f"{name}.c"
             c_file.write_text(source())
             target = Path(tmp) / path.name
@@ -121,7 +153,7 @@ def _compile(libraries: Sequence[tuple[str, Path, Callable[[], str]]], directory
             if proc.returncode != 0:
                 raise CompileError(f"{COMPILER[0]} failed on {name}: "
                                    f"{errors.strip()[-2000:]}")
-            os.replace(target, path)
+            _install(target, path)
             logger.info("compiled %s -> %s", name, path)
 
 

@@ -87,3 +87,45 @@ def test_a_library_of_several_functions_is_named_by_them_and_cached(tmp_path) ->
     stamp = path.stat().st_mtime_ns
     assert pc.compile_library("pair", fns, tmp_path, cse=True) == path
     assert path.stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "no-record"])
+def test_a_damaged_library_is_compiled_again_not_loaded(tmp_path, damage) -> None:
+    """A cached library cut short, with a flipped byte, or without its digest record is
+    compiled again: afterwards it matches its record and computes the closed form."""
+    fns = _functions()[:1]
+    compile_functions(fns, tmp_path)
+    lib = library_path(fns[0], tmp_path)
+    good = lib.read_bytes()
+    if damage == "truncate":
+        lib.write_bytes(good[:len(good) // 3])
+    elif damage == "flip":
+        lib.write_bytes(good[:100] + bytes([good[100] ^ 0xFF]) + good[101:])
+    else:
+        (tmp_path / (lib.name + ".sha256")).unlink()
+    assert not pc.is_intact(lib)
+    compiled = compile_functions(fns, tmp_path)
+    assert pc.is_intact(lib)
+    x, p = np.array([0.1, -0.2, 0.3]), np.array([2.0, 0.5])
+    np.testing.assert_allclose(np.asarray(compiled[0](x, p)).ravel(),
+                               np.sin(x) * p[0] + x @ x * p[1], rtol=1e-14)
+
+
+def test_processes_building_one_entry_at_once_leave_one_valid_entry(tmp_path) -> None:
+    """Four processes compile the same function into one empty cache at the same moment:
+    one library and one record remain, intact, and no temporary file."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; sys.path.insert(0, sys.argv[2]); import test_compiled as t; "
+            "from planner.nlp.compiled import compile_functions; "
+            "compile_functions(t._functions()[:1], sys.argv[1])")
+    here = str(Path(__file__).resolve().parent)
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path), here])
+             for _ in range(4)]
+    assert all(p.wait(timeout=300) == 0 for p in procs)
+    lib = library_path(_functions()[0], tmp_path)
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted([lib.name,
+                                                                 lib.name + ".sha256"])
+    assert pc.is_intact(lib)
