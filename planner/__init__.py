@@ -17,21 +17,62 @@ Units are SI (metres, radians, newtons, pascals); a path is an array of shape
 ``(K, n_sections, 3)`` of configurations ``(s, kx, ky)``.
 """
 
-from planner.geometry.world import Clearance, CollisionCheck, CollisionWorld
-from planner.nlp import PlannerWorkspace
-from planner.options import PlanOptions
-from planner.pipeline import plan
-from planner.result import PlanResult, PlanStatus
-from planner.scene.model import (
-    PlannerOptions,
-    ReachGoal,
-    Scene,
-    SceneError,
-    WrapGoal,
-    load_scene,
-    scene_from_dict,
-)
-from planner.verification import Verification, VerifyOptions, Violation, ViolationKind, verify
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from planner.geometry.world import Clearance, CollisionCheck, CollisionWorld
+    from planner.nlp import PlannerWorkspace
+    from planner.options import PlanOptions
+    from planner.pipeline import plan
+    from planner.result import PlanResult, PlanStatus
+    from planner.scene.model import (
+        PlannerOptions,
+        ReachGoal,
+        Scene,
+        SceneError,
+        WrapGoal,
+        load_scene,
+        scene_from_dict,
+    )
+    from planner.verification import (
+        Verification,
+        VerifyOptions,
+        Violation,
+        ViolationKind,
+        verify,
+    )
+
+#: Where each public name lives: imported on first use (PEP 562), so that ``import
+#: planner.cli`` or ``import planner.scene`` does not load the solver stack.
+_HOMES = {
+    "Clearance": "planner.geometry.world", "CollisionCheck": "planner.geometry.world",
+    "CollisionWorld": "planner.geometry.world", "PlannerWorkspace": "planner.nlp",
+    "PlanOptions": "planner.options", "plan": "planner.pipeline",
+    "PlanResult": "planner.result", "PlanStatus": "planner.result",
+    "PlannerOptions": "planner.scene.model", "ReachGoal": "planner.scene.model",
+    "Scene": "planner.scene.model", "SceneError": "planner.scene.model",
+    "WrapGoal": "planner.scene.model", "load_scene": "planner.scene.model",
+    "scene_from_dict": "planner.scene.model", "Verification": "planner.verification",
+    "VerifyOptions": "planner.verification", "Violation": "planner.verification",
+    "ViolationKind": "planner.verification", "verify": "planner.verification",
+}
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'planner' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))
+
 
 __version__ = "0.1.0"
 

@@ -33,7 +33,7 @@ def _view(text: str) -> tuple[float, float]:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``tentacle show``."""
-    from planner.show.render import SHOW_FORMATS, View
+    from planner.show.view import SHOW_FORMATS, View
 
     default = View()
     p = subparsers.add_parser(

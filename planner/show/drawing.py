@@ -30,11 +30,10 @@ from planner.show.geometry import (
     split_polygons,
     tube_polygons,
 )
+from planner.show.view import DEFAULT_WAYPOINTS
 
 #: Backbone samples per section of a drawn arm.
 POINTS_PER_SECTION = 16
-#: Configurations drawn in a still picture of a plan (first and last included).
-DEFAULT_WAYPOINTS = 5
 #: Obstacle faces are split into cells of at most this fraction of the view's size.
 CELL_FRACTION = 1.0 / 16.0
 #: Margin around the arm and the goal, as a fraction of the arm's longest reach: obstacles

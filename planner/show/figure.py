@@ -26,13 +26,10 @@ from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from planner.show.drawing import COLORS, OBSTACLE_ALPHA, Drawing, Role
+from planner.show.view import DEFAULT_AZIM_DEG, DEFAULT_ELEV_DEG
 
 logger = logging.getLogger(__name__)
 
-#: Default view: elevation and azimuth [deg] of the camera (matplotlib's convention:
-#: azimuth about +z from +x, elevation above the x-y plane).
-DEFAULT_ELEV_DEG = 22.0
-DEFAULT_AZIM_DEG = -60.0
 #: Default picture sizes [px].
 PNG_SIZE_PX = (1000, 750)
 GIF_SIZE_PX = (640, 480)

@@ -19,19 +19,17 @@ and ``planner.show.html`` with three.js. Example::
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 
 from planner.output.trajectory import extension_format
 from planner.scene.model import Scene
-from planner.show.drawing import DEFAULT_WAYPOINTS, frame_drawings, still_drawing
-from planner.show.figure import DEFAULT_AZIM_DEG, DEFAULT_ELEV_DEG
+from planner.show.drawing import frame_drawings, still_drawing
 from planner.show.result import ShownPlan
+from planner.show.view import SHOW_FORMATS, View
 
 logger = logging.getLogger(__name__)
 
 #: Picture formats by file extension (lower case).
-SHOW_FORMATS: tuple[str, ...] = (".png", ".gif", ".html")
 #: Most frames of a GIF (a long path is subsampled evenly, the last waypoint kept).
 MAX_GIF_FRAMES = 48
 
@@ -40,15 +38,8 @@ class ShowFormatError(ValueError):
     """An output path whose extension is not one of :data:`SHOW_FORMATS`."""
 
 
-@dataclass(frozen=True)
-class View:
-    """Where the camera looks from: elevation and azimuth [deg] (matplotlib's convention:
-    azimuth about +z from +x, elevation above the x-y plane); ``waypoints``: how many
-    configurations a still picture draws."""
-
-    elev_deg: float = DEFAULT_ELEV_DEG
-    azim_deg: float = DEFAULT_AZIM_DEG
-    waypoints: int = DEFAULT_WAYPOINTS
+#: The camera of a picture drawn without a view of its own.
+DEFAULT_VIEW = View()
 
 
 def show_format(path: str | Path) -> str:
@@ -61,7 +52,7 @@ def show_format(path: str | Path) -> str:
 
 
 def render(scene: Scene, plan: ShownPlan | None, output: str | Path,
-           view: View = View()) -> Path:
+           view: View = DEFAULT_VIEW) -> Path:
     """Draw ``scene`` with ``plan`` (None: the start configuration) into ``output`` in the
     format of its extension; returns the path written.
 

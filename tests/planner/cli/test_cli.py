@@ -150,3 +150,21 @@ def test_warnings_go_to_stderr(tmp_path):
                    "longest reach (0.300 m)\n")
     code, _, err = run("-v", "check", str(path))
     assert "INFO: loaded scene 'far'" in err
+
+
+def test_check_of_a_primitive_scene_loads_no_solver_stack() -> None:
+    """``tentacle check`` (with the whole parser built) imports neither OMPL, FCL, trimesh,
+    SciPy nor matplotlib for a scene of primitives: the parser reads its defaults from
+    light modules and the facade loads its names on first use. (CasADi still comes with
+    the kinematics.)"""
+    from pathlib import Path
+
+    code = ("import sys, planner.cli.main as m; "
+            "code = m.main(['check', 'scenes/octarm.yaml']); "
+            "heavy = {'ompl', 'fcl', 'trimesh', 'scipy', 'matplotlib'} & set(sys.modules); "
+            "print(code, sorted(heavy))")
+    root = Path(__file__).resolve().parents[3]
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=root, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "0 []"
