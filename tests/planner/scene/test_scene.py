@@ -676,6 +676,17 @@ def test_missing_mesh(in_tmp):
         "directory")
 
 
+def test_a_mesh_path_that_is_a_folder_or_a_device_is_refused_before_reading(in_tmp):
+    """A folder named like a mesh, and a character device (a link to /dev/zero, which
+    would never end), are refused as "not a file" without being opened."""
+    (in_tmp / "folder.stl").mkdir()
+    assert mesh_error(in_tmp, "folder.stl") == (
+        "reach.yaml:16: obstacles[1].file: cannot read folder.stl: not a file")
+    (in_tmp / "zero.stl").symlink_to("/dev/zero")
+    assert mesh_error(in_tmp, "zero.stl") == (
+        "reach.yaml:16: obstacles[1].file: cannot read zero.stl: not a file")
+
+
 def test_non_watertight_mesh(in_tmp):
     box = trimesh.creation.box()
     box.update_faces(np.arange(len(box.faces)) > 0)  # drop one triangle: a hole
