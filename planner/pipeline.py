@@ -47,7 +47,7 @@ from planner.guesses.leader import FollowTheLeader
 from planner.guesses.pushed import PushedLine
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
-from planner.nlp.ik import IKStatus, out_of_reach, solve_ik
+from planner.nlp.ik import IKStatus, solve_ik
 from planner.nlp.refine import refine, step_bound
 from planner.nlp.status import SolveStatus
 from planner.nlp.unreachable import unreachable
@@ -245,8 +245,7 @@ def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
     if why is not None:
         return _result(ctx, PlanStatus.UNREACHABLE_GOAL,
                        message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
-    if not out_of_reach(scene):
-        ctx.build(lambda: ctx.workspace.ik(scene))
+    ctx.build(lambda: ctx.workspace.ik(scene))
     t0 = time.perf_counter()
     ik = solve_ik(scene, ctx.workspace, ctx.rng, deadline=ctx.clock.deadline,
                   worlds=ctx.worlds)

@@ -38,15 +38,15 @@ from typing import NamedTuple
 import numpy as np
 
 from kinematics import Statics
-from planner.geometry.sdf import signed_distance
 from planner.nlp.ik_starts import Start
 from planner.nlp.ik_starts import starts as start_stream
 from planner.nlp.params import MARGIN_LADDER, initial_efforts, parameters, slots_at
 from planner.nlp.refine import SLOT_RETRIES
 from planner.nlp.slots import Slots, uncovered
 from planner.nlp.solve import clearance_holds, solve
+from planner.nlp.unreachable import beyond_reach
 from planner.nlp.workspace import PlannerWorkspace
-from planner.scene.model import ReachGoal, Scene, WrapGoal
+from planner.scene.model import Scene, WrapGoal
 from planner.verification import ViolationKind, Worlds, goal_violations, verify
 
 logger = logging.getLogger(__name__)
@@ -93,15 +93,9 @@ class IKResult:
 
 def out_of_reach(scene: Scene) -> bool:
     """True when no configuration can possibly meet the goal: the goal point (reach) or the
-    wrapped object's surface (wrap) is farther from the base than the longest arm."""
-    robot = scene.robot
-    base = robot.T_world_base[:3, 3]
-    longest = robot.max_length
-    goal = scene.goal
-    if isinstance(goal, ReachGoal):
-        return float(np.linalg.norm(goal.position - base)) > longest + goal.tolerance
-    distance = float(signed_distance(scene.obstacle(goal.object), base[None])[0])
-    return distance > longest
+    wrapped object's surface (wrap) is farther from the base than the longest arm
+    (:func:`planner.nlp.unreachable.beyond_reach`)."""
+    return beyond_reach(scene) is not None
 
 
 def goal_problems(scene: Scene, q: np.ndarray, statics: Statics | None = None,

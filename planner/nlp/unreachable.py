@@ -31,7 +31,7 @@ from planner.geometry.sdf import signed_distance
 from planner.geometry.shapes import Box, Capsule, Cylinder, Shape, pose_matrix
 from planner.scene.model import ReachGoal, Scene, WrapGoal
 
-__all__ = ["inscribed_radius", "unreachable"]
+__all__ = ["beyond_reach", "inscribed_radius", "unreachable"]
 
 #: Relative slack of the winding bound's comparison (rounding in the scene's numbers).
 WINDING_SLACK = 1e-9
@@ -69,9 +69,10 @@ def inscribed_radius(shape: Shape, axis_point: np.ndarray, axis_direction: np.nd
     return radius
 
 
-def unreachable(scene: Scene) -> str | None:
-    """Why no configuration can meet ``scene``'s goal (see the module docstring), or None
-    when no certificate applies (the goal may still be unreachable)."""
+def beyond_reach(scene: Scene) -> str | None:
+    """Why ``scene``'s goal lies beyond the arm's reach (a reach goal's point, or a wrap
+    goal's object, farther from the base than the sections' greatest lengths allow), or
+    None when it does not."""
     robot, goal = scene.robot, scene.goal
     base = robot.T_world_base[:3, 3]
     longest = robot.max_length
@@ -83,12 +84,23 @@ def unreachable(scene: Scene) -> str | None:
                     f"{goal.tolerance:.4g} m")
         return None
     assert isinstance(goal, WrapGoal)
-    shape = scene.obstacle(goal.object)
-    d = float(signed_distance(shape, base[None])[0])
+    d = float(signed_distance(scene.obstacle(goal.object), base[None])[0])
     if d > longest:
         return (f"{goal.object!r} is {d:.4g} m from the base, beyond the arm's reach "
                 f"({longest:.4g} m)")
-    rho = inscribed_radius(shape, goal.axis_point, goal.axis_direction, base, longest)
+    return None
+
+
+def unreachable(scene: Scene) -> str | None:
+    """Why no configuration can meet ``scene``'s goal (see the module docstring), or None
+    when no certificate applies (the goal may still be unreachable)."""
+    why = beyond_reach(scene)
+    goal = scene.goal
+    if why is not None or not isinstance(goal, WrapGoal):
+        return why
+    robot = scene.robot
+    rho = inscribed_radius(scene.obstacle(goal.object), goal.axis_point, goal.axis_direction,
+                           robot.T_world_base[:3, 3], robot.max_length)
     if rho is None or rho <= 0.0:
         return None
     wound = sum(robot.sections[k - 1].length[1] for k in goal.sections)
@@ -96,6 +108,6 @@ def unreachable(scene: Scene) -> str | None:
     if goal.angle > most * (1.0 + WINDING_SLACK):
         return (f"sections {', '.join(map(str, goal.sections))} are at most {wound:.4g} m "
                 f"long; kept {rho:.4g} m or more from the axis of {goal.object!r} (its "
-                f"inscribed radius), they wind at most {math.degrees(most):.4g} deg about it, less "
-                f"than the goal's {math.degrees(goal.angle):.4g} deg")
+                f"inscribed radius), they wind at most {math.degrees(most):.4g} deg about "
+                f"it, less than the goal's {math.degrees(goal.angle):.4g} deg")
     return None

@@ -51,10 +51,10 @@ Families (:data:`FAMILIES`):
   circular arc, and the last leg only grows the section lengths, sliding the arm along
   that circle through the hole (follow the leader). The hole sits on the arc, shifted by
   half the arc's sagitta across the plate; the straight line to the goal hits the wall;
-- ``mesh-clutter``: ``detour-reach`` among 10-20 obstacles of which about half are closed
-  triangle meshes (:mod:`planner.bench.certified.gen_mesh`: noisy blobs as STL, rings as
-  OBJ, bowls and open-ended hollow boxes as PLY, 128-672 faces each), the first of the
-  1-3 blockers on the straight sweep a mesh. The mesh files are written beside the scene
+- ``mesh-clutter``: a reach goal behind a witness detour among 10-20 obstacles, about half
+  of them closed triangle meshes (:mod:`planner.bench.certified.gen_mesh`: noisy blobs as
+  STL, rings as OBJ, bowls and open-ended hollow boxes as PLY, 128-672 faces each), the
+  first of the 1-3 blockers on the straight sweep a mesh. The mesh files are written beside the scene
   file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
   independent check measures them with FCL (exact point-triangle distances, the inside
   by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
@@ -163,9 +163,9 @@ FAMILIES: dict[str, FamilySpec] = {
     "narrow-passage": FamilySpec("narrow-passage", True, "reach goal through a square hole "
                                  "5-15 mm wider than the passing section plus twice the "
                                  "clearance, in a wall across the way", narrow_draw),
-    "mesh-clutter": FamilySpec("mesh-clutter", True, "detour-reach among clutter about half "
-                               "of which is meshes (blobs, rings, shells), some blocking",
-                               mesh_draw),
+    "mesh-clutter": FamilySpec("mesh-clutter", True, "reach goal behind obstacles on the "
+                               "straight sweep, about half of them meshes (blobs, rings, "
+                               "shells)", mesh_draw),
 }
 
 

@@ -32,7 +32,7 @@ from planner.bench.certified.witness import (
     within_limits,
 )
 
-__all__ = ["DIRECTION_TOLERANCE", "detour_direction", "detour_reach"]
+__all__ = ["DIRECTION_TOLERANCE", "detour_direction", "detour_reach", "detour_witness"]
 
 #: Tip-direction tolerance [deg] of ``detour-direction``.
 DIRECTION_TOLERANCE = 10.0
@@ -42,7 +42,13 @@ def _tip(robot: Robot, q: np.ndarray) -> np.ndarray:
     return np.asarray(robot.tip_transform(q))[:3, 3]
 
 
-def _detour(ctx: Context, rng: np.random.Generator, direction: bool) -> Draw:
+def detour_witness(ctx: Context, rng: np.random.Generator
+                   ) -> tuple[list[dict[str, float]], np.ndarray, np.ndarray, Sweep, np.ndarray]:
+    """A witness start -> via -> goal of three held configurations drawn from ``rng``:
+    ``(start rows, goal configuration (n, 3), witness path (K, n, 3), its sweep, the
+    straight line start -> goal (K, n, 3))``. Raises :class:`Reject` when a draw is not
+    held, the start and goal tips lie closer than 12 cm, the witness leaves the limits or
+    statics between waypoints, or it comes near the table."""
     robot, statics = ctx.robot, ctx.statics
     drawn = [draw_held(rng, robot, statics, ctx.spec.spread) for _ in range(3)]
     if any(q is None for q in drawn):
@@ -56,10 +62,15 @@ def _detour(ctx: Context, rng: np.random.Generator, direction: bool) -> Draw:
     sweep = Sweep.of(robot, path, SWEEP_STEP)
     if not within_limits(robot, sweep.samples, 1e-6) or not held(statics, sweep.samples):
         raise Reject("the witness leaves the limits or statics between waypoints")
-    table = round_numbers(TABLE)
-    if not clear_of(sweep, table, ctx.need):
+    if not clear_of(sweep, round_numbers(TABLE), ctx.need):
         raise Reject("the witness comes too close to the table")
-    straight = interpolate(q_s, q_g, path.shape[0] - 1)
+    return rows, q_g, path, sweep, interpolate(q_s, q_g, path.shape[0] - 1)
+
+
+def _detour(ctx: Context, rng: np.random.Generator, direction: bool) -> Draw:
+    robot = ctx.robot
+    rows, q_g, path, sweep, straight = detour_witness(ctx, rng)
+    table = round_numbers(TABLE)
     blocks = place_blockers(ctx, rng, sweep, straight, int(rng.integers(1, 4)))
     total = int(rng.integers(10, 21))
     clutter = place_clutter(ctx, rng, sweep, total - 1 - len(blocks), blocks)

@@ -1,6 +1,7 @@
-"""The ``mesh-clutter`` family of :mod:`planner.bench.certified.families`: the detour of
-``detour-reach`` (witness start -> via -> goal, the straight line to its goal blocked)
-among clutter of which about half is closed triangle meshes made with trimesh:
+"""The ``mesh-clutter`` family of :mod:`planner.bench.certified.families`: a witness start
+-> via -> goal (:func:`~planner.bench.certified.gen_detour.detour_witness`), the straight
+line to its goal blocked, among clutter of which about half is closed triangle meshes made
+with trimesh:
 
 - ``blob``: an icosphere (320 faces) with smoothed radial noise and a random stretch per
   axis, star-shaped about its centre; written as binary STL;
@@ -41,28 +42,21 @@ import numpy as np
 import trimesh
 
 from kinematics.spec import rpy_matrix
+from planner.bench.certified.gen_detour import detour_witness
 from planner.bench.certified.gen_scene import (
-    SWEEP_STEP,
     TABLE,
     TOLERANCE,
     Context,
     Draw,
     Reject,
-    clear_of,
     place_blockers,
     place_clutter,
     primitive_blocker,
     round_numbers,
     scene_doc,
-    start_rows,
 )
 from planner.bench.certified.witness import (
     Sweep,
-    draw_held,
-    held,
-    interpolate,
-    join_legs,
-    within_limits,
 )
 
 __all__ = ["FCL_SLACK", "MESH_KINDS", "MeshMaker", "make_mesh", "mesh_clear", "mesh_draw"]
@@ -258,36 +252,12 @@ def mesh_clear(sweep: Sweep, entry: dict[str, Any], mesh: tuple[np.ndarray, np.n
     return not data.result.is_collision
 
 
-def _witness(ctx: Context, rng: np.random.Generator
-             ) -> tuple[list[dict[str, float]], np.ndarray, np.ndarray, Sweep, np.ndarray]:
-    """The detour of ``detour-reach``: ``(start rows, goal configuration (n, 3), witness
-    path (K, n, 3), its sweep, the straight line (K, n, 3))``; raises :class:`Reject` as
-    it does (no held configuration, tips closer than 12 cm, the witness off its limits or
-    statics, or near the table)."""
-    robot, statics = ctx.robot, ctx.statics
-    drawn = [draw_held(rng, robot, statics, ctx.spec.spread) for _ in range(3)]
-    if any(q is None for q in drawn):
-        raise Reject("no configuration inside the limits")
-    rows, q_s = start_rows(robot, drawn[0], ctx.spec.scale)  # type: ignore[arg-type]
-    q_v, q_g = drawn[1], drawn[2]
-    assert q_v is not None and q_g is not None
-    tips = [np.asarray(robot.tip_transform(q))[:3, 3] for q in (q_s, q_g)]
-    if np.linalg.norm(tips[0] - tips[1]) < 0.12:
-        raise Reject("start and goal tips closer than 12 cm")
-    path = join_legs(robot, [q_s, q_v, q_g])
-    sweep = Sweep.of(robot, path, SWEEP_STEP)
-    if not within_limits(robot, sweep.samples, 1e-6) or not held(statics, sweep.samples):
-        raise Reject("the witness leaves the limits or statics between waypoints")
-    if not clear_of(sweep, round_numbers(TABLE), ctx.need):
-        raise Reject("the witness comes too close to the table")
-    return rows, q_g, path, sweep, interpolate(q_s, q_g, path.shape[0] - 1)
-
-
 def mesh_draw(ctx: Context, rng: np.random.Generator, index: int) -> Draw:
-    """A ``mesh-clutter`` problem (see the module docstring): the detour of
-    ``detour-reach`` among 10-20 obstacles (the table included), about half of them
-    meshes, 1-3 blockers on the straight sweep (the first a mesh)."""
-    rows, q_g, path, sweep, straight = _witness(ctx, rng)
+    """A ``mesh-clutter`` problem (see the module docstring): a witness detour
+    (:func:`~planner.bench.certified.gen_detour.detour_witness`) among 10-20 obstacles
+    (the table included), about half of them meshes, 1-3 blockers on the straight sweep
+    (the first a mesh)."""
+    rows, q_g, path, sweep, straight = detour_witness(ctx, rng)
     maker = MeshMaker()
     blocks = place_blockers(ctx, rng, sweep, straight, int(rng.integers(1, 4)),
                             make=maker.blocker)

@@ -153,6 +153,17 @@ families:
     return path
 
 
+def _resume(suite: Path, out: Path, planners: list[str], *extra: str) -> int:
+    """``tentacle bench SUITE -o OUT --planners ... --resume`` in this process (this test
+    module importable, for its test-only planners)."""
+    sys.path.insert(0, str(HERE))
+    try:
+        return main(["bench", str(suite), "-o", str(out), "--planners", *planners,
+                     "--resume", *extra])
+    finally:
+        sys.path.remove(str(HERE))
+
+
 def test_resume_after_a_kill_repeats_nothing_and_loses_nothing(tmp_path):
     suite, out = _suite(tmp_path), tmp_path / "out"
     planners = ["test_bench_runner:fake_slow", "test_bench_runner:fake_ok"]
@@ -173,25 +184,14 @@ def test_resume_after_a_kill_repeats_nothing_and_loses_nothing(tmp_path):
     assert 2 <= len(before) < 6
     # without --resume the folder is refused
     assert main(["bench", str(suite), "-o", str(out), "--planners", *planners]) == 2
-    sys.path.insert(0, str(HERE))
-    try:
-        code = main(["bench", str(suite), "-o", str(out), "--planners", *planners,
-                     "--resume", "--jobs", "2"])
-    finally:
-        sys.path.remove(str(HERE))
-    assert code == 0
+    assert _resume(suite, out, planners, "--jobs", "2") == 0
     after = results.read_text().splitlines()
     assert after[:len(before)] == before  # nothing rewritten
     keys = [(json.loads(line)["problem"], json.loads(line)["planner"]) for line in after]
     assert len(keys) == len(set(keys)) == 6  # no repeats, no losses
     assert (out / "summary.md").exists() and (out / "ompl" / "octor.log").exists()
     # a second resume has nothing to do
-    sys.path.insert(0, str(HERE))
-    try:
-        assert main(["bench", str(suite), "-o", str(out), "--planners", *planners,
-                     "--resume"]) == 0
-    finally:
-        sys.path.remove(str(HERE))
+    assert _resume(suite, out, planners) == 0
     assert results.read_text().splitlines() == after
 
 
@@ -225,13 +225,7 @@ def test_twenty_kill_9s_of_the_driver_lose_and_repeat_no_row(tmp_path):
         grew += len(complete) > len(kept)
         kept = complete
     assert grew >= 10  # most kills land between rows of a running batch
-    sys.path.insert(0, str(HERE))
-    try:
-        code = main(["bench", str(suite), "-o", str(out), "--planners", *planners,
-                     "--resume", "--jobs", "2"])
-    finally:
-        sys.path.remove(str(HERE))
-    assert code == 0
+    assert _resume(suite, out, planners, "--jobs", "2") == 0
     after = results.read_text().splitlines()
     keys = [(json.loads(line)["problem"], json.loads(line)["planner"]) for line in after]
     assert len(keys) == len(set(keys)) == 200  # 100 problems x 2 planners: no repeat, no loss
