@@ -156,25 +156,32 @@ def test_one_ik_serves_every_scene_of_a_robot_with_more_primitives_than_slots() 
 def test_the_ik_with_one_slot_keeps_clear_of_every_obstacle() -> None:
     """With one slot per sample, the IK's goal in ``scenes/cluttered-reach.yaml`` is still
     clear of every obstacle: verify accepts it, and every backbone sample (33 per section)
-    keeps its section's radius plus the clearance from every obstacle by their exact
-    signed distances."""
+    keeps its section's radius plus the clearance from every obstacle, by the benchmark's
+    independent kinematics and distances (``planner.bench.certified.indep_*``, written
+    without the planner's code)."""
     from pathlib import Path
 
+    import yaml
+
     from planner import load_scene
+    from planner.bench.certified.indep_distance import signed_distance as indep_distance
+    from planner.bench.certified.indep_fk import backbone_points
+    from planner.bench.certified.indep_scene import read_scene
     from planner.nlp.ik import solve_ik
-    from planner.nlp.slots import distances
     from planner.verification import verify
 
-    root = Path(__file__).resolve().parents[3]
-    scene = load_scene(root / "scenes" / "cluttered-reach.yaml")
+    file = Path(__file__).resolve().parents[3] / "scenes" / "cluttered-reach.yaml"
+    scene = load_scene(file)
     ws = PlannerWorkspace(SolverOptions(ik_slots=1))
     ik = solve_ik(scene, ws, np.random.default_rng(3))
     assert ws.ik(scene).key.slots == 1 and len(scene.obstacles) > 1
     assert ik.found
     q = ik.solutions[0]
     assert {v.kind.name for v in verify(scene, q[None]).violations} <= {"START"}
-    m = 33
-    pts, _ = scene.robot.backbone(q[None], m)
-    need = np.repeat([sec.diameter / 2 for sec in scene.robot.sections], m)
-    D = distances(list(scene.obstacles), pts.reshape(-1, 3))
-    assert (D - need[None]).min() >= scene.planner.clearance - 1e-6
+    data = read_scene(yaml.safe_load(file.read_text()), file.parent)
+    fractions = [np.linspace(0.0, 1.0, 33)] * data.n
+    points = backbone_points(q[None], data.base_R, data.base_p, fractions)
+    for sec, pts in zip(scene.robot.sections, points, strict=True):
+        for o in data.obstacles:
+            d = indep_distance(o, pts.reshape(-1, 3))
+            assert d.min() >= sec.diameter / 2 + scene.planner.clearance - 1e-6, o.name
