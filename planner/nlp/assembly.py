@@ -103,21 +103,22 @@ class Scatter:
         return ca.MX(sp, nz)  # keys sorted column-major: the sparsity's own order
 
 
-def block_jacobian(fn: ca.Function) -> ca.Function:
+def block_jacobian(fn: ca.Function, name: str | None = None) -> ca.Function:
     """``(v, *params) -> d rows / d v`` (SX, structural sparsity) of ``fn: (v, *params) ->
-    rows`` with ``v`` its first input."""
+    rows`` with ``v`` its first input; named ``name`` (default ``jac_<fn>``)."""
     ins = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    return ca.Function(f"jac_{fn.name()}", ins, [ca.jacobian(fn(*ins), ins[0])])
+    return ca.Function(name or f"jac_{fn.name()}", ins, [ca.jacobian(fn(*ins), ins[0])])
 
 
-def block_hessian(fn: ca.Function) -> ca.Function:
+def block_hessian(fn: ca.Function, name: str | None = None) -> ca.Function:
     """``(v, *params, lam) -> lam^T grad^2 rows(v)`` (SX, structural sparsity, both
-    triangles) of ``fn: (v, *params) -> rows`` with ``v`` its first input."""
+    triangles) of ``fn: (v, *params) -> rows`` with ``v`` its first input; named ``name``
+    (default ``hess_<fn>``)."""
     ins = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     rows = fn(*ins)
     lam = ca.SX.sym("lam", rows.numel())
     H, _ = ca.hessian(ca.dot(lam, rows), ins[0])
-    return ca.Function(f"hess_{fn.name()}", [*ins, lam], [H])
+    return ca.Function(name or f"hess_{fn.name()}", [*ins, lam], [H])
 
 
 @dataclass(frozen=True)
@@ -197,11 +198,13 @@ class TrajectoryParts:
     """The Functions and symbols the trajectory NLP's derivatives are assembled from.
 
     ``blocks``: the derivative blocks of the rows ``(v, slots, *params, *data) -> rows`` of
-    an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``; ``segment``:
-    ``(z_i, z_{i+1}) (6n,) -> cost`` of the terms coupling neighbouring waypoints (weights
-    included); ``travel``: ``(z_i, z_{i+1}) (6n,) -> (travel,)``, the travel rows'
-    function; ``constant``: ``(n_vars, n_vars)`` Hessian of the cost's constant quadratic
-    terms; ``flat``: the ``K`` flat configurations (the start, a parameter, first);
+    an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``;
+    ``segment_hessian``: the Hessian block (:func:`block_hessian`) of ``(z_i, z_{i+1})
+    (6n,) -> cost``, the terms coupling neighbouring waypoints (weights included);
+    ``travel_jacobian``, ``travel_hessian``: the blocks of ``(z_i, z_{i+1}) (6n,) ->
+    (travel,)``, the travel rows' function; ``constant``: ``(n_vars, n_vars)`` Hessian of
+    the cost's constant quadratic terms; ``flat``: the ``K`` flat configurations (the
+    start, a parameter, first);
     ``e_way``, ``e_mid``: the effort variables; ``slots``: the input of the rows that
     follows ``v`` and differs between configurations (parameters, a column per inner
     configuration, and the final one's column); ``params``: the further inputs of the rows
@@ -213,8 +216,9 @@ class TrajectoryParts:
 
     layout: TrajectoryLayout
     blocks: DerivativeBlocks
-    segment: ca.Function
-    travel: ca.Function
+    segment_hessian: ca.Function
+    travel_jacobian: ca.Function
+    travel_hessian: ca.Function
     constant: np.ndarray
     flat: list[Any]
     e_way: list[Any]
@@ -274,7 +278,7 @@ def trajectory_jacobian(parts: TrajectoryParts) -> Any:
         acc.add_entries(local, row, L.z(i + 1), 1.0)
         acc.add_entries(local, row, L.z(i), -1.0)
     # travel rows: one (travel, 6n) block per segment, over (z_i, z_{i+1})
-    jac_travel = block_jacobian(parts.travel)
+    jac_travel = parts.travel_jacobian
     travel0 = row0 + L.last + K - 1
 
     def place_travel(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:
@@ -342,7 +346,7 @@ def trajectory_hessian(parts: TrajectoryParts, lam_f: Any, lam_g: Any) -> Any:
         acc.add_entries(loc, zb, zb, 1.0)
         acc.add_entries(loc, za, zb, -1.0)
     # cost: segment blocks and the constant quadratic; travel rows: segment blocks too
-    hess_seg, hess_travel = block_hessian(parts.segment), block_hessian(parts.travel)
+    hess_seg, hess_travel = parts.segment_hessian, parts.travel_hessian
     Zab = _segment_args(parts)
 
     def place_segment(i: int, r: np.ndarray, col: np.ndarray, local: np.ndarray) -> None:

@@ -66,7 +66,7 @@ def project_version() -> str:
         return "uninstalled"
 
 
-def _source(name: str, fns: Sequence[ca.Function]) -> str:
+def source(name: str, fns: Sequence[ca.Function]) -> str:
     """The C source of a library ``name`` holding ``fns`` (CasADi's code generator, no
     main, no header)."""
     gen = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
@@ -94,7 +94,8 @@ def library_path(fns: ca.Function | Sequence[ca.Function], directory: Path,
     return directory / f"{name}-{digest.hexdigest()[:20]}.so"
 
 
-def _directory(directory: Path | str | None) -> Path:
+def ensure_directory(directory: Path | str | None) -> Path:
+    """``directory`` (default :func:`cache_dir`), created if missing."""
     directory = cache_dir() if directory is None else Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     return directory
@@ -126,35 +127,44 @@ def _install(target: Path, path: Path) -> None:
     os.replace(record, _digest_path(path))
 
 
-def _compile(libraries: Sequence[tuple[str, Path, Callable[[], str]]], directory: Path
-             ) -> None:
-    """Compile each ``(name, path, source)`` whose ``path`` is missing or not intact
-    (:func:`is_intact`), concurrently (``source()`` generates the C source)."""
-    jobs = []
+def compile_sources(libraries: Sequence[tuple[str, Path, Callable[[], str]]],
+                    directory: Path, *, concurrent: bool = True) -> None:
+    """Compile each ``(name, path, generate)`` whose ``path`` is missing or not intact
+    (:func:`is_intact`; ``generate()`` returns the C source): all at once, or with
+    ``concurrent=False`` one after another."""
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
-        for name, path, source in libraries:
+        jobs = []
+        for name, path, generate in libraries:
             if is_intact(path):
                 continue
             if path.exists():
                 logger.warning("compiled library %s does not match its digest: compiling "
                                "it again", path)
             c_file = Path(tmp) / f"{name}.c"
-            c_file.write_text(source())
-            target = Path(tmp) / path.name
-            try:
-                proc = subprocess.Popen([*COMPILER, str(c_file), "-o", str(target), "-lm"],
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                        text=True)
-            except FileNotFoundError as exc:
-                raise CompileError(f"C compiler {COMPILER[0]!r} not found on PATH") from exc
-            jobs.append((name, path, target, proc))
-        for name, path, target, proc in jobs:
-            _, errors = proc.communicate()
-            if proc.returncode != 0:
-                raise CompileError(f"{COMPILER[0]} failed on {name}: "
-                                   f"{errors.strip()[-2000:]}")
-            _install(target, path)
-            logger.info("compiled %s -> %s", name, path)
+            c_file.write_text(generate())
+            jobs.append((name, path, Path(tmp) / path.name,
+                         _start_compiler(c_file, Path(tmp) / path.name)))
+            if not concurrent:
+                _finish(*jobs.pop())
+        for job in jobs:
+            _finish(*job)
+
+
+def _start_compiler(c_file: Path, target: Path) -> subprocess.Popen[str]:
+    try:
+        return subprocess.Popen([*COMPILER, str(c_file), "-o", str(target), "-lm"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    except FileNotFoundError as exc:
+        raise CompileError(f"C compiler {COMPILER[0]!r} not found on PATH") from exc
+
+
+def _finish(name: str, path: Path, target: Path, proc: subprocess.Popen[str]) -> None:
+    """Wait for ``proc`` compiling ``name`` into ``target``; install it as ``path``."""
+    _, errors = proc.communicate()
+    if proc.returncode != 0:
+        raise CompileError(f"{COMPILER[0]} failed on {name}: {errors.strip()[-2000:]}")
+    _install(target, path)
+    logger.info("compiled %s -> %s", name, path)
 
 
 def compile_functions(fns: Sequence[ca.Function], directory: Path | str | None = None
@@ -166,9 +176,9 @@ def compile_functions(fns: Sequence[ca.Function], directory: Path | str | None =
         CompileError: the compiler is not on ``PATH``, or it rejected a source (its
             message included).
     """
-    directory = _directory(directory)
+    directory = ensure_directory(directory)
     paths = [library_path(fn, directory) for fn in fns]
-    _compile([(fn.name(), path, lambda fn=fn: _source(fn.name(), [fn]))
+    compile_sources([(fn.name(), path, lambda fn=fn: source(fn.name(), [fn]))
               for fn, path in zip(fns, paths, strict=True)], directory)
     return [ca.external(fn.name(), str(path)) for fn, path in zip(fns, paths, strict=True)]
 
@@ -183,13 +193,13 @@ def compile_library(name: str, fns: Sequence[ca.Function],
     Raises:
         CompileError: as :func:`compile_functions`.
     """
-    directory = _directory(directory)
+    directory = ensure_directory(directory)
     path = library_path(fns, directory, name, cse=cse)
 
-    def source() -> str:
-        return _source(name, [common_subexpressions(f) for f in fns] if cse else fns)
+    def generate() -> str:
+        return source(name, [common_subexpressions(f) for f in fns] if cse else fns)
 
-    _compile([(name, path, source)], directory)
+    compile_sources([(name, path, generate)], directory)
     return path
 
 

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 from typing import Any
+
+
+def _background_default() -> bool:
+    """``background_compile``'s default: off only where ``TENTACLE_BACKGROUND_COMPILE=0``."""
+    return os.environ.get("TENTACLE_BACKGROUND_COMPILE", "1") != "0"
 
 
 @dataclass(frozen=True)
@@ -49,6 +55,12 @@ class SolverOptions:
     #: build of a problem structure (off by default: a library does not start compilers
     #: unasked)
     compile_derivatives: bool = False
+    #: where a trajectory structure (:mod:`planner.nlp.structure`) is not compiled yet, a
+    #: detached low-priority process compiles it while plans use the virtual machine, and
+    #: later builds load it; structures already compiled are loaded whenever this or
+    #: ``compile_derivatives`` is set. Default: on, unless the environment variable
+    #: ``TENTACLE_BACKGROUND_COMPILE`` is ``0``.
+    background_compile: bool = field(default_factory=_background_default)
     #: where compiled blocks are kept; None: :func:`planner.nlp.compiled.cache_dir`
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.nlp.slots`): the
@@ -68,4 +80,5 @@ class SolverOptions:
                 "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
                 "ipopt.mu_strategy": self.mu_strategy,
                 "ipopt.hessian_approximation": self.hessian_approximation,
-                "error_on_fail": False, "verbose_init": False, "calc_lam_p": False}
+                "error_on_fail": False, "verbose_init": False, "calc_lam_p": False,
+                "no_nlp_grad": True}

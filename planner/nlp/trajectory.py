@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -25,10 +25,12 @@ from planner.nlp.assembly import (
     DerivativeBlocks,
     TrajectoryLayout,
     TrajectoryParts,
+    block_hessian,
+    block_jacobian,
     trajectory_hessian,
     trajectory_jacobian,
 )
-from planner.nlp.compiled import compile_functions
+from planner.nlp.compiled import CompileError, compile_functions, ensure_directory
 from planner.nlp.context import (
     Context,
     Fields,
@@ -44,6 +46,14 @@ from planner.nlp.keys import ProblemKey
 from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
 from planner.nlp.options import CostWeights, SolverOptions
 from planner.nlp.solve import BuiltProblem, nlpsol
+from planner.nlp.structure import (
+    CompileJob,
+    TrajectoryFunctions,
+    compile_structure,
+    load_structure,
+    start_background_compile,
+    structure_digest,
+)
 from planner.scene.model import Scene
 
 logger = logging.getLogger(__name__)
@@ -150,53 +160,102 @@ class _Symbols:
                           self.goal_p, self.extra)
 
 
-def _rows(ctx: Context, s: _Symbols, inner: tuple[ca.Function, ca.Function],
-          last: tuple[ca.Function, ca.Function], K: int) -> tuple[Rows, ca.Function]:
-    """The rows of every configuration, the step rows and the travel rows; and the travel
-    rows' function (:func:`_travel`)."""
+def trajectory_functions(ctx: Context, weights: CostWeights, K: int) -> TrajectoryFunctions:
+    """The SX Functions of the trajectory NLP of ``ctx`` over ``K`` waypoints
+    (:class:`planner.nlp.structure.TrajectoryFunctions`, each named as its field). With
+    meshes the derivative blocks are those of the rows with the fields replaced by local
+    models (``modelled``, see :func:`config_function`), whose data
+    :func:`planner.nlp.context.mesh_data` supplies."""
+    (inner, inner_bounds), (last, last_bounds) = (config_function(ctx, final=final)
+                                                  for final in (False, True))
+    flat_inner, flat_last = _flat_rows(ctx, inner, "inner"), _flat_rows(ctx, last, "last")
+    sources = (flat_inner, flat_last)
+    if ctx.has_mesh:
+        sources = tuple(_flat_rows(ctx, config_function(ctx, final=final, modelled=True)[0])
+                        for final in (False, True))
+    travel, segment = _travel(ctx), _segment_cost(ctx, weights, K)
+    zab = ca.SX.sym("zab", segment.size1_in(0))
+    cost = segment(zab)
+    return TrajectoryFunctions(
+        inner=flat_inner, inner_bounds=_renamed(inner_bounds, "inner_bounds"),
+        last=flat_last, last_bounds=_renamed(last_bounds, "last_bounds"),
+        jac_inner=block_jacobian(sources[0], "jac_inner"),
+        jac_last=block_jacobian(sources[1], "jac_last"),
+        hess_inner=block_hessian(sources[0], "hess_inner"),
+        hess_last=block_hessian(sources[1], "hess_last"),
+        travel=travel, jac_travel=block_jacobian(travel, "jac_travel"),
+        hess_travel=block_hessian(travel, "hess_travel"), segment=segment,
+        grad_segment=ca.Function("grad_segment", [zab], [cost, ca.gradient(cost, zab)]),
+        hess_segment=block_hessian(segment, "hess_segment"))
+
+
+def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    """The SX Function ``fn`` under the name ``name``."""
+    ins = fn.sx_in()
+    return ca.Function(name, ins, fn.call(ins), fn.name_in(), fn.name_out())
+
+
+def _config_args(s: _Symbols, K: int) -> tuple[Any, Any]:
+    """``(v, slots)`` of the start, waypoints ``1 .. K-2`` and every midpoint (a column
+    each, ``v = (z, e)``; the start's zero efforts and its slots are placeholders: its rows
+    are dropped)."""
+    flat = s.flat
+    configs = [*flat[:K - 1], *[0.5 * (flat[i] + flat[i + 1]) for i in range(K - 1)]]
+    efforts = [ca.DM.zeros(s.E_way[0].numel()), *s.E_way[:K - 2], *s.E_mid]
+    v = ca.horzcat(*[ca.vertcat(c, e) for c, e in zip(configs, efforts, strict=True)])
+    return v, ca.horzcat(s.slots_inner[:, 0], s.slots_inner)
+
+
+def _rows(fns: TrajectoryFunctions, s: _Symbols, K: int) -> Rows:
+    """The rows of every configuration, the step rows and the travel rows."""
     rows = Rows()
     step, travel_bound, margin = s.step, s.travel_bound, s.margin
-    (inner, inner_bounds), (last, last_bounds) = inner, last
-    lb_in, ub_in = inner_bounds(s.clearance, s.obstacle_p, s.goal_p)
-    lb_last, ub_last = last_bounds(s.clearance, s.obstacle_p, s.goal_p)
-    # One mapped call for the start, waypoints 1..K-2 and every midpoint (their derivatives
-    # are then built once, for the map); the final waypoint has the goal rows as well.
-    Z = s.Z
-    configs = [*Z[:K - 1], *[0.5 * (Z[i] + Z[i + 1]) for i in range(K - 1)]]
-    efforts = [ca.DM.zeros(ctx.nx), *s.E_way[:K - 2], *s.E_mid]
-    count = len(configs)
-    g_all = inner.map(count)(
-        ca.horzcat(*configs), ca.horzcat(*efforts),
-        ca.horzcat(s.slots_inner[:, 0], s.slots_inner),  # the start's rows are dropped
-        s.clearance, s.obstacle_p, s.goal_p, margin)
-    g_last = last(Z[K - 1], s.E_way[K - 2], s.slots_last, s.clearance, s.obstacle_p, s.goal_p,
-                  margin)
+    lb_in, ub_in = fns.inner_bounds(s.clearance, s.obstacle_p, s.goal_p)
+    lb_last, ub_last = fns.last_bounds(s.clearance, s.obstacle_p, s.goal_p)
+    # One mapped call for the start, waypoints 1..K-2 and every midpoint; the final
+    # waypoint has the goal rows as well.
+    v, slots = _config_args(s, K)
+    count = v.size2()
+    g_all = fns.inner.map(count)(v, slots, s.clearance, s.obstacle_p, s.goal_p, margin)
+    g_last = fns.last(ca.vertcat(s.flat[K - 1], s.E_way[K - 2]), s.slots_last, s.clearance,
+                      s.obstacle_p, s.goal_p, margin)
     for c in range(1, count):  # column 0 is the fixed start: no rows
         rows.add(g_all[:, c], lb_in, ub_in)
     rows.add(g_last, lb_last, ub_last)
     # ---- step bounds: normalised, and every backbone sample's travel in space ----
+    Z = s.Z
     for i in range(K - 1):
         rows.add(ca.sumsqr(Z[i + 1] - Z[i]) - step ** 2, -ca.inf, 0.0)
-    travel = _travel(ctx)
+    travel = fns.travel.map(K - 1)(_segments(s, K))
     for i in range(K - 1):
-        rows.add(travel(ca.vertcat(s.flat[i], s.flat[i + 1])) - travel_bound ** 2, -ca.inf,
-                 0.0)
-    return rows, travel
+        rows.add(travel[:, i] - travel_bound ** 2, -ca.inf, 0.0)
+    return rows
 
 
-def _cost(ctx: Context, s: _Symbols, weights: CostWeights, K: int) -> tuple[Any, ca.Function]:
-    """The cost and its segment terms' function: segment terms (their own small Function:
-    the cost's gradient never sweeps the constraint rows), smoothness, effort
-    regularisation."""
-    segment = _segment_cost(ctx, weights, K)
-    flat, Z = s.flat, s.Z
-    cost = ca.sum2(segment.map(K - 1)(ca.horzcat(*[ca.vertcat(flat[i], flat[i + 1])
-                                                   for i in range(K - 1)])))
+def _segments(s: _Symbols, K: int) -> Any:
+    """``(6n, K - 1)``: ``(z_i, z_{i+1})`` of every segment, a column each."""
+    return ca.horzcat(*[ca.vertcat(s.flat[i], s.flat[i + 1]) for i in range(K - 1)])
+
+
+def _cost(fns: TrajectoryFunctions, s: _Symbols, weights: CostWeights, K: int
+          ) -> tuple[Any, Any]:
+    """The cost and its gradient in the variables ``s.x``: segment terms (their own small
+    Function: the cost's gradient never sweeps the constraint rows), smoothness, effort
+    regularisation (the last two quadratic, differentiated in MX)."""
+    Z = s.Z
+    quad = 0
     for i in range(1, K - 1):
-        cost += (K - 1) * weights.smooth * ca.sumsqr(Z[i + 1] - 2 * Z[i] + Z[i - 1])
+        quad += (K - 1) * weights.smooth * ca.sumsqr(Z[i + 1] - 2 * Z[i] + Z[i - 1])
     for e in s.E_way + s.E_mid:
-        cost += 1e-4 * ca.sumsqr(e) / (2 * K)
-    return cost, segment
+        quad += 1e-4 * ca.sumsqr(e) / (2 * K)
+    seg_cost, seg_grad = fns.grad_segment.map(K - 1)(_segments(s, K))
+    m = seg_grad.size1() // 2
+    grad_z = [seg_grad[m:, i - 1] + (seg_grad[:m, i] if i < K - 1 else 0)
+              for i in range(1, K)]
+    x = s.x
+    n_effort = x.numel() - (K - 1) * m
+    grad = ca.vertcat(*grad_z, ca.DM.zeros(n_effort)) + ca.gradient(quad, x)
+    return ca.sum2(seg_cost) + quad, grad
 
 
 def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
@@ -207,23 +266,26 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
     ``fields``: mesh distance fields already built (see
     :class:`planner.nlp.workspace.PlannerWorkspace`), filled in with those built here.
 
-    An MX graph of calls to the per-configuration Functions of :func:`config_function`."""
+    An MX graph of calls to the per-configuration Functions
+    (:func:`trajectory_functions`); without meshes these come compiled from the cache where
+    they are there (:mod:`planner.nlp.structure`)."""
     t0 = time.perf_counter()
     ctx = Context(scene, key, fields)
     robot = ctx.robot
     K = key.waypoints
-    inner, last = config_function(ctx, final=False), config_function(ctx, final=True)
+    fns = _functions(ctx, scene, key, options, weights)
     s = _Symbols.of(ctx, K)
-    rows, travel = _rows(ctx, s, inner, last, K)
-    cost, segment = _cost(ctx, s, weights, K)
+    rows = _rows(fns, s, K)
+    cost, grad = _cost(fns, s, weights, K)
     x, p = s.x, s.p
     g = ca.vertcat(*rows.g)
     p_layout = ctx.parameter_layout(2 * K - 2)
     assert p.numel() == p_layout.size
     derivatives: dict[str, ca.Function] = {}
     if options.assembled_derivatives:
-        derivatives = _assembled(ctx, s, x, p, g, (inner[0], last[0], travel, segment),
-                                 options, weights, K)
+        derivatives = _assembled(ctx, s, x, p, g, fns, options, weights, K)
+        derivatives["grad_f"] = ca.Function("grad_f", [x, p], [cost, grad], ["x", "p"],
+                                            ["f", "grad_f_x"])
     solver, stop = nlpsol(f"trajectory_{K}", x, p, cost, g, options, derivatives)
     zlo, zhi = z_bounds(robot)
     elo, ehi = effort_bounds(ctx)
@@ -235,30 +297,58 @@ def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
         x_layout=ctx.variable_layout(K - 1, 2 * (K - 1)), p_layout=p_layout, stop=stop,
         lb_fn=ca.Function("traj_lbg", [p], [ca.vertcat(*rows.lb)]),
         ub_fn=ca.Function("traj_ubg", [p], [ca.vertcat(*rows.ub)]),
-        inner_rows=inner[0].size1_out(0))
+        inner_rows=fns.inner.size1_out(0))
     logger.info("built trajectory NLP: %d variables, %d constraints, %.2f s", x.numel(),
                 g.numel(), built.build_seconds)
     return built
 
 
-def _assembled(ctx: Context, s: _Symbols, x: Any, p: Any, g: Any,
-               fns: tuple[ca.Function, ca.Function, ca.Function, ca.Function],
+def _functions(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptions,
+               weights: CostWeights) -> TrajectoryFunctions:
+    """The NLP's Functions: compiled from the cache, compiled now
+    (``compile_derivatives``: the whole structure, or with meshes the derivative blocks),
+    or built for the virtual machine (starting a background compile of the structure
+    when ``background_compile``)."""
+    if ctx.has_mesh or not options.assembled_derivatives:
+        fns = trajectory_functions(ctx, weights, key.waypoints)
+        if options.compile_derivatives and options.assembled_derivatives:
+            blocks = compile_functions(
+                [fns.jac_inner, fns.jac_last, fns.hess_inner, fns.hess_last],
+                options.cache_dir)
+            fns = replace(fns, **dict(zip(("jac_inner", "jac_last", "hess_inner",
+                                           "hess_last"), blocks, strict=True)))
+        return fns
+    if not (options.compile_derivatives or options.background_compile):
+        return trajectory_functions(ctx, weights, key.waypoints)
+    directory = ensure_directory(options.cache_dir)
+    digest = structure_digest("trajectory", key, options, weights)
+    loaded = load_structure(directory, digest)
+    if loaded is not None:
+        return loaded
+    fns = trajectory_functions(ctx, weights, key.waypoints)
+    if options.compile_derivatives:
+        compile_structure(fns, directory, digest)
+        loaded = load_structure(directory, digest)
+        if loaded is None:
+            raise CompileError(f"compiled structure {digest} did not load")
+        return loaded
+    start_background_compile(CompileJob("trajectory", scene, key, options, weights,
+                                        str(directory), digest))
+    return fns
+
+
+def _assembled(ctx: Context, s: _Symbols, x: Any, p: Any, g: Any, fns: TrajectoryFunctions,
                options: SolverOptions, weights: CostWeights, K: int
                ) -> dict[str, ca.Function]:
     """nlpsol's ``jac_g`` and ``hess_lag`` assembled from per-configuration blocks
-    (:mod:`planner.nlp.assembly`); ``fns``: the inner and final configurations' rows, the
-    travel rows' and the segment cost's functions."""
-    inner, last, travel, segment = fns
-    layout = TrajectoryLayout(K, ctx.robot.n_sections, ctx.nx, inner.size1_out(0),
-                              last.size1_out(0), travel.size1_out(0))
+    (:mod:`planner.nlp.assembly`)."""
+    layout = TrajectoryLayout(K, ctx.robot.n_sections, ctx.nx, fns.inner.size1_out(0),
+                              fns.last.size1_out(0), fns.travel.size1_out(0))
     modelled = ctx.has_mesh  # the rows' mesh fields replaced by local models
-    row_fns = ([config_function(ctx, final=final, modelled=True)[0]
-                for final in (False, True)] if modelled else [inner, last])
-    blocks = DerivativeBlocks.of(*(_flat_rows(ctx, fn) for fn in row_fns))
-    if options.compile_derivatives:
-        blocks = DerivativeBlocks(*compile_functions(blocks.functions(), options.cache_dir))
+    blocks = DerivativeBlocks(fns.jac_inner, fns.jac_last, fns.hess_inner, fns.hess_last)
     parts = TrajectoryParts(
-        layout, blocks, segment, travel, _constant_hessian(layout, weights), s.flat,
+        layout, blocks, fns.hess_segment, fns.jac_travel, fns.hess_travel,
+        _constant_hessian(layout, weights), s.flat,
         s.E_way, s.E_mid, (s.slots_inner, s.slots_last),
         [s.clearance, s.obstacle_p, s.goal_p, s.margin],
         mesh_data(ctx, False) if modelled else None,
@@ -272,15 +362,17 @@ def _assembled(ctx: Context, s: _Symbols, x: Any, p: Any, g: Any,
             ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
 
 
-def _flat_rows(ctx: Context, fn: ca.Function) -> ca.Function:
+def _flat_rows(ctx: Context, fn: ca.Function, name: str | None = None) -> ca.Function:
     """``(v, slots, clearance, obstacles, goal, margin_scale) -> rows`` of the configuration
-    function ``fn`` with ``v = (z row-major (3n,), e (nx,))`` (SX)."""
+    function ``fn`` with ``v = (z row-major (3n,), e (nx,))`` (SX), named ``name`` (default
+    ``<fn>_flat``)."""
     n = ctx.robot.n_sections
     v = ca.SX.sym("v", 3 * n + ctx.nx)
     params = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
     z = ca.reshape(v[:3 * n], 3, n).T
     rows = fn(z, v[3 * n:], *params)
-    return ca.Function(f"{fn.name()}_flat", [v, *params], [rows])
+    return ca.Function(name or f"{fn.name()}_flat", [v, *params], [rows],
+                       ["v", *(fn.name_in(i) for i in range(2, fn.n_in()))], ["g"])
 
 
 def _segment_cost(ctx: Context, weights: CostWeights, K: int) -> ca.Function:
@@ -296,7 +388,7 @@ def _segment_cost(ctx: Context, weights: CostWeights, K: int) -> ca.Function:
     travel = ca.sumsqr(robot.actuator_lengths(qb) - robot.actuator_lengths(qa))
     cost = (K - 1) * (weights.path * ca.sumsqr(zb - za) + weights.tip * tip / L ** 2
                       + weights.cable * travel / L ** 2)
-    return ca.Function("segment_cost", [zab], [cost])
+    return ca.Function("segment", [zab], [cost])
 
 
 def _travel(ctx: Context) -> ca.Function:

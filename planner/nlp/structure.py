@@ -1,0 +1,227 @@
+"""The trajectory NLP's per-structure Functions, built in CasADi or loaded compiled.
+
+A trajectory NLP of a scene without meshes is an MX graph of calls to a fixed set of SX
+Functions (:class:`TrajectoryFunctions`: the rows of one configuration and their bounds,
+the travel rows and the segment cost, each with the derivative blocks the assembled
+Jacobian and Hessian are made of). They depend on the problem's structure only -- the
+:class:`planner.nlp.keys.ProblemKey`, the cost weights and the code that builds them -- so
+they are kept compiled in the cache directory (:mod:`planner.nlp.compiled`) under a digest
+of exactly that (:func:`structure_digest`): a process that finds them there loads them in
+milliseconds instead of building the SX graphs (most of a build), and evaluates them as
+machine code.
+
+A structure is compiled by :func:`compile_structure` (``tentacle warmup``, or a plan with
+``compile_derivatives``) or in the background (:func:`start_background_compile`, a
+detached process at low priority, one per structure at a time), while plans use the
+virtual machine. Its manifest ``<digest>.json`` is written last, by an atomic rename,
+after every library and its digest record: a structure without a manifest, or with a
+library that fails its digest check, is never loaded.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import hashlib
+import json
+import logging
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import IO, Any
+
+import casadi as ca
+
+from planner.nlp import compiled
+from planner.nlp.keys import ProblemKey
+from planner.nlp.options import CostWeights, SolverOptions
+
+logger = logging.getLogger(__name__)
+
+#: The packages whose source a structure's Functions are built from.
+_SOURCE_PACKAGES = ("kinematics", "planner/nlp", "planner/geometry")
+#: Which Functions share a library (compiled concurrently, one compiler each).
+_GROUPS = (("hess_inner",), ("hess_last",), ("jac_inner", "jac_last"),
+           ("inner", "inner_bounds", "last", "last_bounds", "travel", "jac_travel",
+            "hess_travel", "segment", "grad_segment", "hess_segment"))
+
+
+@functools.cache
+def source_digest() -> str:
+    """SHA-256 of the source files the structures are built from (every ``.py`` file of
+    :data:`_SOURCE_PACKAGES`), so that a changed formula never loads an old library."""
+    root = Path(__file__).resolve().parents[2]
+    digest = hashlib.sha256()
+    for package in _SOURCE_PACKAGES:
+        for path in sorted((root / package).glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def structure_digest(kind: str, key: ProblemKey, options: SolverOptions,
+                     weights: CostWeights) -> str:
+    """The name of a structure's compiled Functions: a digest of ``kind``, the problem key,
+    the cost weights, the solver options, the sources (:func:`source_digest`), CasADi's
+    version and the compiler command."""
+    digest = hashlib.sha256()
+    baked = {f.name: getattr(options, f.name) for f in fields(options)
+             if f.name not in ("cache_dir", "compile_derivatives", "background_compile")}
+    for part in (kind, repr(key), repr(weights), repr(sorted(baked.items())),
+                 source_digest(), ca.__version__, " ".join(compiled.COMPILER)):
+        digest.update(part.encode())
+        digest.update(b"\0")
+    return f"{kind}-{digest.hexdigest()[:24]}"
+
+
+@dataclass(frozen=True)
+class TrajectoryFunctions:
+    """The SX (or compiled) Functions a trajectory NLP without meshes is assembled from.
+
+    ``inner`` / ``last``: ``(v, slots, clearance, obstacles, goal, margin_scale) -> rows``
+    of an inner / the final configuration, ``v = (z row-major (3n,), e (nx,))``;
+    ``inner_bounds`` / ``last_bounds``: ``(clearance, obstacles, goal) -> (lb, ub)`` of
+    those rows; ``jac_*`` and ``hess_*``: their derivative blocks
+    (:func:`planner.nlp.assembly.block_jacobian`, :func:`~planner.nlp.assembly.block_hessian`);
+    ``travel``: ``(z_i, z_{i+1}) (6n,) -> (M - 1,)`` squared sample displacements;
+    ``segment``: ``(z_i, z_{i+1}) -> cost`` of the terms coupling two waypoints,
+    ``grad_segment``: ``-> (cost, gradient (6n,))``."""
+
+    inner: ca.Function
+    inner_bounds: ca.Function
+    last: ca.Function
+    last_bounds: ca.Function
+    jac_inner: ca.Function
+    jac_last: ca.Function
+    hess_inner: ca.Function
+    hess_last: ca.Function
+    travel: ca.Function
+    jac_travel: ca.Function
+    hess_travel: ca.Function
+    segment: ca.Function
+    grad_segment: ca.Function
+    hess_segment: ca.Function
+
+    def named(self) -> dict[str, ca.Function]:
+        """Every Function by its field name."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _manifest(directory: Path, digest: str) -> Path:
+    return directory / f"{digest}.json"
+
+
+def failure_record(directory: Path, digest: str) -> Path:
+    """Where a failed compile of structure ``digest`` records its error."""
+    return directory / f"{digest}.failed"
+
+
+def load_structure(directory: Path, digest: str) -> TrajectoryFunctions | None:
+    """The compiled Functions of structure ``digest``, or None when its manifest is missing
+    or unreadable, or a library is missing or fails its digest check
+    (:func:`planner.nlp.compiled.is_intact`)."""
+    try:
+        manifest = json.loads(_manifest(directory, digest).read_text())
+        libraries = {name: directory / lib for name, lib in manifest["functions"].items()}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    for path in set(libraries.values()):
+        if not compiled.is_intact(path):
+            logger.warning("compiled library %s does not match its digest: not loaded", path)
+            return None
+    try:
+        return TrajectoryFunctions(**{name: ca.external(name, str(path))
+                                      for name, path in libraries.items()})
+    except (RuntimeError, TypeError) as exc:
+        logger.warning("compiled structure %s could not be loaded: %s", digest, exc)
+        return None
+
+
+def compile_structure(fns: TrajectoryFunctions, directory: Path, digest: str, *,
+                      concurrent: bool = True) -> None:
+    """Compile ``fns`` into the libraries of structure ``digest`` (one compiler per
+    library at once, or one after another) and write its manifest.
+
+    Raises:
+        planner.nlp.compiled.CompileError: the compiler is missing or failed.
+    """
+    named = fns.named()
+    jobs, where = [], {}
+    for group in _GROUPS:
+        path = directory / f"{digest}-{group[0]}.so"
+        members = [named[n] for n in group]
+        assert [f.name() for f in members] == list(group)
+        library = f"{digest}-{group[0]}".replace("-", "_")
+        jobs.append((library, path, lambda m=members, lib=library: compiled.source(lib, m)))
+        where.update({n: path.name for n in group})
+    compiled.compile_sources(jobs, directory, concurrent=concurrent)
+    manifest = _manifest(directory, digest)
+    with tempfile.NamedTemporaryFile("w", dir=directory, suffix=".json.tmp",
+                                     delete=False) as tmp:
+        json.dump({"functions": where}, tmp)
+    os.replace(tmp.name, manifest)
+    logger.info("compiled structure %s in %s", digest, directory)
+
+
+def hold_lock(directory: Path) -> IO[bytes] | None:
+    """The cache directory's background-compile lock, held (an exclusive ``flock`` on
+    ``background.lock``, released by the system when its holder exits however it exits),
+    or None when another process holds it."""
+    handle = open(directory / "background.lock", "ab")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
+
+
+@dataclass(frozen=True)
+class CompileJob:
+    """What a background compile builds: the structure of ``kind`` for ``scene`` under
+    ``key``, ``options`` and ``weights``, into ``directory`` as ``digest``."""
+
+    kind: str
+    scene: Any
+    key: ProblemKey
+    options: SolverOptions
+    weights: CostWeights
+    directory: str
+    digest: str
+
+
+def start_background_compile(job: CompileJob) -> bool:
+    """Start a detached process that compiles ``job``'s structure, one compiler at a time
+    at the lowest priority, unless a background compile of this cache directory is
+    running (one at a time) or this structure failed to compile before (its record);
+    True when one was started. The process outlives its parent."""
+    directory = Path(job.directory)
+    if failure_record(directory, job.digest).exists():
+        return False
+    lock = hold_lock(directory)
+    if lock is None:
+        return False
+    lock.close()  # the child takes it; a second child started meanwhile finds it taken
+    with tempfile.NamedTemporaryFile("wb", dir=directory, suffix=".job",
+                                     delete=False) as tmp:
+        pickle.dump(job, tmp)
+    try:
+        with open(directory / "background.log", "ab") as log:
+            subprocess.Popen([sys.executable, "-c", _CHILD, tmp.name],
+                             stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                             start_new_session=True, close_fds=True)
+    except OSError as exc:
+        logger.warning("background compile could not start: %s", exc)
+        os.unlink(tmp.name)
+        return False
+    logger.info("compiling structure %s in the background", job.digest)
+    return True
+
+
+#: The background process's program (``python -c``; its argument: the job file).
+_CHILD = ("import sys; from planner.nlp.background import run_job; "
+          "sys.exit(run_job(sys.argv[1]))")
