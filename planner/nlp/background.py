@@ -8,6 +8,7 @@ import pickle
 from pathlib import Path
 
 from planner.nlp.context import Context
+from planner.nlp.ik_problem import compile_ik
 from planner.nlp.structure import (
     CompileJob,
     compile_structure,
@@ -31,8 +32,11 @@ def run_job(job_file: str) -> int:
         return 0
     try:
         ctx = Context(job.scene, job.key)
-        compile_structure(trajectory_functions(ctx, job.weights, job.key.waypoints),
-                          directory, job.digest, concurrent=False)
+        if job.kind == "ik":
+            compile_ik(ctx, job.options, directory, job.digest, concurrent=False)
+        else:
+            compile_structure(trajectory_functions(ctx, job.weights, job.key.waypoints),
+                              directory, job.digest, concurrent=False)
         return 0
     except Exception as exc:
         failure_record(directory, job.digest).write_text(f"{type(exc).__name__}: {exc}\n")

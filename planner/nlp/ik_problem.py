@@ -4,15 +4,18 @@ a reach goal without a tip direction, Gauss-Newton SQPs."""
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from planner.nlp.compiled import compile_library
+from planner.nlp.compiled import CompileError, compile_library, compile_sources, ensure_directory
 from planner.nlp.context import (
     Context,
     Fields,
@@ -26,12 +29,31 @@ from planner.nlp.context import (
 from planner.nlp.distance import N_SHAPE_PARAMS
 from planner.nlp.keys import ProblemKey
 from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
-from planner.nlp.options import SolverOptions
-from planner.nlp.solve import SQP_TOL_PR, BuiltProblem, GaussNewton, nlpsol
+from planner.nlp.options import CostWeights, SolverOptions
+from planner.nlp.solve import (
+    SQP_TOL_PR,
+    BuiltProblem,
+    Deadline,
+    GaussNewton,
+    nlpsol,
+    nlpsol_library,
+)
+from planner.nlp.structure import (
+    CompileJob,
+    library_job,
+    read_manifest,
+    start_background_compile,
+    structure_digest,
+    write_manifest,
+)
 from planner.scene.model import Scene
+
+logger = logging.getLogger(__name__)
 
 #: The oracle functions ``sqpmethod`` builds and evaluates (CasADi 3.8).
 _SQP_FUNCTIONS = ("nlp_fg", "nlp_grad", "nlp_jac_fg")
+#: ... and IPOPT's (``no_nlp_grad``).
+_IPOPT_FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 
 
 def _param_symbols(ctx: Context, n: int) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
@@ -80,9 +102,61 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     SQP without the clearance rows, ``built.gauss_newton.free`` (a reach goal's clearance
     rows come last, after ``n_free_rows`` others; see
     :func:`planner.nlp.solve.clearance_holds`). Wrap: the goal rows as constraints, cost
-    ``|z - z_start|^2`` (IPOPT only)."""
+    ``|z - z_start|^2`` (IPOPT only).
+
+    Without meshes, the solvers come compiled from the cache where they are there
+    (:mod:`planner.nlp.structure`, as the trajectory NLP's)."""
     t0 = time.perf_counter()
     ctx = Context(scene, key, fields)
+    solvers = _solvers(ctx, scene, key, options)
+    zlo, zhi = z_bounds(ctx.robot)
+    elo, ehi = effort_bounds(ctx)
+    return BuiltProblem(
+        key, "ik", solvers.solver, 1, ctx.nx, np.concatenate([zlo.ravel(), elo]),
+        np.concatenate([zhi.ravel(), ehi]), ctx.scaling, time.perf_counter() - t0,
+        solvers.lb_fn.size1_out(0), context=ctx, x_layout=ctx.variable_layout(1, 1),
+        p_layout=ctx.parameter_layout(1), stop=solvers.stop, lb_fn=solvers.lb_fn,
+        ub_fn=solvers.ub_fn, gauss_newton=solvers.gauss_newton)
+
+
+@dataclass(frozen=True)
+class IkSolvers:
+    """The IK's IPOPT solver and its deadline, its rows' bounds ``p -> lbg`` and ``p ->
+    ubg``, and its Gauss-Newton SQPs (None where it has none)."""
+
+    solver: ca.Function
+    stop: Deadline
+    lb_fn: ca.Function
+    ub_fn: ca.Function
+    gauss_newton: GaussNewton | None
+
+
+def _solvers(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptions
+             ) -> IkSolvers:
+    """The IK's solvers: compiled from the cache, compiled now (``compile_derivatives``),
+    or built for the virtual machine (starting a background compile where
+    ``background_compile``); with meshes always built (the SQPs compiled on their own
+    where ``compile_derivatives``)."""
+    if ctx.has_mesh or not (options.compile_derivatives or options.background_compile):
+        return _built_ik(ctx, options)
+    directory = ensure_directory(options.cache_dir)
+    digest = structure_digest("ik", key, options, CostWeights())
+    loaded = _load_ik(ctx, options, directory, digest)
+    if loaded is not None:
+        return loaded
+    if options.compile_derivatives:
+        compile_ik(ctx, options, directory, digest)
+        loaded = _load_ik(ctx, options, directory, digest)
+        if loaded is None:
+            raise CompileError(f"compiled IK {digest} did not load")
+        return loaded
+    start_background_compile(CompileJob("ik", scene, key, options, CostWeights(),
+                                        str(directory), digest))
+    return _built_ik(ctx, options)
+
+
+def _built_ik(ctx: Context, options: SolverOptions) -> IkSolvers:
+    """The IK's solvers built in CasADi (see :func:`build_ik`)."""
     n = ctx.robot.n_sections
     start_flat, start_z, slot_p, clearance, obstacle_p, goal_p, extra = _param_symbols(
         ctx, n)
@@ -106,8 +180,7 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     x = ca.vertcat(z_flat, e)
     p = ca.vertcat(start_flat, clearance, slot_p, obstacle_p, goal_p, extra)
     g = ca.vertcat(*rows.g)
-    p_layout = ctx.parameter_layout(1)
-    assert p.numel() == p_layout.size
+    assert p.numel() == ctx.parameter_layout(1).size
     derivatives = None
     if ctx.has_mesh and options.assembled_derivatives:
         derivatives = {"hess_lag": _modelled_hessian(ctx, x, p, cost, g.numel(), ik_rows)}
@@ -118,14 +191,61 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     gauss_newton = None
     if residuals is not None and options.gauss_newton_ik and not ctx.reach_direction:
         gauss_newton = _gauss_newtons(x, p, residuals, g, rows, clear, n_free, options)
-    zlo, zhi = z_bounds(ctx.robot)
-    elo, ehi = effort_bounds(ctx)
-    return BuiltProblem(
-        key, "ik", solver, 1, ctx.nx, np.concatenate([zlo.ravel(), elo]),
-        np.concatenate([zhi.ravel(), ehi]), ctx.scaling, time.perf_counter() - t0,
-        g.numel(), context=ctx, x_layout=ctx.variable_layout(1, 1), p_layout=p_layout,
-        stop=stop, lb_fn=ca.Function("ik_lbg", [p], [ca.vertcat(*rows.lb)]),
-        ub_fn=ca.Function("ik_ubg", [p], [ca.vertcat(*rows.ub)]), gauss_newton=gauss_newton)
+    return IkSolvers(solver, stop, ca.Function("lbg", [p], [ca.vertcat(*rows.lb)]),
+                     ca.Function("ubg", [p], [ca.vertcat(*rows.ub)]), gauss_newton)
+
+
+def compile_ik(ctx: Context, options: SolverOptions, directory: Path, digest: str, *,
+               concurrent: bool = True) -> None:
+    """Compile the IK of ``ctx`` (no meshes) as structure ``digest``
+    (:mod:`planner.nlp.structure`): IPOPT's oracle and derivative Functions, each
+    Gauss-Newton SQP's, and the bounds and clearance slack, one library each.
+
+    Raises:
+        planner.nlp.compiled.CompileError: the compiler is missing or failed.
+    """
+    built = _built_ik(ctx, replace(options, compile_derivatives=False))
+    solver, gn = built.solver, built.gauss_newton
+    jobs = [library_job(directory, digest, "ipopt", [solver.oracle()] + [
+        solver.get_function(n) for n in _IPOPT_FUNCTIONS], cse=True)]
+    aux = [built.lb_fn, built.ub_fn]
+    meta: dict[str, Any] = {"n_free_rows": None}
+    if gn is not None:
+        for role, sqp in (("gn", gn.full), ("gn_free", gn.free)):
+            jobs.append(library_job(directory, digest, role, [sqp.oracle()] + [
+                sqp.get_function(n) for n in (*_SQP_FUNCTIONS, "nlp_hess_l")], cse=True))
+        aux.append(gn.clearance_slack)
+        meta["n_free_rows"] = gn.n_free_rows
+    jobs.append(library_job(directory, digest, "aux", aux))
+    compile_sources(jobs, directory, concurrent=concurrent)
+    write_manifest(directory, digest, {role: path.name for (_, path, _), role in zip(
+        jobs, ["ipopt", *(["gn", "gn_free"] if gn else []), "aux"], strict=True)}, meta)
+
+
+def _load_ik(ctx: Context, options: SolverOptions, directory: Path, digest: str
+             ) -> IkSolvers | None:
+    """The IK's solvers loaded from compiled structure ``digest``, or None where there is
+    none (:func:`planner.nlp.structure.read_manifest`)."""
+    manifest = read_manifest(directory, digest)
+    if manifest is None:
+        return None
+    try:
+        libs = {role: str(directory / name) for role, name in manifest["libraries"].items()}
+        lb_fn, ub_fn = ca.external("lbg", libs["aux"]), ca.external("ubg", libs["aux"])
+        solver, stop = nlpsol_library("ik", libs["ipopt"], 3 * ctx.robot.n_sections + ctx.nx,
+                                      lb_fn.size1_out(0), lb_fn.size1_in(0), options)
+        gauss_newton = None
+        if manifest["meta"]["n_free_rows"] is not None:
+            opts = _sqp_options(options)
+            gauss_newton = GaussNewton(
+                ca.nlpsol("ik_gn", "sqpmethod", libs["gn"], opts),
+                ca.nlpsol("ik_gn_free", "sqpmethod", libs["gn_free"], opts),
+                int(manifest["meta"]["n_free_rows"]),
+                ca.external("ik_clearance_slack", libs["aux"]))
+    except (RuntimeError, KeyError, TypeError) as exc:
+        logger.warning("compiled IK %s could not be loaded: %s", digest, exc)
+        return None
+    return IkSolvers(solver, stop, lb_fn, ub_fn, gauss_newton)
 
 
 def _gauss_newtons(x: Any, p: Any, residuals: Any, g: Any, rows: Rows, clear: Rows,
@@ -165,6 +285,18 @@ def _modelled_hessian(ctx: Context, x: Any, p: Any, cost: Any, n_rows: int,
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
 
+def _sqp_options(options: SolverOptions) -> dict[str, Any]:
+    """The options of the IK's Gauss-Newton ``sqpmethod`` (silent, ``daqp``) but its
+    Hessian."""
+    return {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
+            "max_iter": options.gauss_newton_iter, "tol_pr": SQP_TOL_PR,
+            "tol_du": options.gauss_newton_tol,
+            "max_iter_ls": options.gauss_newton_line_search,
+            "beta": options.gauss_newton_beta, "hessian_approximation": "exact",
+            "print_header": False, "print_iteration": False, "print_time": False,
+            "print_status": False, "error_on_fail": False, "calc_lam_p": False}
+
+
 def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
                       options: SolverOptions) -> ca.Function:
     """CasADi ``sqpmethod`` with the ``daqp`` QP solver for ``min |residuals(x; p)|^2 s.t.
@@ -176,14 +308,7 @@ def _gauss_newton_sqp(name: str, x: Any, p: Any, residuals: Any, g: Any,
     hess = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g],
                        [2.0 * lam_f * ca.mtimes(J.T, J)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-    opts = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
-            "max_iter": options.gauss_newton_iter, "tol_pr": SQP_TOL_PR,
-            "tol_du": options.gauss_newton_tol,
-            "max_iter_ls": options.gauss_newton_line_search,
-            "beta": options.gauss_newton_beta,
-            "hessian_approximation": "exact", "hess_lag": hess,
-            "print_header": False, "print_iteration": False, "print_time": False,
-            "print_status": False, "error_on_fail": False, "calc_lam_p": False}
+    opts = {**_sqp_options(options), "hess_lag": hess}
     solver = ca.nlpsol(name, "sqpmethod",
                        {"x": x, "p": p, "f": ca.sumsqr(residuals), "g": g}, opts)
     if not options.compile_derivatives:

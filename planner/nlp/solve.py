@@ -64,6 +64,17 @@ def nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions,
     return ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts), stop
 
 
+def nlpsol_library(name: str, library: str, nx: int, ng: int, n_p: int,
+                   options: SolverOptions) -> tuple[ca.Function, Deadline]:
+    """IPOPT for the NLP compiled into ``library`` (its oracle ``nlp`` and the derivative
+    Functions IPOPT evaluates, :func:`planner.nlp.ik_problem.compile_ik`) with ``nx``
+    variables, ``ng`` rows and ``n_p`` parameters, under a deadline as :func:`nlpsol`."""
+    stop = Deadline(f"{name}_deadline", nx, ng, n_p)
+    opts = options.ipopt()
+    opts["iteration_callback"] = stop
+    return ca.nlpsol(name, "ipopt", library, opts), stop
+
+
 @dataclass(frozen=True)
 class GaussNewton:
     """The IK's Gauss-Newton SQPs (:func:`planner.nlp.ik_problem.build_ik`): ``full`` over

@@ -30,6 +30,7 @@ import pickle
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import IO, Any
@@ -120,51 +121,79 @@ def failure_record(directory: Path, digest: str) -> Path:
     return directory / f"{digest}.failed"
 
 
-def load_structure(directory: Path, digest: str) -> TrajectoryFunctions | None:
-    """The compiled Functions of structure ``digest``, or None when its manifest is missing
-    or unreadable, or a library is missing or fails its digest check
-    (:func:`planner.nlp.compiled.is_intact`)."""
+def read_manifest(directory: Path, digest: str) -> dict[str, Any] | None:
+    """The manifest of structure ``digest`` (``{"libraries": {role: file}, "meta": {...}}``),
+    or None when it is missing or unreadable, or one of its libraries is missing or fails
+    its digest check (:func:`planner.nlp.compiled.is_intact`)."""
     try:
         manifest = json.loads(_manifest(directory, digest).read_text())
-        libraries = {name: directory / lib for name, lib in manifest["functions"].items()}
-    except (OSError, ValueError, KeyError, TypeError):
+        files = set(manifest["libraries"].values())
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
-    for path in set(libraries.values()):
-        if not compiled.is_intact(path):
-            logger.warning("compiled library %s does not match its digest: not loaded", path)
+    for name in files:
+        if not compiled.is_intact(directory / name):
+            logger.warning("compiled library %s does not match its digest: not loaded",
+                           directory / name)
             return None
+    return manifest
+
+
+def write_manifest(directory: Path, digest: str, libraries: dict[str, str],
+                   meta: dict[str, Any] | None = None) -> None:
+    """Record structure ``digest`` as compiled: its libraries by role (file names in
+    ``directory``, each already installed with its digest record) and ``meta``; written
+    under a temporary name and renamed into place."""
+    with tempfile.NamedTemporaryFile("w", dir=directory, suffix=".json.tmp",
+                                     delete=False) as tmp:
+        json.dump({"libraries": libraries, "meta": meta or {}}, tmp)
+    os.replace(tmp.name, _manifest(directory, digest))
+    logger.info("compiled structure %s in %s", digest, directory)
+
+
+def library_job(directory: Path, digest: str, role: str, fns: list[ca.Function], *,
+                cse: bool = False) -> tuple[str, Path, Callable[[], str]]:
+    """The :func:`planner.nlp.compiled.compile_sources` job of the library ``role`` of
+    structure ``digest`` holding ``fns`` (``cse``: through
+    :func:`planner.nlp.compiled.common_subexpressions` first)."""
+    name = f"{digest}_{role}".replace("-", "_")
+
+    def generate() -> str:
+        return compiled.source(name, [compiled.common_subexpressions(f) for f in fns]
+                               if cse else fns)
+
+    return name, directory / f"{digest}-{role}.so", generate
+
+
+def load_structure(directory: Path, digest: str) -> TrajectoryFunctions | None:
+    """The compiled Functions of trajectory structure ``digest``, or None where
+    :func:`read_manifest` finds none."""
+    manifest = read_manifest(directory, digest)
+    if manifest is None:
+        return None
     try:
-        return TrajectoryFunctions(**{name: ca.external(name, str(path))
-                                      for name, path in libraries.items()})
-    except (RuntimeError, TypeError) as exc:
+        return TrajectoryFunctions(**{
+            name: ca.external(name, str(directory / manifest["libraries"][group[0]]))
+            for group in _GROUPS for name in group})
+    except (RuntimeError, TypeError, KeyError) as exc:
         logger.warning("compiled structure %s could not be loaded: %s", digest, exc)
         return None
 
 
 def compile_structure(fns: TrajectoryFunctions, directory: Path, digest: str, *,
                       concurrent: bool = True) -> None:
-    """Compile ``fns`` into the libraries of structure ``digest`` (one compiler per
-    library at once, or one after another) and write its manifest.
+    """Compile ``fns`` into the libraries of trajectory structure ``digest`` (one compiler
+    per library at once, or one after another) and write its manifest.
 
     Raises:
         planner.nlp.compiled.CompileError: the compiler is missing or failed.
     """
     named = fns.named()
-    jobs, where = [], {}
-    for group in _GROUPS:
-        path = directory / f"{digest}-{group[0]}.so"
-        members = [named[n] for n in group]
-        assert [f.name() for f in members] == list(group)
-        library = f"{digest}-{group[0]}".replace("-", "_")
-        jobs.append((library, path, lambda m=members, lib=library: compiled.source(lib, m)))
-        where.update({n: path.name for n in group})
+    jobs = [library_job(directory, digest, group[0], [named[n] for n in group])
+            for group in _GROUPS]
     compiled.compile_sources(jobs, directory, concurrent=concurrent)
-    manifest = _manifest(directory, digest)
-    with tempfile.NamedTemporaryFile("w", dir=directory, suffix=".json.tmp",
-                                     delete=False) as tmp:
-        json.dump({"functions": where}, tmp)
-    os.replace(tmp.name, manifest)
-    logger.info("compiled structure %s in %s", digest, directory)
+    write_manifest(directory, digest, {group[0]: path.name
+                                       for group, (_, path, _) in zip(_GROUPS, jobs,
+                                                                      strict=True)})
 
 
 def hold_lock(directory: Path) -> IO[bytes] | None:

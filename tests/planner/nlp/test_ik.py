@@ -462,9 +462,10 @@ def test_gauss_newton_line_search_reaches_the_sqp() -> None:
 
 
 def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
-    """The SQP compiled (``compile_derivatives``: one cached library of its oracle and
-    derivative functions) takes the same iterations to the same goals as in the VM, each
-    accepted by verify; a second build loads the library instead of compiling again."""
+    """The IK compiled (``compile_derivatives``: the structure's cached libraries, one per
+    solver with its oracle and derivative functions) takes the same SQP iterations to the
+    same goals as in the VM, each accepted by verify; a second build loads the libraries
+    instead of compiling again."""
     from plan_scenes import one_section
 
     from planner.nlp import SolverOptions
@@ -478,8 +479,11 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
     built = compiled.ik(scene)
     for sqp in (built.gauss_newton.full, built.gauss_newton.free):
         assert "External" in str(sqp.get_function("nlp_jac_fg"))
-    libraries = [*tmp_path.glob("ik_gn-*.so"), *tmp_path.glob("ik_gn_free-*.so")]
-    assert len(libraries) == 2  # the SQP with and without the clearance rows
+    assert "External" in str(built.solver.get_function("nlp_hess_l"))
+    libraries = list(tmp_path.glob("ik-*.so"))
+    # IPOPT, the SQP with and without the clearance rows, the bounds
+    assert sorted(lib.name.rsplit("-", 1)[1] for lib in libraries) == [
+        "aux.so", "gn.so", "gn_free.so", "ipopt.so"]
     stamps = sorted(lib.stat().st_mtime_ns for lib in libraries)
     vm = PlannerWorkspace()
     for seed in range(3):
@@ -491,7 +495,7 @@ def test_compiled_gauss_newton_finds_the_same_goals(tmp_path) -> None:
         np.testing.assert_allclose(a.solutions[0], b.solutions[0], rtol=1e-9, atol=1e-12)
         assert accepted_goal(scene, a.solutions[0])
     PlannerWorkspace(options).ik(scene)  # from the cache
-    assert sorted(lib.stat().st_mtime_ns for lib in tmp_path.glob("ik_gn*.so")) == stamps
+    assert sorted(lib.stat().st_mtime_ns for lib in tmp_path.glob("ik-*.so")) == stamps
 
 
 def accepted_goal(scene, q: np.ndarray) -> bool:
