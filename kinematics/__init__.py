@@ -18,13 +18,16 @@ Example::
     [0.2, 0.2, 0.2]
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from kinematics.actuators import actuator_angles, arc_to_lengths, lengths_to_arc
 from kinematics.arc import arc_transform, arc_transform_xy, polar_from_xy, xy_from_polar
 from kinematics.chain import backbone, section_frames, tip_transform
 from kinematics.dh import dh_transform, seed_dh_parameters
-from kinematics.functions import RobotFunctions
 from kinematics.limits import curvature_limit, length_limits, material_constraints_xy
-from kinematics.rate import RateStatus, RateStep, ResolvedRate
 from kinematics.robot import (
     Actuation,
     ActuationKind,
@@ -35,6 +38,32 @@ from kinematics.robot import (
 )
 from kinematics.spec import SpecError
 from kinematics.statics import Statics, StaticsResult, StaticsStatus
+
+if TYPE_CHECKING:
+    from kinematics.functions import RobotFunctions
+    from kinematics.rate import RateStatus, RateStep, ResolvedRate
+
+#: Names whose modules build CasADi functions at import: imported on first use (PEP 562),
+#: so that NumPy-only work (reading a scene, ``tentacle check``) never loads CasADi.
+_LAZY = {
+    "RobotFunctions": "kinematics.functions",
+    "RateStatus": "kinematics.rate", "RateStep": "kinematics.rate",
+    "ResolvedRate": "kinematics.rate",
+}
+
+
+def __getattr__(name: str) -> Any:
+    home = _LAZY.get(name)
+    if home is None:
+        raise AttributeError(f"module 'kinematics' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Actuation",

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from kinematics import backend as bk
@@ -89,6 +88,7 @@ def backbone(
     frames = section_frames(q, T_world_base)
     n = n_sections_of(q)
     if bk.is_symbolic(q):
+        ca = bk.casadi_module()
         pts, tans = [], []
         for k in range(n):
             s, kx, ky = section_params(q, k)

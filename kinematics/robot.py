@@ -4,8 +4,9 @@
 block of a scene says, and the pure functions of it) plus the statics and Jacobian
 conveniences, thin shells over :class:`kinematics.statics.Statics` and
 :class:`kinematics.functions.RobotFunctions`. Those workspaces take a description, so this
-module imports them and they never import it. The description's types are re-exported
-here, where the planner imports them from.
+module imports them and they never import it. ``RobotFunctions`` is imported inside
+:meth:`Robot.jacobian`: it loads CasADi, which reading a scene does not need. The
+description's types are re-exported here, where the planner imports them from.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from kinematics.description import (
     Section,
     Stiffness,
 )
-from kinematics.functions import RobotFunctions
 from kinematics.statics import Statics, StaticsResult
 
 __all__ = [
@@ -79,4 +79,6 @@ class Robot(RobotDescription):
     def jacobian(self, q: Any) -> np.ndarray:
         """``(6, 3 n)`` world-frame tip Jacobian ``[v; omega]`` at ``q`` (see
         :mod:`kinematics.functions`; build a ``RobotFunctions`` for repeated use)."""
+        from kinematics.functions import RobotFunctions
+
         return RobotFunctions(self).tip_jacobian(q)

@@ -27,7 +27,6 @@ import enum
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from kinematics import backend as bk
@@ -143,7 +142,8 @@ def statics_rhs(
         if loads:
             T_mid = bk.matmul(frames[k], arc_transform_xy(0.5 * s, kx, ky))
             R_mid, c_mid = T_mid[:3, :3], T_mid[:3, 3]
-            force = np.zeros(3) if not bk.is_symbolic(q) else ca.DM.zeros(3, 1)
+            force = (bk.casadi_module().DM.zeros(3, 1) if bk.is_symbolic(q)
+                     else np.zeros(3))
             moment = 0.0 * force
             for (sec_idx, frac), point, weight in loads:
                 if sec_idx > k or (sec_idx == k and frac > 0.5):
@@ -159,7 +159,7 @@ def statics_rhs(
 
 
 def _cross(a: Any, b: Any) -> Any:
-    return ca.cross(a, b) if bk.is_symbolic(a, b) else np.cross(a, b)
+    return bk.casadi_module().cross(a, b) if bk.is_symbolic(a, b) else np.cross(a, b)
 
 
 def _point_loads(robot: RobotDescription, q: Any, frames: list[Any], gravity: Any,
@@ -252,6 +252,7 @@ class Statics:
         # Scale every unknown by its range so the LPs are well conditioned.
         width = self.layout.upper - self.layout.lower
         self._scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
+        ca = bk.casadi_module()
         q = ca.SX.sym("q", robot.n_sections, 3)
         self.rhs = ca.Function("statics_rhs", [q],
                                [statics_rhs(robot, q, self.gravity, self.payload_mass)],
@@ -275,6 +276,7 @@ class Statics:
         """``A x - b(q)``: ``(3 n_sections,)``, zero at equilibrium. NumPy or CasADi."""
         b = statics_rhs(self.robot, q, self.gravity, self.payload_mass)
         if bk.is_symbolic(q, efforts):
+            ca = bk.casadi_module()
             return ca.mtimes(ca.DM(self.A), efforts) - b
         return self.A @ np.asarray(efforts, dtype=float) - b
 
@@ -363,6 +365,7 @@ class Statics:
         if N == 0:
             return []
         if self._block is None:
+            ca = bk.casadi_module()
             big = ca.DM(np.kron(np.eye(BLOCK), self.A * self._scale))
             lp = ca.conic("statics_block_lp", "highs",
                           {"a": big.sparsity(), "h": ca.Sparsity(BLOCK * nx, BLOCK * nx)},
@@ -468,6 +471,7 @@ class Statics:
         """Newton on ``A x = b_0(q) + lam (b_g(q) - b_0(q))`` (``b`` is linear in gravity),
         raising ``lam`` from 0 to 1 in steps that halve whenever Newton fails."""
         n = self.robot.n_sections
+        ca = bk.casadi_module()
         qs = ca.SX.sym("q", n, 3)
         lam = ca.SX.sym("lam")
         b0 = statics_rhs(self.robot, qs)

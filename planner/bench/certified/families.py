@@ -54,8 +54,8 @@ Families (:data:`FAMILIES`):
 - ``mesh-clutter``: a reach goal behind a witness detour among 10-20 obstacles, about half
   of them closed triangle meshes (:mod:`planner.bench.certified.gen_mesh`: noisy blobs as
   STL, rings as OBJ, bowls and open-ended hollow boxes as PLY, 128-672 faces each), the
-  first of the 1-3 blockers on the straight sweep a mesh. The mesh files are written beside the scene
-  file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
+  first of the 1-3 blockers on the straight sweep a mesh. The mesh files are written
+  beside the scene file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
   independent check measures them with FCL (exact point-triangle distances, the inside
   by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
 - ``infeasible``: problem ``i`` is of kind ``i mod 4``: beyond reach (the goal farther

@@ -152,19 +152,26 @@ def test_warnings_go_to_stderr(tmp_path):
     assert "INFO: loaded scene 'far'" in err
 
 
-def test_check_of_a_primitive_scene_loads_no_solver_stack() -> None:
-    """``tentacle check`` (with the whole parser built) imports neither OMPL, FCL, trimesh,
-    SciPy nor matplotlib for a scene of primitives: the parser reads its defaults from
-    light modules and the facade loads its names on first use. (CasADi still comes with
-    the kinematics.)"""
-    from pathlib import Path
+#: Modules that none of ``check`` (of primitives), ``schema`` and ``--help`` may import.
+SOLVER_STACK = ("casadi", "ompl", "fcl", "trimesh", "scipy", "matplotlib")
 
-    code = ("import sys, planner.cli.main as m; "
-            "code = m.main(['check', 'scenes/octarm.yaml']); "
-            "heavy = {'ompl', 'fcl', 'trimesh', 'scipy', 'matplotlib'} & set(sys.modules); "
-            "print(code, sorted(heavy))")
-    root = Path(__file__).resolve().parents[3]
+
+@pytest.mark.parametrize("argv", [["check", "scenes/octarm.yaml"], ["schema"], ["--help"]],
+                         ids=["check", "schema", "help"])
+def test_quick_commands_load_no_solver_stack(argv: list[str]) -> None:
+    """``tentacle check`` of a scene of primitives, ``tentacle schema`` and ``tentacle
+    --help`` (with the whole parser built) import neither CasADi, OMPL, FCL, trimesh, SciPy
+    nor matplotlib: the parser reads its defaults from light modules, the facades
+    (``planner``, ``kinematics``) load their names on first use, and the kinematics import
+    CasADi only for symbolic work."""
+    code = ("import io, sys, planner.cli.main as m\n"
+            "try:\n"
+            f"    code = m.main({argv!r}, out=io.StringIO(), err=io.StringIO())\n"
+            "except SystemExit as exc:\n"
+            "    code = exc.code\n"
+            f"heavy = set({SOLVER_STACK!r}) & set(sys.modules)\n"
+            "print(code, sorted(heavy))\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=root, timeout=120)
+                          cwd=REPO, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == "0 []"
