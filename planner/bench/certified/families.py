@@ -55,9 +55,9 @@ Families (:data:`FAMILIES`):
   of them closed triangle meshes (:mod:`planner.bench.certified.gen_mesh`: noisy blobs as
   STL, rings as OBJ, bowls and open-ended hollow boxes as PLY, 128-672 faces each), the
   first of the 1-3 blockers on the straight sweep a mesh. The mesh files are written
-  beside the scene file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that relative name; the
-  independent check measures them with FCL (exact point-triangle distances, the inside
-  by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
+  beside the scene file as ``<id>.<obstacle>.<stl|obj|ply>`` and referenced by that
+  relative name; the independent check measures them with FCL (exact point-triangle
+  distances, the inside by the winding number, see :mod:`planner.bench.certified.indep_mesh`);
 - ``infeasible``: problem ``i`` is of kind ``i mod 4``: beyond reach (the goal farther
   from the base than the sum of the sections' max lengths plus the tolerance), goal inside
   an obstacle (a sphere about it larger than the tolerance plus the largest section
