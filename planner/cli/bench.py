@@ -60,8 +60,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="seconds beyond the time limit before a run's worker is killed "
                    "(default 60)")
     p.add_argument("--compile", action="store_true",
-                   help="compile the IK's and the trajectory NLP's derivatives with the C compiler "
-                   "(cached; see tentacle plan --compile); compile time counts as build time")
+                   help="compile every run's IK and trajectory NLP in the foreground (cached; "
+                   "see tentacle plan --compile); compile time counts as build time")
     p.add_argument("--fresh", action="store_true",
                    help="run every (problem, planner) in a new worker process: nothing "
                    "built for one problem helps the next; build time is recorded per run")

@@ -218,9 +218,12 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    help="do not try the straight line pushed clear of the obstacles as a "
                    "path for a reach goal")
     p.add_argument("--compile", action="store_true",
-                   help="compile the IK's and the trajectory NLP's derivatives with the C "
-                   "compiler (gcc), cached in $TENTACLE_CACHE or ~/.cache/tentacle-planner: "
-                   "~15-200 s once per problem structure, then faster iterations")
+                   help="compile the IK and the trajectory NLP now, with the C compiler "
+                   "(gcc), into $TENTACLE_CACHE or ~/.cache/tentacle-planner: a minute or "
+                   "two once per problem structure, counted against the time limit (by "
+                   "default a structure compiles in the background while plans use "
+                   "CasADi's virtual machine; TENTACLE_BACKGROUND_COMPILE=0 turns that "
+                   "off); later plans load it")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",

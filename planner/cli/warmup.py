@@ -1,13 +1,12 @@
 """``tentacle warmup SCENE...``: build ahead what later plans of these scenes load.
 
 For each scene, the solvers its plans build (the IK, the trajectory NLP, the pushed line's
-waypoint IK) are built with compiled derivatives (``--compile``'s C libraries,
-:mod:`planner.nlp.compiled`), so the libraries land in the cache directory
-(``$TENTACLE_CACHE``, else the user's cache directory): a later ``tentacle plan --compile``
-of a scene with the same robot, waypoints and goal kind, in any process, loads them
-instead of compiling. One line per scene on stdout: what was built and how long it took.
-Exit 0 when every scene was warmed, 3 for an invalid scene, 4 when the C compiler is
-missing or fails.
+waypoint IK) are compiled now (``--compile``, :mod:`planner.nlp.structure`), so their
+libraries land in the cache directory (``$TENTACLE_CACHE``, else the user's cache
+directory): a later plan of a scene with the same robot, waypoints and goal kind, in any
+process, loads them instead of building anything. One line per scene on stdout: what
+was built and how long it took. Exit 0 when every scene was warmed, 3 for an invalid
+scene, 4 when the C compiler is missing or fails.
 """
 
 from __future__ import annotations
@@ -25,8 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "warmup", help="compile the solvers of scenes ahead of their plans",
         description="Build the solvers that plans of these scenes use, with compiled "
         "derivatives, so that their C libraries are in the cache directory "
-        "($TENTACLE_CACHE, else the user's cache directory) before 'tentacle plan "
-        "--compile' needs them. Exit 0 when done, 3 for an invalid scene, 4 when the C "
+        "($TENTACLE_CACHE, else the user's cache directory) before later plans load "
+        "them. Exit 0 when done, 3 for an invalid scene, 4 when the C "
         "compiler is missing or fails.")
     p.add_argument("scenes", nargs="+", metavar="SCENE", help="scene YAML file")
     p.set_defaults(func=_cmd_warmup)
