@@ -43,8 +43,10 @@ from planner.nlp.options import CostWeights, SolverOptions
 
 logger = logging.getLogger(__name__)
 
-#: The packages whose source a structure's Functions are built from.
-_SOURCE_PACKAGES = ("kinematics", "planner/nlp", "planner/geometry")
+#: The sources a structure's Functions are built from (globs below the project's root):
+#: the kinematics, the NLPs, and the shapes and winding geometry they read.
+_SOURCES = ("kinematics/*.py", "planner/nlp/*.py", "planner/geometry/shapes.py",
+            "planner/geometry/wrap.py")
 #: Which Functions share a library (compiled concurrently, one compiler each).
 _GROUPS = (("hess_inner",), ("hess_last",), ("jac_inner", "jac_last"),
            ("inner", "inner_bounds", "last", "last_bounds", "travel", "jac_travel",
@@ -53,13 +55,13 @@ _GROUPS = (("hess_inner",), ("hess_last",), ("jac_inner", "jac_last"),
 
 @functools.cache
 def source_digest() -> str:
-    """SHA-256 of the source files the structures are built from (every ``.py`` file of
-    :data:`_SOURCE_PACKAGES`), so that a changed formula never loads an old library."""
+    """SHA-256 of the source files the structures are built from (:data:`_SOURCES`), so
+    that a changed formula never loads an old library."""
     root = Path(__file__).resolve().parents[2]
     digest = hashlib.sha256()
-    for package in _SOURCE_PACKAGES:
-        for path in sorted((root / package).glob("*.py")):
-            digest.update(path.name.encode())
+    for pattern in _SOURCES:
+        for path in sorted(root.glob(pattern)):
+            digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 
