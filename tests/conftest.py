@@ -11,6 +11,8 @@ settings.register_profile("explore", derandomize=False)
 settings.load_profile("reproducible")
 
 
-# The suite judges the virtual machine's numbers and never starts background compiles
-# (which would outlive it and load the cores); tests of compiling opt in.
+# The suite judges the virtual machine's numbers: it neither reads the user's compiled
+# structures nor starts background compiles (which would outlive it and load the cores);
+# tests of compiling opt in.
 os.environ.setdefault("TENTACLE_BACKGROUND_COMPILE", "0")
+os.environ.setdefault("TENTACLE_LOAD_COMPILED", "0")

@@ -137,7 +137,7 @@ def _solvers(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptions
     or built for the virtual machine (starting a background compile where
     ``background_compile``); with meshes always built (the SQPs compiled on their own
     where ``compile_derivatives``)."""
-    if ctx.has_mesh or not (options.compile_derivatives or options.background_compile):
+    if ctx.has_mesh or not options.uses_cache:
         return _built_ik(ctx, options)
     directory = ensure_directory(options.cache_dir)
     digest = structure_digest("ik", key, options, CostWeights())
@@ -150,8 +150,9 @@ def _solvers(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptions
         if loaded is None:
             raise CompileError(f"compiled IK {digest} did not load")
         return loaded
-    start_background_compile(CompileJob("ik", scene, key, options, CostWeights(),
-                                        str(directory), digest))
+    if options.background_compile:
+        start_background_compile(CompileJob("ik", scene, key, options, CostWeights(),
+                                            str(directory), digest))
     return _built_ik(ctx, options)
 
 

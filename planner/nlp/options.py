@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 
-def _background_default() -> bool:
-    """``background_compile``'s default: off only where ``TENTACLE_BACKGROUND_COMPILE=0``."""
-    return os.environ.get("TENTACLE_BACKGROUND_COMPILE", "1") != "0"
+def _environment_flag(name: str) -> bool:
+    """A default that is on unless the environment variable ``name`` is ``0``."""
+    return os.environ.get(name, "1") != "0"
 
 
 @dataclass(frozen=True)
@@ -55,12 +55,17 @@ class SolverOptions:
     #: build of a problem structure (off by default: a library does not start compilers
     #: unasked)
     compile_derivatives: bool = False
-    #: where a trajectory structure (:mod:`planner.nlp.structure`) is not compiled yet, a
-    #: detached low-priority process compiles it while plans use the virtual machine, and
-    #: later builds load it; structures already compiled are loaded whenever this or
-    #: ``compile_derivatives`` is set. Default: on, unless the environment variable
-    #: ``TENTACLE_BACKGROUND_COMPILE`` is ``0``.
-    background_compile: bool = field(default_factory=_background_default)
+    #: where a problem structure (:mod:`planner.nlp.structure`) is not compiled yet, a
+    #: detached low-priority process compiles it while plans use the virtual machine.
+    #: Default: on, unless the environment variable ``TENTACLE_BACKGROUND_COMPILE`` is
+    #: ``0``.
+    background_compile: bool = field(
+        default_factory=lambda: _environment_flag("TENTACLE_BACKGROUND_COMPILE"))
+    #: structures already compiled in the cache are loaded (no build, machine code).
+    #: Default: on, unless ``TENTACLE_LOAD_COMPILED`` is ``0``. Either compile option
+    #: loads them as well.
+    load_compiled: bool = field(
+        default_factory=lambda: _environment_flag("TENTACLE_LOAD_COMPILED"))
     #: where compiled blocks are kept; None: :func:`planner.nlp.compiled.cache_dir`
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.nlp.slots`): the
@@ -72,6 +77,12 @@ class SolverOptions:
     #: IK then serves every scene of a robot with more primitives than slots, instead of a
     #: build per scene (its rows' kinds are the scene's); 0: every obstacle its own rows.
     ik_slots: int = 4
+
+    @property
+    def uses_cache(self) -> bool:
+        """Whether builds read compiled structures from the cache (any of the three
+        compile options)."""
+        return self.compile_derivatives or self.background_compile or self.load_compiled
 
     def ipopt(self) -> dict[str, Any]:
         """The ``nlpsol`` options of an IPOPT solver with these settings (silent)."""

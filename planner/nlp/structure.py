@@ -73,7 +73,8 @@ def structure_digest(kind: str, key: ProblemKey, options: SolverOptions,
     version and the compiler command."""
     digest = hashlib.sha256()
     baked = {f.name: getattr(options, f.name) for f in fields(options)
-             if f.name not in ("cache_dir", "compile_derivatives", "background_compile")}
+             if f.name not in ("cache_dir", "compile_derivatives", "background_compile",
+                               "load_compiled")}
     for part in (kind, repr(key), repr(weights), repr(sorted(baked.items())),
                  source_digest(), ca.__version__, " ".join(compiled.COMPILER)):
         digest.update(part.encode())

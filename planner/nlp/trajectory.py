@@ -318,7 +318,7 @@ def _functions(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptio
             fns = replace(fns, **dict(zip(("jac_inner", "jac_last", "hess_inner",
                                            "hess_last"), blocks, strict=True)))
         return fns
-    if not (options.compile_derivatives or options.background_compile):
+    if not options.uses_cache:
         return trajectory_functions(ctx, weights, key.waypoints)
     directory = ensure_directory(options.cache_dir)
     digest = structure_digest("trajectory", key, options, weights)
@@ -332,8 +332,9 @@ def _functions(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptio
         if loaded is None:
             raise CompileError(f"compiled structure {digest} did not load")
         return loaded
-    start_background_compile(CompileJob("trajectory", scene, key, options, weights,
-                                        str(directory), digest))
+    if options.background_compile:
+        start_background_compile(CompileJob("trajectory", scene, key, options, weights,
+                                            str(directory), digest))
     return fns
 
 

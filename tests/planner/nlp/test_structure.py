@@ -46,7 +46,8 @@ def test_the_digest_names_what_the_functions_are_built_from():
     # where the compiled files live and whether to compile do not change the Functions
     for same in (dataclasses.replace(options, cache_dir="/elsewhere"),
                  dataclasses.replace(options, compile_derivatives=True),
-                 dataclasses.replace(options, background_compile=False)):
+                 dataclasses.replace(options, background_compile=False),
+                 dataclasses.replace(options, load_compiled=False)):
         assert structure_digest("trajectory", key, same, weights) == base
     # the structure, the weights and the options baked in do
     assert structure_digest("trajectory", problem_key(scene, 5, 1), options, weights) != base
@@ -142,9 +143,9 @@ def test_one_background_compile_at_a_time_and_none_after_a_failure(tmp_path):
 
 
 def test_without_compiling_nothing_is_written(tmp_path):
-    """With neither option set, the cache is never read nor written."""
+    """With none of the three options set, the cache is never read nor written."""
     scene = _scene()
-    options = SolverOptions(obstacle_slots=1, background_compile=False,
+    options = SolverOptions(obstacle_slots=1, background_compile=False, load_compiled=False,
                             compile_derivatives=False, cache_dir=str(tmp_path / "c"))
     PlannerWorkspace(options).trajectory(scene, scene.planner.waypoints)
     assert not (tmp_path / "c").exists()
