@@ -67,6 +67,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    "built for one problem helps the next; build time is recorded per run")
     p.add_argument("--pin", action="store_true",
                    help="pin worker i to one core (the i-th allowed core, round robin)")
+    p.add_argument("--warmup", action="store_true",
+                   help="before the runs, compile every problem structure that two or more "
+                   "problems share (as tentacle warmup; timed apart, in run.json), and start "
+                   "no background compiles during the batch")
     p.add_argument("--family", action="append", default=None, metavar="NAME",
                    help="run certified families instead of a suite file: a family name "
                    "(repeat for more) or 'all'; each problem has a witness that proves it "
@@ -104,11 +108,11 @@ def _cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             return _report(outdir, suite, results, out, err)
         _check_run(args, results, err)
         problems = _write_problems(args, suite, outdir, err)
+        if args.generate_only:
+            return EXIT_OK
+        _run_batch(args, suite, problems, results, outdir, err)
     except _Stop as stop:
         return stop.code
-    if args.generate_only:
-        return EXIT_OK
-    _run_batch(args, suite, problems, results, outdir, err)
     return _report(outdir, suite, results, out, err)
 
 
@@ -233,6 +237,11 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
         results.append(record)
         progress.update(record)  # type: ignore[arg-type]
 
+    if args.warmup and todo:
+        _warm(todo, meta, err)
+        _write_meta(meta_path, meta)
+    meta["environment"] = {name: os.environ.get(name) for name in (
+        "TENTACLE_BACKGROUND_COMPILE", "TENTACLE_LOAD_COMPILED", "TENTACLE_CACHE")}
     grace = DEFAULT_GRACE if args.grace is None else args.grace
     t0 = time.perf_counter()
     # a `kill` (SIGTERM) stops the batch like Ctrl-C: workers are ended, results kept
@@ -246,6 +255,26 @@ def _run_batch(args: argparse.Namespace, suite: Any, problems: list[tuple[Any, P
     progress.draw(final=True)
     meta["finished"] = datetime.now(UTC).isoformat(timespec="seconds")
     _write_meta(meta_path, meta)
+
+
+def _warm(todo: list, meta: dict[str, Any], err: TextIO) -> None:
+    """``--warmup``: compile the shared structures of the runs ``todo``, record it in
+    ``meta``, and keep the workers (which inherit the environment) from starting
+    background compiles."""
+    from planner.bench.warmup import warm_shared
+    from planner.cli.args import EXIT_INTERNAL
+    from planner.nlp.compiled import CompileError
+
+    print("tentacle bench: compiling the shared problem structures ...", file=err)
+    try:
+        done = warm_shared(t.scene_path for t in todo)
+    except CompileError as exc:
+        print(f"tentacle bench: --warmup: {exc}", file=err)
+        raise _Stop(EXIT_INTERNAL) from None
+    os.environ["TENTACLE_BACKGROUND_COMPILE"] = "0"
+    meta["warmup"] = {"structures": done.structures, "seconds": round(done.seconds, 1)}
+    print(f"tentacle bench: {done.structures} structures ready ({done.seconds:.0f} s)",
+          file=err)
 
 
 def _read_meta(path: Path, err: TextIO | None = None) -> dict[str, Any]:

@@ -1,0 +1,74 @@
+"""Compiling a batch's shared problem structures before its runs (``tentacle bench
+--warmup``).
+
+A structure (:mod:`planner.nlp.structure`) shared by several of a batch's problems is
+compiled once, up front, so that every run of it loads machine code instead of building
+(the situation of a user whose robot is already in the cache); structures of one problem
+only (a wrap goal's object is part of its key) and scenes with meshes are left to the
+virtual machine, as a user's first plan of a new scene would be.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from planner.geometry.shapes import Mesh
+from planner.nlp import PlannerWorkspace, SolverOptions
+from planner.nlp.keys import problem_key
+from planner.nlp.options import CostWeights
+from planner.nlp.structure import structure_digest
+from planner.scene.model import Scene, load_scene
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Warmup:
+    """What :func:`warm_shared` compiled: ``structures`` (trajectory structures shared by
+    at least two problems), ``scenes`` warmed (one per such structure) and ``seconds``."""
+
+    structures: int
+    scenes: int
+    seconds: float
+
+
+def _digest(scene: Scene, options: SolverOptions) -> str | None:
+    """The trajectory structure of ``scene``'s plans, None where it has meshes (never
+    compiled as a structure)."""
+    if any(isinstance(o, Mesh) for o in scene.obstacles):
+        return None
+    key = problem_key(scene, scene.planner.waypoints, options.obstacle_slots)
+    return structure_digest("trajectory", key, options, CostWeights())
+
+
+def warm_shared(files: Iterable[str | Path], min_share: int = 2) -> Warmup:
+    """Compile (or find compiled) the solvers of one scene per trajectory structure that
+    at least ``min_share`` of ``files`` share: its IK, its trajectory NLP and the pushed
+    line's waypoint IK, into the cache directory.
+
+    Raises:
+        planner.nlp.compiled.CompileError: the compiler is missing or failed.
+    """
+    from planner.bench.baselines import warm
+
+    t0 = time.perf_counter()
+    options = SolverOptions(compile_derivatives=True)
+    first: dict[str, Scene] = {}
+    count: Counter[str] = Counter()
+    for file in dict.fromkeys(str(f) for f in files):
+        scene = load_scene(file)
+        digest = _digest(scene, options)
+        if digest is not None:
+            count[digest] += 1
+            first.setdefault(digest, scene)
+    shared = [d for d, n in count.items() if n >= min_share]
+    workspace = PlannerWorkspace(options)
+    for digest in shared:
+        logger.info("warming structure %s (%d problems)", digest, count[digest])
+        warm(first[digest], workspace, ("ik", "trajectory", "pushed"))
+    return Warmup(len(shared), len(shared), time.perf_counter() - t0)
