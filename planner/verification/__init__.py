@@ -2,9 +2,12 @@
 between waypoints and every waypoint keeps the limits, statics and the goal.
 
 :func:`verify` (:mod:`~planner.verification.judge`) runs the checks in order; its options
-and verdict live in :mod:`~planner.verification.result`, the FCL worlds it measures in
+and verdict live in :mod:`~planner.verification.result`, the worlds it measures in
 :mod:`~planner.verification.worlds`, the checks in :mod:`~planner.verification.goal`,
-:mod:`~planner.verification.limits` and :mod:`~planner.verification.motion`.
+:mod:`~planner.verification.limits` and the motion proof in
+:mod:`~planner.verification.batch_motion` (primitives in NumPy, many samples at once; the
+default) or :mod:`~planner.verification.motion` (FCL, one sample at a time;
+``VerifyOptions(engine="fcl")``).
 """
 
 from planner.verification.goal import goal_violations, wrap_measures

@@ -4,7 +4,10 @@
 kinematic model, never with the optimiser's own constraint functions, in this order: the
 path's shape and start, the goal at its last waypoint (:mod:`planner.verification.goal`),
 limits and statics on a grid (:mod:`planner.verification.limits`), then the motion, proven
-collision free between samples section by section (:mod:`planner.verification.motion`).
+collision free between samples section by section (:mod:`planner.verification.batch_motion`,
+primitives measured in NumPy many samples at a time, the default; or
+:mod:`planner.verification.motion`, every obstacle with FCL one sample at a time, with
+``VerifyOptions(engine="fcl")``).
 Its options and verdict are in :mod:`planner.verification.result`, the worlds it measures
 in :mod:`planner.verification.worlds`.
 """
@@ -16,6 +19,7 @@ import numpy as np
 from kinematics import Robot, Statics
 from planner.geometry.motion import section_displacement_bounds
 from planner.scene.model import Scene
+from planner.verification.batch_motion import BatchQueries, prove_motion_batched
 from planner.verification.goal import GoalMeasures, goal_violations
 from planner.verification.limits import check_statics, grid, limits_and_statics, statics_of
 from planner.verification.motion import NOT_SAMPLED, MotionResult, SectionQueries, prove_motion
@@ -64,8 +68,8 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     goal = goal_violations(scene, path[-1], path.shape[0])
     if options.first_violation and (keyed or goal[0]):
         return _finish(keyed, goal, NOT_SAMPLED)
-    queries = SectionQueries(scene, options.required(scene.planner.clearance),
-                             worlds or Worlds.of(scene))
+    worlds = worlds or Worlds.of(scene)
+    required = options.required(scene.planner.clearance)
     solver = statics_of(scene, statics)
     spacing = options.sample_spacing or (scene.planner.clearance or _SPACING_WITHOUT_CLEARANCE)
     bounds = section_displacement_bounds(robot, path[:-1], path[1:])  # (K - 1, n_sections)
@@ -73,7 +77,12 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     keyed += limits_and_statics(robot, solver, path, points, options.limit_tolerance)
     if options.first_violation and keyed:
         return _finish(keyed, goal, NOT_SAMPLED)
-    motion = prove_motion(queries, robot, path, bounds, spacing, options, deadline)
+    if options.engine == "fcl":
+        motion = prove_motion(SectionQueries(scene, required, worlds), robot, path, bounds,
+                              spacing, options, deadline)
+    else:
+        motion = prove_motion_batched(BatchQueries(scene, required, worlds), robot, path,
+                                      bounds, spacing, options, deadline)
     return _finish(keyed + list(motion.violations), goal, motion)
 
 

@@ -1,4 +1,6 @@
-"""Collision-free motion along a path, proven section by section between samples.
+"""Collision-free motion along a path, proven section by section between samples: the FCL
+engine (``VerifyOptions(engine="fcl")``), one sample at a time; the default engine,
+:mod:`planner.verification.batch_motion`, proves the same bound with batched samples.
 
 Between two samples ``t_1 < t_2`` of a segment every point of sections ``1..k`` moves at
 most ``Delta_k = bound_k (t_2 - t_1)``

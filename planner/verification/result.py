@@ -8,7 +8,11 @@ import enum
 import math
 from dataclasses import dataclass
 
-__all__ = ["KeyedViolation", "Verification", "VerifyOptions", "Violation", "ViolationKind"]
+__all__ = ["ENGINES", "KeyedViolation", "Verification", "VerifyOptions", "Violation",
+           "ViolationKind"]
+
+#: The motion engines of :attr:`VerifyOptions.engine`.
+ENGINES = ("batch", "fcl")
 
 
 class ViolationKind(enum.Enum):
@@ -63,6 +67,13 @@ class VerifyOptions:
             violations and statistics cover only what was checked until then: the goal,
             then limits and statics on the grid, then the motion in path order). The
             planner judges its candidates so; a rejected path then costs a fraction.
+        engine: how the motion is measured: ``"batch"`` (the default) measures the
+            primitive obstacles in NumPy, many samples per call
+            (:mod:`planner.verification.batch_motion`), meshes with FCL; ``"fcl"``
+            measures every obstacle with FCL, one sample at a time
+            (:mod:`planner.verification.motion`). Both prove the same bound; their samples
+            differ, their verdicts agree but where a margin is within rounding of zero or
+            a proof needs more bisections than ``max_bisections`` allows in one of them.
     """
 
     capsule_tolerance: float = 2e-4
@@ -72,10 +83,13 @@ class VerifyOptions:
     limit_tolerance: float = 1e-7
     sample_spacing: float | None = None
     first_violation: bool = False
+    engine: str = "batch"
 
     def __post_init__(self) -> None:
         if not self.step_factor > 0.0:
             raise ValueError(f"step_factor must be positive, got {self.step_factor}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
 
     def required(self, clearance: float) -> float:
         """The distance [m] the motion must keep (proven) for a scene's ``clearance`` [m]:

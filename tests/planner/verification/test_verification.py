@@ -14,6 +14,7 @@ from planner import load_scene, scene_from_dict
 from planner.geometry.motion import displacement_bound
 from planner.geometry.world import CollisionWorld
 from planner.verification import VerifyOptions, ViolationKind, verify, wrap_measures
+from planner.verification.result import ENGINES
 
 SECTION = {"length": {"min": 0.05, "max": 0.35}, "diameter": 0.02,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.008,
@@ -56,7 +57,8 @@ def corner_box(offset: float = 0.002) -> dict:
             "position": (corner + size / 2).tolist()}
 
 
-def test_a_path_that_clips_a_corner_between_clear_waypoints_is_rejected():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_path_that_clips_a_corner_between_clear_waypoints_is_rejected(engine: str):
     sc = scene([corner_box()])
     world = CollisionWorld.from_shapes(sc.obstacles)
     # Both waypoints are clear of the box (their arms lie in the planes y = 0 and x = 0,
@@ -65,7 +67,7 @@ def test_a_path_that_clips_a_corner_between_clear_waypoints_is_rejected():
     # ... but halfway the tip is inside it (the box corner is 2 mm short of the tip).
     mid_tip = tip(0.5 * (A + B))
     assert np.all(mid_tip > np.array(corner_box()["position"]) - 0.05)
-    result = verify(sc, np.stack([A, B]))
+    result = verify(sc, np.stack([A, B]), VerifyOptions(engine=engine))
     assert not result.accepted
     kinds = {v.kind for v in result.violations}
     assert ViolationKind.COLLISION in kinds
@@ -74,8 +76,12 @@ def test_a_path_that_clips_a_corner_between_clear_waypoints_is_rejected():
     assert any(abs(v.t - 0.5) < 0.2 for v in hits)
     assert "corner" in hits[0].detail and "between waypoints 0 and 1" in str(hits[0])
     # The goal (B's tip) is reached: the box (hit, and too close around the hit) is the
-    # only complaint.
-    assert kinds == {ViolationKind.COLLISION, ViolationKind.CLEARANCE}
+    # only complaint. (The FCL engine steps through the band too close to the box on its
+    # way in; the batched one need not sample it.)
+    if engine == "fcl":
+        assert kinds == {ViolationKind.COLLISION, ViolationKind.CLEARANCE}
+    else:
+        assert kinds <= {ViolationKind.COLLISION, ViolationKind.CLEARANCE}
 
 
 def test_the_same_motion_past_a_distant_box_is_accepted():
@@ -167,8 +173,9 @@ def test_a_moving_section_that_clips_a_corner_is_caught_while_the_one_below_stan
     assert "corner" in hits[0].detail
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("offset", [-0.03, -0.012, -0.0075, -0.007, -0.0066, -0.0062, -0.003])
-def test_the_step_factor_moves_the_samples_not_the_verdict(offset: float) -> None:
+def test_the_step_factor_moves_the_samples_not_the_verdict(offset: float, engine: str) -> None:
     """The corner of a box near the tip's sweep, from 42 mm clear to 4.8 mm inside: against
     the true distance of the body (dense backbone points), every step factor rejects a
     motion closer than the required clearance and accepts one clear of it by the capsules'
@@ -180,7 +187,7 @@ def test_the_step_factor_moves_the_samples_not_the_verdict(offset: float) -> Non
     required = 0.9 * 0.002
     verdicts, samples = set(), {}
     for factor in (1.0, 1.5, 3.0):
-        result = verify(sc, path, VerifyOptions(step_factor=factor))
+        result = verify(sc, path, VerifyOptions(step_factor=factor, engine=engine))
         verdicts.add(result.accepted)
         samples[factor] = result.samples
         if result.accepted:
@@ -190,7 +197,7 @@ def test_the_step_factor_moves_the_samples_not_the_verdict(offset: float) -> Non
         assert verdicts == {False}
     elif true > required + 1e-3:
         assert verdicts == {True}
-    if true > 0.01:
+    if true > 0.01 and engine == "fcl":  # (the batched engine's rounds need not shrink)
         assert samples[1.5] <= samples[1.0]
     with pytest.raises(ValueError, match="step_factor"):
         VerifyOptions(step_factor=0.0)
@@ -425,7 +432,8 @@ def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
     q1[:, 1] = [2.0, -3.0, 4.0]
     q1[:, 2] = [1.0, 2.0, -2.0]
     path = np.linspace(q0, q1, 4)
-    fast = verify(sc, path)
+    fcl = VerifyOptions(engine="fcl")
+    fast = verify(sc, path, fcl)
     original = pv._Sample.__init__
 
     def eager(self, *args):
@@ -433,7 +441,7 @@ def test_fast_verify_matches_exact_evaluation_at_every_sample(monkeypatch):
         self.exact()
 
     monkeypatch.setattr(pv._Sample, "__init__", eager)
-    slow = verify(sc, path)
+    slow = verify(sc, path, fcl)
     assert fast.violations == slow.violations and fast.accepted == slow.accepted
     assert fast.samples == slow.samples
     assert fast.min_clearance == slow.min_clearance
@@ -474,7 +482,8 @@ def test_a_pool_of_arm_objects_shared_across_scenes_gives_each_its_own_verdict()
         assert shared.accepted == fresh.accepted and shared.message == fresh.message
         assert shared.min_clearance == fresh.min_clearance
         assert shared.samples == fresh.samples
-    assert pool.arms and len(pool.worlds) == 2  # verify filled the pool it was given
+    # verify filled the pool it was given (FCL arms for meshes only, by default)
+    assert len(pool.batches) == 2 and len(pool.worlds) == 2
 
 
 def test_a_judge_pool_builds_each_world_once_and_keeps_the_latest() -> None:
