@@ -401,7 +401,7 @@ def _result(ctx: PlanContext, status: PlanStatus, cand: Candidate | None = None,
     seed = None if cand is None else cand.source
     iterations = None if cand is None else cand.iterations
     solver_status = None if cand is None else cand.return_status
-    if cand is None:
+    if cand is None or not np.all(np.isfinite(cand.path)):  # no path, or none to report
         empty = np.zeros((0, n, 3))
         return PlanResult(status, empty, np.zeros((0, 3)), np.zeros((0, robot.n_actuators)),
                           np.zeros((0, len(names))), tuple(names), seed=seed, timings=timings,

@@ -103,6 +103,11 @@ def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
                        clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
         x, stats, _ = solve(built, p, x, deadline)
         iterations += int(stats.get("iter_count", 0))
+        if not np.all(np.isfinite(x)):  # whatever IPOPT says: this candidate ends here
+            logger.warning("trajectory: the solver returned non-finite values (%s)",
+                           return_status(stats))
+            return Refined(path, SolveStatus.FAILED, "non-finite solution", iterations,
+                           time.perf_counter() - t0)
         path = np.concatenate([scene.start[None], built.scaling.to_q(built.x_layout.z_of(x))])
         if (attempt == SLOT_RETRIES or time.perf_counter() > deadline
                 or not uncovered(ctx.slotted(scene), ctx.points(slot_configs(path)), slots,

@@ -69,3 +69,30 @@ def test_extreme_scenes_get_a_status_and_never_a_false_success(name: str) -> Non
         assert result.path.shape[0] == 0 or not verify(scene, result.path).accepted
     if name == "start in collision":
         assert result.status is PlanStatus.INVALID_START and "at-base" in result.message
+
+
+@pytest.mark.parametrize("claims", ["Invalid_Number_Detected", "Solve_Succeeded"])
+def test_non_finite_solver_values_end_the_candidate_not_the_plan(claims, monkeypatch,
+                                                                 tmp_path):
+    """Every trajectory solve returns NaN variables, reporting an invalid number or,
+    falsely, success, on a certified detour problem (its straight line blocked): the plan
+    still ends with a status and a message, and no success."""
+    import planner.nlp.refine as refine
+    from planner import load_scene
+    from planner.bench.certified.families import generate_family
+
+    calls = []
+
+    def poisoned(built, p, x0, deadline, *args, **kwargs):
+        calls.append(claims)
+        stats = {"return_status": claims, "success": claims == "Solve_Succeeded",
+                 "iter_count": 3}
+        return np.full_like(np.asarray(x0, float), np.nan), stats, float("nan")
+
+    monkeypatch.setattr(refine, "solve", poisoned)
+    scene = load_scene(generate_family("detour-reach", 1, 11, tmp_path)[0]["file"])
+    result = plan(scene, use_ompl=False, use_pushed=False, use_leader=False, time_limit=4.0)
+    assert calls  # the NLP ran
+    assert isinstance(result.status, PlanStatus) and result.message
+    assert not result.success
+    assert result.path.shape[0] == 0 or not verify(scene, result.path).accepted
