@@ -167,7 +167,8 @@ class OmplResult:
 # ---- public API ----
 
 def ompl_path(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,
-              planner_name: str = "RRTConnect", waypoints: int) -> np.ndarray | None:
+              planner_name: str = "RRTConnect", waypoints: int,
+              kill_after: float | None = None) -> np.ndarray | None:
     """Collision-free configuration path from ``scene.start`` to ``q_goal`` found by OMPL.
 
     Args:
@@ -180,6 +181,8 @@ def ompl_path(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,
         planner_name: an ``ompl.geometric`` planner, one of
             :data:`~planner.options.OMPL_PLANNERS`.
         waypoints: rows of the result (>= 2).
+        kill_after: [s] from the call, the latest the worker is killed (a caller's own
+            deadline), if sooner than ``time_limit + KILL_GRACE``.
 
     Returns:
         ``(waypoints, n_sections, 3)``: first row the start, last row ``q_goal`` exactly,
@@ -192,12 +195,14 @@ def ompl_path(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,
         OmplWorkerError: the worker raised or died.
     """
     return ompl_solve(scene, q_goal, seed=seed, time_limit=time_limit,
-                      planner_name=planner_name, waypoints=waypoints).path
+                      planner_name=planner_name, waypoints=waypoints,
+                      kill_after=kill_after).path
 
 
 def ompl_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float,
                planner_name: str = "RRTConnect", waypoints: int,
-               clearance: float | None = None, anytime_iterations: int = 1500) -> OmplResult:
+               clearance: float | None = None, anytime_iterations: int = 1500,
+               kill_after: float | None = None) -> OmplResult:
     """:func:`ompl_path` with its diagnostics (:class:`OmplResult`).
 
     ``clearance`` [m] overrides the scene's margin; ``anytime_iterations`` caps the
@@ -224,11 +229,14 @@ def ompl_solve(scene: Scene, q_goal: np.ndarray, *, seed: int, time_limit: float
            "planner_name": planner_name, "waypoints": int(waypoints),
            "clearance": validity.clearance, "anytime_iterations": int(anytime_iterations),
            "deadline": time.time() + float(time_limit)}
-    reply = run_worker(job, float(time_limit) - (time.perf_counter() - t0) + KILL_GRACE)
+    wait = float(time_limit) + KILL_GRACE
+    if kill_after is not None:
+        wait = min(wait, max(0.0, float(kill_after)))
+    reply = run_worker(job, wait - (time.perf_counter() - t0))
     total = time.perf_counter() - t0
     if reply is None:
         logger.warning("OMPL worker (%s, seed %d) exceeded %.1f s and was killed",
-                       planner_name, seed, time_limit + KILL_GRACE)
+                       planner_name, seed, wait)
         return OmplResult(None, "killed", total_time=total, planner_name=planner_name,
                           seed=int(seed))
     path = reply.pop("path")
@@ -278,9 +286,11 @@ class OmplGuesses:
             if left < MIN_SECONDS / 4:
                 continue
             budget = min(left, max(MIN_SECONDS, left / 2))
+            # the plan's deadline bounds the worker too (its grace must not overrun it)
+            limit = {} if self.path_fn is not None else {"kill_after": ctx.clock.left()}
             try:
                 path = fn(ctx.scene, ctx.q_goal, seed=seed, time_limit=budget,
-                          planner_name=planner_name, waypoints=ctx.waypoints)
+                          planner_name=planner_name, waypoints=ctx.waypoints, **limit)
             except InvalidEndpointError as exc:
                 # OMPL's validity test (a clearance margin on the start too) refuses an
                 # endpoint that the start check and verify accept: no guess from it

@@ -30,6 +30,11 @@ class SolverOptions:
     constr_viol_tol: float = 1e-7
     max_iter: int = 300
     mu_strategy: str = "adaptive"
+    #: the largest Hessian regularisation IPOPT's inertia correction tries before it gives
+    #: up on an iteration (IPOPT's default 1e20): past ~1e8 it only takes tiny steps, and
+    #: each further trial is a factorisation that no iteration callback interrupts (one
+    #: such iteration of a wrap NLP took 9 s)
+    max_hessian_perturbation: float = 1e8
     hessian_approximation: str = "exact"
     #: the trajectory NLP's constraint Jacobian and Lagrangian Hessian assembled from
     #: per-configuration blocks (:mod:`planner.nlp.assembly`) instead of CasADi's whole-graph
@@ -90,6 +95,7 @@ class SolverOptions:
                 "ipopt.tol": self.tol, "ipopt.constr_viol_tol": self.constr_viol_tol,
                 "ipopt.acceptable_tol": 1e-3, "ipopt.max_iter": self.max_iter,
                 "ipopt.mu_strategy": self.mu_strategy,
+                "ipopt.max_hessian_perturbation": self.max_hessian_perturbation,
                 "ipopt.hessian_approximation": self.hessian_approximation,
                 "error_on_fail": False, "verbose_init": False, "calc_lam_p": False,
                 "no_nlp_grad": True}
