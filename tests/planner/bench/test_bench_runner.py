@@ -196,8 +196,9 @@ def test_resume_after_a_kill_repeats_nothing_and_loses_nothing(tmp_path):
 
 
 def test_twenty_kill_9s_of_the_driver_lose_and_repeat_no_row(tmp_path):
-    """The driver killed with SIGKILL at 20 seeded random moments (during start-up, while
-    workers run, while it writes), each time resumed: at the end every (problem, planner)
+    """The driver killed with SIGKILL at 20 seeded random moments (every other one at any
+    moment, start-up included; the rest shortly after the batch has written a row, while
+    workers run and it writes), each time resumed: at the end every (problem, planner)
     pair is recorded exactly once, and what a kill left is never rewritten."""
     import random
 
@@ -214,7 +215,11 @@ def test_twenty_kill_9s_of_the_driver_lose_and_repeat_no_row(tmp_path):
                 "--planners", *planners, "--jobs", "2"] + (["--resume"] if kill else [])
         proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
-        time.sleep(rng.uniform(0.5, 3.5))
+        if kill % 2:
+            time.sleep(rng.uniform(0.5, 3.5))
+        else:  # however slow the start-up on a busy machine: once rows are coming
+            _wait_for_rows(results, len(kept) + 1, timeout=60.0)
+            time.sleep(rng.uniform(0.0, 1.0))
         proc.kill()  # SIGKILL: no handler runs
         proc.wait(timeout=30)
         if _alive_group(proc.pid):  # orphaned workers
@@ -230,6 +235,15 @@ def test_twenty_kill_9s_of_the_driver_lose_and_repeat_no_row(tmp_path):
     keys = [(json.loads(line)["problem"], json.loads(line)["planner"]) for line in after]
     assert len(keys) == len(set(keys)) == 200  # 100 problems x 2 planners: no repeat, no loss
     assert json.loads((out / "run.json").read_text())["problems"] == 100
+
+
+def _wait_for_rows(results: Path, rows: int, timeout: float) -> None:
+    """Until ``results`` holds ``rows`` complete lines, or ``timeout`` [s] has passed."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if results.exists() and results.read_text().count("\n") >= rows:
+            return
+        time.sleep(0.05)
 
 
 def _alive_group(pgid: int) -> bool:
