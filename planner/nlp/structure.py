@@ -1,21 +1,22 @@
-"""The trajectory NLP's per-structure Functions, built in CasADi or loaded compiled.
+"""Per-structure compiled Functions of the NLPs, built in CasADi or loaded compiled.
 
 A trajectory NLP of a scene without meshes is an MX graph of calls to a fixed set of SX
 Functions (:class:`TrajectoryFunctions`: the rows of one configuration and their bounds,
 the travel rows and the segment cost, each with the derivative blocks the assembled
-Jacobian and Hessian are made of). They depend on the problem's structure only -- the
-:class:`planner.nlp.keys.ProblemKey`, the cost weights and the code that builds them -- so
-they are kept compiled in the cache directory (:mod:`planner.nlp.compiled`) under a digest
-of exactly that (:func:`structure_digest`): a process that finds them there loads them in
-milliseconds instead of building the SX graphs (most of a build), and evaluates them as
-machine code.
+Jacobian and Hessian are made of); the IK's solvers are as fixed
+(:func:`planner.nlp.ik_problem.compile_ik`). They depend on the problem's structure only --
+the :class:`planner.nlp.keys.ProblemKey`, the cost weights, the solver options and the
+code that builds them -- so they are kept compiled in the cache directory
+(:mod:`planner.nlp.compiled`) under a digest of exactly that (:func:`structure_digest`): a
+process that finds them there loads them in milliseconds instead of building the SX
+graphs (most of a build), and evaluates them as machine code.
 
 A structure is compiled by :func:`compile_structure` (``tentacle warmup``, or a plan with
 ``compile_derivatives``) or in the background (:func:`start_background_compile`, a
-detached process at low priority, one per structure at a time), while plans use the
-virtual machine. Its manifest ``<digest>.json`` is written last, by an atomic rename,
-after every library and its digest record: a structure without a manifest, or with a
-library that fails its digest check, is never loaded.
+detached process at the lowest priority, one per cache directory at a time), while plans
+use the virtual machine. Its manifest ``<digest>.json`` is written last, by an atomic
+rename, after every library and its digest record: a structure without a manifest, or
+with a library that fails its digest check, is never loaded.
 """
 
 from __future__ import annotations
