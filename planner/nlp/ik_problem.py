@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from planner.nlp.compiled import CompileError, compile_library, compile_sources, ensure_directory
+from planner.nlp.compiled import compile_library, compile_sources
 from planner.nlp.context import (
     Context,
     Fields,
@@ -39,11 +39,9 @@ from planner.nlp.solve import (
     nlpsol_library,
 )
 from planner.nlp.structure import (
-    CompileJob,
+    cached_or_built,
     library_job,
     read_manifest,
-    start_background_compile,
-    structure_digest,
     write_manifest,
 )
 from planner.scene.model import Scene
@@ -139,21 +137,11 @@ def _solvers(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptions
     where ``compile_derivatives``)."""
     if ctx.has_mesh or not options.uses_cache:
         return _built_ik(ctx, options)
-    directory = ensure_directory(options.cache_dir)
-    digest = structure_digest("ik", key, options, CostWeights())
-    loaded = _load_ik(ctx, options, directory, digest)
-    if loaded is not None:
-        return loaded
-    if options.compile_derivatives:
-        compile_ik(ctx, options, directory, digest)
-        loaded = _load_ik(ctx, options, directory, digest)
-        if loaded is None:
-            raise CompileError(f"compiled IK {digest} did not load")
-        return loaded
-    if options.background_compile:
-        start_background_compile(CompileJob("ik", scene, key, options, CostWeights(),
-                                            str(directory), digest))
-    return _built_ik(ctx, options)
+    return cached_or_built(
+        "ik", scene, key, options, CostWeights(),
+        load=lambda directory, digest: _load_ik(ctx, options, directory, digest),
+        build=lambda: _built_ik(ctx, options),
+        compile_into=lambda directory, digest: compile_ik(ctx, options, directory, digest))
 
 
 def _built_ik(ctx: Context, options: SolverOptions) -> IkSolvers:

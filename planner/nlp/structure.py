@@ -34,7 +34,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, TypeVar
 
 import casadi as ca
 
@@ -43,6 +43,8 @@ from planner.nlp.keys import ProblemKey
 from planner.nlp.options import CostWeights, SolverOptions
 
 logger = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 #: The sources a structure's Functions are built from (globs below the project's root):
 #: the kinematics, the NLPs, and the shapes and winding geometry they read.
@@ -198,6 +200,35 @@ def compile_structure(fns: TrajectoryFunctions, directory: Path, digest: str, *,
     write_manifest(directory, digest, {group[0]: path.name
                                        for group, (_, path, _) in zip(_GROUPS, jobs,
                                                                       strict=True)})
+
+
+def cached_or_built(kind: str, scene: Any, key: ProblemKey, options: SolverOptions,
+                    weights: CostWeights, *, load: Callable[[Path, str], T | None],
+                    build: Callable[[], T], compile_into: Callable[[Path, str], None]) -> T:
+    """A structure's solvers: ``load(directory, digest)`` from the cache where compiled;
+    else, with ``compile_derivatives``, ``compile_into(directory, digest)`` now and load
+    them; else ``build()`` for the virtual machine, starting a background compile where
+    ``background_compile``.
+
+    Raises:
+        planner.nlp.compiled.CompileError: the compiler is missing or failed, or what it
+            compiled does not load.
+    """
+    directory = compiled.ensure_directory(options.cache_dir)
+    digest = structure_digest(kind, key, options, weights)
+    loaded = load(directory, digest)
+    if loaded is not None:
+        return loaded
+    if options.compile_derivatives:
+        compile_into(directory, digest)
+        loaded = load(directory, digest)
+        if loaded is None:
+            raise compiled.CompileError(f"compiled structure {digest} did not load")
+        return loaded
+    if options.background_compile:
+        start_background_compile(CompileJob(kind, scene, key, options, weights,
+                                            str(directory), digest))
+    return build()
 
 
 def hold_lock(directory: Path) -> IO[bytes] | None:

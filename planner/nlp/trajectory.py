@@ -30,7 +30,7 @@ from planner.nlp.assembly import (
     trajectory_hessian,
     trajectory_jacobian,
 )
-from planner.nlp.compiled import CompileError, compile_functions, ensure_directory
+from planner.nlp.compiled import compile_functions
 from planner.nlp.context import (
     Context,
     Fields,
@@ -47,12 +47,10 @@ from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
 from planner.nlp.options import CostWeights, SolverOptions
 from planner.nlp.solve import BuiltProblem, nlpsol
 from planner.nlp.structure import (
-    CompileJob,
     TrajectoryFunctions,
+    cached_or_built,
     compile_structure,
     load_structure,
-    start_background_compile,
-    structure_digest,
 )
 from planner.scene.model import Scene
 
@@ -320,22 +318,11 @@ def _functions(ctx: Context, scene: Scene, key: ProblemKey, options: SolverOptio
         return fns
     if not options.uses_cache:
         return trajectory_functions(ctx, weights, key.waypoints)
-    directory = ensure_directory(options.cache_dir)
-    digest = structure_digest("trajectory", key, options, weights)
-    loaded = load_structure(directory, digest)
-    if loaded is not None:
-        return loaded
-    fns = trajectory_functions(ctx, weights, key.waypoints)
-    if options.compile_derivatives:
-        compile_structure(fns, directory, digest)
-        loaded = load_structure(directory, digest)
-        if loaded is None:
-            raise CompileError(f"compiled structure {digest} did not load")
-        return loaded
-    if options.background_compile:
-        start_background_compile(CompileJob("trajectory", scene, key, options, weights,
-                                            str(directory), digest))
-    return fns
+    return cached_or_built(
+        "trajectory", scene, key, options, weights, load=load_structure,
+        build=lambda: trajectory_functions(ctx, weights, key.waypoints),
+        compile_into=lambda directory, digest: compile_structure(
+            trajectory_functions(ctx, weights, key.waypoints), directory, digest))
 
 
 def _assembled(ctx: Context, s: _Symbols, x: Any, p: Any, g: Any, fns: TrajectoryFunctions,
