@@ -29,7 +29,7 @@ import numpy as np
 
 from kinematics import Statics
 from planner.geometry.shapes import Mesh, Shape
-from planner.geometry.wrap import winding_angle
+from planner.geometry.wrap import winding_in_plane
 from planner.nlp.distance import (
     DEFAULT_EPS,
     N_GENERIC_PARAMS,
@@ -122,8 +122,6 @@ class Context:
         if self.wrap:
             self.wrap_sections = tuple(k - 1 for k in goal.sections)
             self.wrap_index = key.goal[2]
-            self.axis_point = np.asarray(goal.axis_point, float)
-            self.axis_direction = np.asarray(goal.axis_direction, float)
         self.reach_direction = isinstance(goal, ReachGoal) and goal.direction is not None
         self.total_length = robot.max_length
 
@@ -305,24 +303,30 @@ def config_rows(ctx: Context, rows: Rows, z: Any, e: Any, slot_p: Any, clearance
         rows.add(d - need, clearance, ca.inf)
     for j, d in enumerate(dists):
         if ctx.wrap and j == ctx.wrap_index:
-            _wrapped_rows(ctx, rows, d, clearance, final=final, goal_p=goal_p)
+            _wrapped_rows(ctx, rows, d, clearance, final=final, goal_p=goal_p,
+                          margin_scale=margin_scale)
         else:
             rows.add(d - need, clearance, ca.inf)
     return q, pts
 
 
 def _wrapped_rows(ctx: Context, rows: Rows, d: Any, clearance: Any, *, final: bool,
-                  goal_p: Any) -> None:
+                  goal_p: Any, margin_scale: Any) -> None:
     """The rows of the wrapped object, whose smooth distances of every sample are ``d``."""
     sec_of = ctx.sec_of
     wrapping = np.isin(sec_of, ctx.wrap_sections)
     other = np.flatnonzero(~wrapping)
     mine = np.flatnonzero(wrapping)
     if other.size:
-        # No sample margin here: the section before the first wrapping one ends
-        # inside the band, so its last samples must be allowed near the object
-        # (verify proves the clearance between samples).
-        rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]]), clearance, ca.inf)
+        # Between waypoints the sample margin covers the backbone between samples, as
+        # for every obstacle, except at a junction with a wrapping section: that sample
+        # is also the wrapping section's end, which comes into the band. The goal has
+        # none: its sections must reach the object (verify proves the clearance between
+        # samples, and a clearance retry raises the rows).
+        margin = (np.zeros(other.size) if final else
+                  ctx.margins[sec_of[other]] * np.logical_not(_junctions(ctx, other)))
+        rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]])
+                 - ca.DM(margin) * margin_scale, clearance, ca.inf)
     # Wrapping sections touch, never penetrate; at the goal they lie inside the band, whose
     # upper edge is lowered by the smooth distance's largest underestimate over every kind
     # (SMOOTH_SPREAD * DEFAULT_EPS), not by the wrapped kind's own smaller bound: goals
@@ -332,7 +336,20 @@ def _wrapped_rows(ctx: Context, rows: Rows, d: Any, clearance: Any, *, final: bo
         rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
                  goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
     else:
-        rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH, ca.inf)
+        margin = ca.DM(ctx.margins[sec_of[mine]]) * margin_scale
+        rows.add(d[mine.tolist()] - r_w - margin, WRAP_TOUCH, ca.inf)
+
+
+def _junctions(ctx: Context, samples: np.ndarray) -> np.ndarray:
+    """``(len(samples),)`` bool: which of the non-wrapping ``samples`` (backbone sample
+    indices) coincide with a wrapping section's end (a section's last sample and the next
+    section's first are the same point)."""
+    wrapping = np.isin(ctx.sec_of, ctx.wrap_sections)
+    m, M = ctx.m, ctx.sec_of.size
+    last, first = samples % m == m - 1, samples % m == 0
+    after = np.minimum(samples + 1, M - 1)
+    before = np.maximum(samples - 1, 0)
+    return (last & wrapping[after] & (samples + 1 < M)) | (first & wrapping[before] & (samples > 0))
 
 
 def goal_rows(ctx: Context, rows: Rows, q: Any, pts: Any, goal_p: Any) -> Any:
@@ -347,7 +364,7 @@ def goal_rows(ctx: Context, rows: Rows, q: Any, pts: Any, goal_p: Any) -> Any:
         return ca.sumsqr(err)
     chosen = [k * ctx.m + j for k in ctx.wrap_sections for j in range(ctx.m)]
     ordered = pts[chosen, :]
-    w = winding_angle(ordered, ctx.axis_point, ctx.axis_direction)
+    w = winding_in_plane(ordered, goal_p[3:6], goal_p[6:9], goal_p[9:12])
     rows.add(goal_p[2] * w - goal_p[0], 0.0, ca.inf)
     return w
 

@@ -21,8 +21,10 @@ from kinematics import Robot
 #: Parameters of a reach goal: position (3), tolerance (1), direction (3), cos of the
 #: direction tolerance (1).
 N_REACH_PARAMS = 8
-#: Parameters of a wrap goal: angle (1), gap (1), winding sign (1).
-N_WRAP_PARAMS = 3
+#: Parameters of a wrap goal: angle (1), gap (1), winding sign (1), then the axis: a point
+#: on it (3) and the orthonormal basis ``e1, e2`` of the plane normal to it (3 each,
+#: :func:`planner.geometry.wrap.plane_basis`).
+N_WRAP_PARAMS = 12
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import numpy as np
 
 from kinematics import Statics
 from planner.geometry.shapes import Mesh
+from planner.geometry.wrap import plane_basis
 from planner.nlp.distance import shape_params
 from planner.nlp.keys import split_obstacles
 from planner.nlp.slots import Slots
@@ -66,7 +67,9 @@ def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None 
                 angle = min(max(angle, off + GOAL_ROOM * goal.direction_tolerance),
                             GOAL_CAP * goal.direction_tolerance)
         return np.concatenate([goal.position, [tol], direction, [math.cos(angle)]])
-    return np.array([goal.angle + WRAP_EXTRA, goal.gap, wrap_sign])
+    e1, e2 = plane_basis(goal.axis_direction)
+    return np.concatenate([[goal.angle + WRAP_EXTRA, goal.gap, wrap_sign],
+                           goal.axis_point, e1, e2])
 
 
 def slots_at(scene: Scene, built: BuiltProblem, qs: np.ndarray) -> Slots | None:

@@ -46,3 +46,20 @@ def test_symbolic_winding_equals_numeric_and_has_the_right_gradient():
     unit_tangent = np.cross(d, last) / rho
     assert g[-1] @ unit_tangent == pytest.approx(1.0 / rho, rel=1e-9)
     assert g[-1] @ d == pytest.approx(0.0, abs=1e-12)
+
+
+def test_one_function_with_the_axis_as_parameters_winds_about_every_axis():
+    """The NLP's form: the axis point and plane basis are CasADi symbols, so one Function
+    serves every axis; about each of three axes a helix winds by its own turn."""
+    from planner.geometry.wrap import plane_basis, winding_in_plane
+
+    X = ca.SX.sym("X", 40, 3)
+    p, e1, e2 = (ca.SX.sym(name, 3) for name in ("p", "e1", "e2"))
+    f = ca.Function("w", [X, p, e1, e2], [winding_in_plane(X, p, e1, e2)])
+    for point, direction, turn in (([0.0, 0.0, 0.0], [0, 0, 1.0], np.radians(250)),
+                                   ([0.1, -0.2, 0.3], [1.0, 1.0, 0.0], -np.radians(120)),
+                                   ([-0.3, 0.0, 0.5], [0.2, -0.4, 0.9], np.radians(370))):
+        b1, b2 = plane_basis(np.array(direction))
+        assert np.cross(b1, b2) @ direction > 0  # the positive sense is about the axis
+        pts = helix(turn, point, direction, n=40)
+        assert float(f(pts, point, b1, b2)) == pytest.approx(turn, abs=1e-9)

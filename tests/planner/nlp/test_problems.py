@@ -260,3 +260,50 @@ def test_clearance_holds_says_whether_every_clearance_row_is_kept(extra_gap: flo
     for efforts in (0.0, 1.0):
         x[3:] = efforts
         assert clearance_holds(built, parameters(scene, built, None), x) is holds
+
+
+def _pole_beside_the_tip(gap_to_surface: float) -> object:
+    """wrap-pole's arm held straight up (sections 2 and 3 from z = 0.225 to 0.565 m) and a
+    vertical pole of radius 5 cm beside its tip section (z 0.35-0.55 m), its surface
+    ``gap_to_surface`` [m] from the arm's surface; the goal winds about the pole's axis
+    and allows 5 cm off the surface."""
+    import yaml
+
+    doc = yaml.safe_load((SCENES / "wrap-pole.yaml").read_text())
+    radius = 0.018 / 2  # the tip section's
+    doc["obstacles"] = [{"name": "pole", "kind": "cylinder", "radius": 0.05, "length": 0.2,
+                         "position": [0.05 + radius + gap_to_surface, 0.0, 0.45]}]
+    doc["goal"]["gap"] = 0.05  # the axis: the cylinder's own
+    return scene_from_dict(doc)
+
+
+@pytest.mark.parametrize("beyond_margin, inner_holds", [(0.5, False), (1.5, True)])
+def test_wrapping_rows_keep_the_sample_margin_between_waypoints_not_at_the_goal(
+        beyond_margin: float, inner_holds: bool) -> None:
+    """The tip section's surface lies ``WRAP_TOUCH`` plus ``beyond_margin`` times its sample
+    margin (plus 2 mm for the smooth distance's spread when 1.5) off the pole. A waypoint
+    or midpoint (inner rows) must keep the margin too, as the motion between them is only
+    checked there; the goal (final rows) lies in the contact band and keeps ``WRAP_TOUCH``
+    alone."""
+    from planner.nlp.context import WRAP_TOUCH
+    from planner.nlp.params import dedicated_params
+    from planner.nlp.trajectory import config_function
+
+    probe = _pole_beside_the_tip(0.0)
+    m = points_per_section(probe.robot, probe.goal)
+    margin = float(sample_margins(probe.robot, m)[2])
+    gap = WRAP_TOUCH + beyond_margin * margin + (0.002 if inner_holds else 0.0)
+    scene = _pole_beside_the_tip(gap)
+    key = problem_key(scene, 12)
+    ctx = Context(scene, key)
+    q = np.array([[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, 0.0]])
+    z = ctx.scaling.to_z(q)
+    args = (np.zeros(ctx.slot_size), scene.planner.clearance,
+            dedicated_params(scene, key.slots), goal_params(scene))
+    for final, holds in ((False, inner_holds), (True, True)):
+        rows, bounds = config_function(ctx, final=final)
+        g = np.asarray(rows(z, np.zeros(ctx.nx), *args, 1.0)).ravel()
+        lb = np.asarray(bounds(*args[1:])[0]).ravel()
+        wrap_rows = lb == WRAP_TOUCH
+        assert wrap_rows.sum() == 2 * m  # the samples of sections 2 and 3
+        assert bool(np.all(g[wrap_rows] >= lb[wrap_rows])) is holds
