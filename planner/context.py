@@ -132,7 +132,8 @@ class PlanContext:
         resolved ``options``."""
         assert options.time_limit is not None and options.seed is not None
         timings = {"build": 0.0, "ik": 0.0, "guess": 0.0, "solve": 0.0, "verify": 0.0,
-                   "trajectory_solves": 0.0, "nlp_converged": 0.0, "nlp_rejected": 0.0}
+                   "trajectory_solves": 0.0, "nlp_converged": 0.0, "nlp_rejected": 0.0,
+                   "nlp_early": 0.0, "nlp_early_rejected": 0.0}
         return cls(scene, options, workspace, Worlds.of(scene, workspace.judging),
                    Clock(t_start + options.time_limit), np.random.default_rng(options.seed),
                    timings, t_start)

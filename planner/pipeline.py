@@ -14,7 +14,10 @@
    stage.
 4. **Refined candidates** (:data:`SEEDS`): the trajectory NLP from the straight line
    (``"nlp:straight"``), from the follow-the-leader guess (``"nlp:leader"``) and from OMPL
-   paths (``"nlp:ompl:<planner>:<i>"``), each judged after its solve. A candidate rejected
+   paths (``"nlp:ompl:<planner>:<i>"``), each judged after its solve. A solve ends at the
+   first feasible iterate whose cost has stalled
+   (:class:`~planner.nlp.options.EarlyStop`); when verify rejects that path, the solve
+   goes on from it to IPOPT's convergence (``":resumed"``). A candidate rejected
    for clearance alone is solved again from itself keeping more clearance
    (``":clearance+<r>"``, :data:`CLEARANCE_RETRIES`), unless it passes through an
    obstacle between its samples (:func:`tunnels`): then, if its guess went round the
@@ -200,11 +203,13 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
     start_path, clearance = guess, scene.planner.clearance
     step = step_bound(scene, start_path)  # the guess's: clearance retries keep it
     label = won = f"nlp:{seed.source}"
-    for attempt in range(1 + CLEARANCE_RETRIES):
-        if attempt and ctx.clock.expired():
+    early = ctx.workspace.options.early_stop
+    attempt = 0
+    while attempt <= CLEARANCE_RETRIES:
+        if (attempt or start_path is not guess) and ctx.clock.expired():
             return
         r = refine(scene, built, ctx.workspace, start_path, ctx.clock.solve_deadline(),
-                   ctx.wrap_sign, step, clearance, ctx.margin_scale)
+                   ctx.wrap_sign, step, clearance, ctx.margin_scale, early)
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
         v = ctx.judge(r.path)
@@ -214,6 +219,13 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
         if v.accepted:
             yield cand, v
             return
+        if r.status is SolveStatus.FEASIBLE:
+            # Stopped early and rejected: the same solve goes on from there to IPOPT's
+            # convergence (no retry used up).
+            yield cand, v
+            start_path, early, won = r.path, None, f"{won}:resumed"
+            continue
+        attempt += 1
         deficit = clearance_deficit(scene, v)
         through = None if deficit is None else tunnels(scene, r.path, v, ctx.worlds)
         if through:
@@ -235,7 +247,7 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
             continue
         # Rejected for clearance alone: again from this path, keeping more.
         clearance += max(2.0 * deficit, 0.25 * scene.planner.clearance)
-        start_path, won = r.path, f"{label}:clearance+{attempt + 1}"
+        start_path, won = r.path, f"{label}:clearance+{attempt}"
 
 
 def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
@@ -331,12 +343,16 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
 
 def _count_solve(ctx: PlanContext, cand: Candidate, v: Verification) -> None:
     """Count a judged NLP solution in ``timings``: ``nlp_converged`` solves that IPOPT
-    called converged, ``nlp_rejected`` of those that verify rejected (the NLP's rows
-    missed something between or at its samples)."""
+    called converged or stopped early (:attr:`SolveStatus.FEASIBLE`), ``nlp_rejected`` of
+    those that verify rejected (the NLP's rows missed something between or at its
+    samples); ``nlp_early`` and ``nlp_early_rejected`` the same of the early stops alone."""
     if cand.status is None or not cand.status.converged:
         return
     ctx.timings["nlp_converged"] += 1
     ctx.timings["nlp_rejected"] += not v.accepted
+    if cand.status is SolveStatus.FEASIBLE:
+        ctx.timings["nlp_early"] += 1
+        ctx.timings["nlp_early_rejected"] += not v.accepted
 
 
 def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome

@@ -23,6 +23,19 @@ class CostWeights:
 
 
 @dataclass(frozen=True)
+class EarlyStop:
+    """A trajectory solve ends at the first iterate that keeps every row to
+    ``feasibility`` (in the rows' own units: metres for clearance, scaled forces for
+    statics) and whose cost fell by at most ``stall`` of its size over the last ``window``
+    iterations. A motion planner needs a verified path, not the last per cent of its cost:
+    the tail of IPOPT's convergence to ``tol`` is a third of a detour's iterations."""
+
+    stall: float = 0.2
+    window: int = 2
+    feasibility: float = 1e-6
+
+
+@dataclass(frozen=True)
 class SolverOptions:
     """IPOPT settings shared by every solve (IPOPT's own option names and units)."""
 
@@ -36,6 +49,10 @@ class SolverOptions:
     #: such iteration of a wrap NLP took 9 s)
     max_hessian_perturbation: float = 1e8
     hessian_approximation: str = "exact"
+    #: when a trajectory solve ends before IPOPT converges (None: never); the pipeline
+    #: judges that path and resumes the solve from it when verify rejects it
+    #: (:mod:`planner.pipeline`)
+    early_stop: EarlyStop | None = field(default_factory=lambda: EarlyStop())
     #: the trajectory NLP's constraint Jacobian and Lagrangian Hessian assembled from
     #: per-configuration blocks (:mod:`planner.nlp.assembly`) instead of CasADi's whole-graph
     #: derivatives (same values, a fraction of the cost)

@@ -15,7 +15,8 @@ import numpy as np
 from planner.nlp.context import Context
 from planner.nlp.keys import ProblemKey
 from planner.nlp.layout import ParameterLayout, Scaling, VariableLayout
-from planner.nlp.options import SolverOptions
+from planner.nlp.options import EarlyStop, SolverOptions
+from planner.nlp.status import SolveStatus
 
 #: Primal feasibility tolerance of the IK's Gauss-Newton SQP (``sqpmethod``'s ``tol_pr``).
 SQP_TOL_PR = 1e-8
@@ -23,13 +24,28 @@ SQP_TOL_PR = 1e-8
 
 class Deadline(ca.Callback):
     """IPOPT iteration callback that stops the solve once ``deadline`` has passed (the
-    wall-clock limit without rebuilding the solver for every budget)."""
+    wall-clock limit without rebuilding the solver for every budget), or, when armed
+    with row bounds (:meth:`arm`), at the first iterate that keeps every row to
+    ``feasibility`` and whose cost fell by at most ``stall`` of its size over the last
+    ``window`` iterations (``early`` then records that the stop was this one)."""
 
     def __init__(self, name: str, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p, "f": 1}
         self.deadline = math.inf
+        self.bounds: tuple[np.ndarray, np.ndarray] | None = None
+        self.stall, self.window, self.feasibility = 0.0, 0, 0.0
+        self.costs: list[float] = []
+        self.early = False
+        self._g, self._f = ca.nlpsol_out().index("g"), ca.nlpsol_out().index("f")
         self.construct(name, {})
+
+    def arm(self, lbg: np.ndarray | None, ubg: np.ndarray | None, stall: float,
+            window: int, feasibility: float) -> None:
+        """Stop early in the next solve (row bounds ``lbg, ubg`` ``(ng,)``), or not (None)."""
+        self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
+        self.stall, self.window, self.feasibility = stall, window, feasibility
+        self.costs, self.early = [], False
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -48,7 +64,22 @@ class Deadline(ca.Callback):
         return ca.Sparsity.dense(n) if n else ca.Sparsity(0, 0)
 
     def eval(self, arg: Any) -> list[Any]:
-        return [1 if time.perf_counter() > self.deadline else 0]
+        if time.perf_counter() > self.deadline:
+            return [1]
+        if self.bounds is None:
+            return [0]
+        lbg, ubg = self.bounds
+        g = np.asarray(arg[self._g]).ravel()
+        f = float(arg[self._f])
+        feasible = bool(np.all(g >= lbg - self.feasibility)
+                        and np.all(g <= ubg + self.feasibility))
+        self.costs.append(f if feasible else math.nan)
+        k = len(self.costs) - 1 - self.window
+        # NaN (an infeasible iterate then) compares False: no stop
+        if feasible and k >= 0 and self.costs[k] - f <= self.stall * abs(f):
+            self.early = True
+            return [1]
+        return [0]
 
 
 def nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions,
@@ -123,10 +154,12 @@ def row_bounds(built: BuiltProblem, p: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
-          gauss_newton: bool = False, clearance: bool = True
-          ) -> tuple[np.ndarray, dict[str, Any], float]:
+          gauss_newton: bool = False, clearance: bool = True,
+          early: EarlyStop | None = None) -> tuple[np.ndarray, dict[str, Any], float]:
     """Run IPOPT silently until it converges or ``time.perf_counter()`` passes
-    ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``. ``gauss_newton``
+    ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``. ``early``: stop at
+    a feasible iterate whose cost has stalled (:class:`EarlyStop`; ``stats["return_status"]``
+    is then :attr:`SolveStatus.FEASIBLE`'s). ``gauss_newton``
     (an IK with a least-squares goal, ``built.gauss_newton`` set): the Gauss-Newton SQP
     instead, bounded by its iteration count, not the deadline; with ``clearance=False`` the
     SQP of the same problem without its clearance rows (see :func:`clearance_holds`).
@@ -144,10 +177,19 @@ def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
         except RuntimeError:  # CasADi 3.8.2: no return status after a failed QP
             stats = {"return_status": "QP_failure", "success": False, "iter_count": 0}
         return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
-    built.stop.deadline = deadline
+    stop = built.stop
+    if early is None:
+        stop.arm(None, None, 0.0, 0, 0.0)
+    else:
+        stop.arm(lbg, ubg, early.stall, early.window, early.feasibility)
+    stop.deadline = deadline
     sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
-    built.stop.deadline = math.inf
-    return np.asarray(sol["x"]).ravel(), built.solver.stats(), float(sol["f"])
+    stop.deadline = math.inf
+    stats = dict(built.solver.stats())
+    if stop.early:
+        stats["return_status"] = SolveStatus.FEASIBLE.value
+    stop.arm(None, None, 0.0, 0, 0.0)
+    return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
 
 
 def clearance_holds(built: BuiltProblem, p: np.ndarray, x: np.ndarray) -> bool:

@@ -19,6 +19,9 @@ class SolveStatus(enum.Enum):
     #: the iteration callback stopped the solve: its deadline passed
     #: (:class:`planner.nlp.solve.Deadline`)
     STOPPED = "User_Requested_Stop"
+    #: the iteration callback stopped the solve at a feasible iterate whose cost had
+    #: stalled (:attr:`planner.nlp.options.SolverOptions.early_stop`)
+    FEASIBLE = "Feasible_Cost_Stalled"
     MAX_ITERATIONS = "Maximum_Iterations_Exceeded"
     #: any other return status (restoration failure, evaluation errors, time limits of
     #: IPOPT's own, an empty status ...)
@@ -41,9 +44,9 @@ class SolveStatus(enum.Enum):
 
     @property
     def converged(self) -> bool:
-        """True when IPOPT reports a solution: to the tolerances or to the acceptable
-        ones."""
-        return self in (SolveStatus.SUCCEEDED, SolveStatus.ACCEPTABLE)
+        """True when the solve claims a solution: IPOPT's, to the tolerances or to the
+        acceptable ones, or a feasible iterate whose cost stalled (:attr:`FEASIBLE`)."""
+        return self in (SolveStatus.SUCCEEDED, SolveStatus.ACCEPTABLE, SolveStatus.FEASIBLE)
 
 
 def return_status(stats: Mapping[str, Any]) -> str:

@@ -77,7 +77,7 @@ def structure_digest(kind: str, key: ProblemKey, options: SolverOptions,
     digest = hashlib.sha256()
     baked = {f.name: getattr(options, f.name) for f in fields(options)
              if f.name not in ("cache_dir", "compile_derivatives", "background_compile",
-                               "load_compiled")}
+                               "load_compiled", "early_stop")}
     for part in (kind, repr(key), repr(weights), repr(sorted(baked.items())),
                  source_digest(), ca.__version__, " ".join(compiled.COMPILER)):
         digest.update(part.encode())

@@ -338,6 +338,35 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     assert len(calls) == 1
 
 
+def test_an_early_stop_verify_rejects_is_resumed_to_convergence(monkeypatch) -> None:
+    """A solve stopped early whose path verify rejects goes on from that path with no
+    early stop (``":resumed"``), without using up a clearance retry; both solves are
+    counted, the early one as an early rejection."""
+    import planner.pipeline as pp
+
+    scene, q0, qg = _detour_scene()
+    jump = straight_line(q0, qg, scene.planner.waypoints)  # through the ball
+    real = pp.refine
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
+               margin_scale, early):
+        calls.append((guess.copy(), early))
+        if len(calls) == 1:
+            return Refined(jump, SolveStatus.FEASIBLE, SolveStatus.FEASIBLE.value, 4, 0.0)
+        return real(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
+                    margin_scale, early)
+
+    monkeypatch.setattr(pp, "refine", refine)
+    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False)
+    assert result.success and result.seed == "nlp:straight:resumed"
+    assert len(calls) == 2
+    assert calls[0][1] is not None and calls[1][1] is None
+    np.testing.assert_array_equal(calls[1][0], jump)  # from the rejected path
+    assert result.timings["nlp_early"] == 1 and result.timings["nlp_early_rejected"] == 1
+    assert result.timings["nlp_converged"] == 2 and result.timings["nlp_rejected"] == 1
+
+
 def _cluttered_detour(shift: float = 0.0):
     """The detour scene with three more balls out of the way (four primitives: more than
     the trajectory NLP's three slots), all four moved by ``shift`` [m] along y."""

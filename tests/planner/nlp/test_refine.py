@@ -29,8 +29,8 @@ def test_a_solution_near_an_unslotted_obstacle_is_solved_again_with_its_slots(mo
     calls: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     real_solve = nr.solve
 
-    def solve(b, p, x0, deadline):
-        x, stats, cost = real_solve(b, p, x0, deadline)
+    def solve(b, p, x0, deadline, **kw):
+        x, stats, cost = real_solve(b, p, x0, deadline, **kw)
         calls.append((p, np.array(x0), x))
         return x, stats, cost
 
@@ -124,3 +124,53 @@ def test_the_travel_bound_holds_the_nlp_path() -> None:
     steps2 = _travel_by_hand(path2, m)
     assert steps2.max() <= math.sqrt(tight.travel ** 2 + viol)
     assert steps2.max() > 0.99 * tight.travel  # the bound is what holds it
+
+
+def test_an_early_stop_ends_at_a_feasible_verified_path_in_fewer_iterations() -> None:
+    """From the straight line through the detour scene's ball: IPOPT's own convergence,
+    then the same solve stopped at the first feasible iterate whose cost stalled. The
+    early stop says so, takes fewer iterations, and verify accepts its path."""
+    from planner.nlp.options import EarlyStop
+    from planner.verification import verify
+
+    scene, q0, qg = _detour_scene()
+    ws = PlannerWorkspace()
+    built = ws.trajectory(scene, 12)
+    guess = straight_line(q0, qg, 12)
+    step = step_bound(scene, guess)
+    full = refine(scene, built, ws, guess, float("inf"), 1.0, step)
+    early = refine(scene, built, ws, guess, float("inf"), 1.0, step, early=EarlyStop())
+    assert full.status is SolveStatus.SUCCEEDED
+    assert early.status is SolveStatus.FEASIBLE and early.status.converged
+    assert early.return_status == "Feasible_Cost_Stalled"
+    assert 0 < early.iterations < full.iterations
+    assert verify(scene, early.path).accepted
+    assert not verify(scene, guess).accepted  # the stop is not at the start
+
+
+def test_the_iteration_callback_stops_where_the_rule_says() -> None:
+    """The callback's rule on a hand-made sequence of iterates of one row ``g >= 0`` (stall
+    0.1, window 2): an infeasible iterate, then feasible ones of cost 5, 4.8, 4.7. At
+    4.8 the iterate two before is infeasible: no stop; at 4.7 the cost fell 0.3 over two
+    iterations, below a tenth of 4.7: stop. Unarmed, only the deadline stops."""
+    import casadi as ca
+
+    from planner.nlp.solve import Deadline
+
+    names = ca.nlpsol_out()
+
+    def arg(g: float, f: float) -> list:
+        values = {"g": g, "f": f}
+        return [ca.DM(values[n]) if n in values else ca.DM() for n in names]
+
+    stop = Deadline("test_gate", 1, 1, 0)
+    stop.arm(np.zeros(1), np.full(1, np.inf), 0.1, 2, 1e-6)
+    said = [int(stop.eval(arg(g, f))[0]) for g, f in ((-1.0, 10.0), (0.5, 5.0), (0.5, 4.8),
+                                                        (0.5, 4.7))]
+    assert said == [0, 0, 0, 1] and stop.early
+    stop.arm(np.zeros(1), np.full(1, np.inf), 0.01, 2, 1e-6)  # 0.3 > 0.047: goes on
+    assert [int(stop.eval(arg(0.5, f))[0]) for f in (5.0, 4.8, 4.7)] == [0, 0, 0]
+    stop.arm(None, None, 0.0, 0, 0.0)
+    assert [int(stop.eval(arg(0.5, 1.0))[0]) for _ in range(5)] == [0] * 5
+    stop.deadline = 0.0  # passed
+    assert int(stop.eval(arg(-1.0, 1.0))[0]) == 1 and not stop.early
