@@ -4,8 +4,10 @@
 A structure (:mod:`planner.nlp.structure`) shared by several of a batch's problems is
 compiled once, up front, so that every run of it loads machine code instead of building
 (the situation of a user whose robot is already in the cache); structures of one problem
-only (a wrap goal's object is part of its key) and scenes with meshes are left to the
-virtual machine, as a user's first plan of a new scene would be.
+only (a wrap goal's object is part of its key, with a wrapped mesh's distance field) are
+left to the virtual machine, as a user's first plan of a new scene would be. The NLPs see
+other meshes as their convex pieces, so mesh scenes share structures as primitive scenes
+do.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.geometry.shapes import Mesh
 from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.keys import problem_key
 from planner.nlp.options import CostWeights
@@ -38,11 +39,11 @@ class Warmup:
 
 
 def _digest(scene: Scene, options: SolverOptions) -> str | None:
-    """The trajectory structure of ``scene``'s plans, None where it has meshes (never
-    compiled as a structure)."""
-    if any(isinstance(o, Mesh) for o in scene.obstacles):
-        return None
+    """The trajectory structure of ``scene``'s plans, None where its key holds a mesh
+    field (a wrap goal's mesh object: never compiled as a structure)."""
     key = problem_key(scene, scene.planner.waypoints, options.obstacle_slots)
+    if key.meshes:
+        return None
     return structure_digest("trajectory", key, options, CostWeights())
 
 

@@ -1,5 +1,9 @@
 """Smooth signed-distance fields of mesh obstacles for the optimiser (CasADi + IPOPT).
 
+The NLPs use a field for a wrap goal's mesh object only, whose rows need the distance to
+the surface itself (the wrapping band's upper edge); every other mesh enters them as its
+convex pieces (:mod:`planner.geometry.convex`, :func:`planner.nlp.keys.nlp_obstacles`).
+
 A :class:`MeshField` samples the exact signed distance of a closed
 :class:`~planner.geometry.shapes.Mesh` (:mod:`planner.geometry.sdf`: exact triangle distance, sign
 from the

@@ -13,7 +13,8 @@ one outside its slots: :func:`uncovered` finds that at the solution, and the cal
 solves again with the slots taken there (:func:`assign`). verify judges every path
 against every obstacle regardless.
 
-Meshes and a wrap goal's object keep rows of their own (:mod:`planner.nlp.keys`).
+A mesh's convex pieces (boxes, :func:`planner.nlp.keys.nlp_obstacles`) are primitives
+here like any other; a wrap goal's object keeps rows of its own (:mod:`planner.nlp.keys`).
 """
 
 from __future__ import annotations

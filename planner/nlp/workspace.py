@@ -15,8 +15,9 @@ from planner.verification import JudgePool
 
 class PlannerWorkspace:
     """Per-process cache of built solvers (never stored in a Scene), keyed by
-    ``(kind, ProblemKey)``, of the mesh distance fields they share (keyed by the mesh's
-    digest and pose: the IK and the trajectory NLP of a scene sample each mesh once), and
+    ``(kind, ProblemKey)``, of the mesh distance fields they share (a wrap goal's mesh
+    object's, keyed by the mesh's digest and pose: the IK and the trajectory NLP of a scene
+    sample it once; other meshes enter as convex pieces, :mod:`planner.geometry.convex`), and
     of the FCL state that judging builds (``judging``, the
     :class:`planner.verification.worlds.JudgePool` of :meth:`planner.verification.worlds.Worlds.of`:
     plans of the same scene then share their collision worlds and arm objects). Not

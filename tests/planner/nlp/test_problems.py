@@ -104,6 +104,16 @@ def test_mesh_model_derivatives_at_p0_are_the_given_ones() -> None:
             assert float(ca.Function("v", [pts], [values[r]])(p0.reshape(M, 3))) == 0.0
 
 
+def _wrap(obj: str, point: list[float]) -> dict:
+    """A wrap goal of ``obj`` about the z axis through ``point`` [m]: a wrapped mesh keeps
+    its distance field (the NLPs see every other mesh as its convex pieces)."""
+    return {"kind": "wrap", "object": obj, "sections": [1], "angle": 90,
+            "axis": {"point": point, "direction": [0, 0, 1]}}
+
+
+_WRAP_ROCK = _wrap("rock", [0.06, 0.0, 0.12])
+
+
 def test_mesh_data_are_the_fields_spline_derivatives() -> None:
     """``mesh_data``: the backbone points, and at those inside the grid the gradient and
     Hessian of the B-spline field, checked against SciPy's own evaluation of the same
@@ -113,6 +123,7 @@ def test_mesh_data_are_the_fields_spline_derivatives() -> None:
     doc = one_section([0.1, 0.0, 0.2], obstacles=[
         {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
          "position": [0.06, 0.0, 0.12], "rpy": [20, -10, 35]}])
+    doc["goal"] = _WRAP_ROCK
     scene = scene_from_dict(doc, base_dir=MESHES)
     ctx = Context(scene, problem_key(scene, 5))
     field = build_mesh_field(scene.obstacles[0])
@@ -146,6 +157,7 @@ def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
     doc = one_section([0.1, 0.0, 0.2], obstacles=[
         {"name": "rock", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
          "position": [0.2, -0.1, 0.0]}])
+    doc["goal"] = _wrap("rock", [0.2, -0.1, 0.0])
     doc["planner"] = {"waypoints": 4}
     scene = scene_from_dict(doc, base_dir=MESHES)
     ws = PlannerWorkspace()
@@ -153,16 +165,18 @@ def test_the_workspace_samples_each_mesh_once_for_all_its_solvers() -> None:
     assert ik.context.mesh_fns[0] is traj.context.mesh_fns[0]
     # the same mesh elsewhere is another field
     doc["obstacles"][0]["position"] = [0.2, 0.1, 0.0]
+    doc["goal"] = _wrap("rock", [0.2, 0.1, 0.0])
     moved = scene_from_dict(doc, base_dir=MESHES)
     assert ws.ik(moved).context.mesh_fns[0] is not ik.context.mesh_fns[0]
 
 
 
 def test_the_ik_hessian_with_meshes_is_casadis_own() -> None:
-    """With meshes the IK's ``hess_lag`` is built on the fields' local models
-    (:func:`planner.nlp.ik_problem._modelled_hessian`); it equals the Hessian CasADi derives through
-    the B-spline call nodes (``assembled_derivatives=False``), at random configurations
-    near two rocks, with random multipliers (mesh-major data: two meshes)."""
+    """With a mesh field (a wrap goal's mesh object) the IK's ``hess_lag`` is built on the
+    field's local model (:func:`planner.nlp.ik_problem._modelled_hessian`); it equals the
+    Hessian CasADi derives through the B-spline call node (``assembled_derivatives=False``),
+    at random configurations near two rocks (the other one as its convex pieces), with
+    random multipliers."""
     from planner.nlp import PlannerWorkspace, SolverOptions
 
     doc = one_section([0.1, 0.0, 0.2], obstacles=[
@@ -170,6 +184,7 @@ def test_the_ik_hessian_with_meshes_is_casadis_own() -> None:
          "position": [0.06, 0.0, 0.12], "rpy": [20, -10, 35]},
         {"name": "rock-2", "kind": "mesh", "file": "rock.stl", "scale": 0.01,
          "position": [-0.05, 0.03, 0.15]}])
+    doc["goal"] = _WRAP_ROCK
     scene = scene_from_dict(doc, base_dir=MESHES)
     fields: dict = {}
     ws, ws_own = PlannerWorkspace(), PlannerWorkspace(SolverOptions(assembled_derivatives=False))
