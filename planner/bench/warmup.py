@@ -4,10 +4,10 @@
 A structure (:mod:`planner.nlp.structure`) shared by several of a batch's problems is
 compiled once, up front, so that every run of it loads machine code instead of building
 (the situation of a user whose robot is already in the cache); structures of one problem
-only (a wrap goal's object is part of its key, with a wrapped mesh's distance field) are
-left to the virtual machine, as a user's first plan of a new scene would be. The NLPs see
-other meshes as their convex pieces, so mesh scenes share structures as primitive scenes
-do.
+only are left to the virtual machine, as a user's first plan of a new scene would be. A
+wrap's axis is a parameter and the NLPs see meshes as their convex pieces, so wrap and
+mesh scenes share structures as other scenes do; a wrap goal's mesh object (its distance
+field is part of the key) is never compiled as a structure.
 """
 
 from __future__ import annotations

@@ -137,8 +137,9 @@ def sample_margins(robot: Robot, m: int) -> np.ndarray:
 
 def goal_signature(scene: Scene, slots: int = 0) -> tuple:
     """What a built solver takes from the goal: a reach goal's structure; a wrap goal's
-    sections, axis and the object's place among the dedicated obstacles of an NLP with
-    ``slots`` slots (:func:`split_obstacles`; its rows are the object's)."""
+    sections and the object's place among the dedicated obstacles of an NLP with ``slots``
+    slots (:func:`split_obstacles`; its rows are the object's). A wrap's axis, angle and
+    gap are parameters (:func:`planner.nlp.params.goal_params`), not part of the key."""
     if isinstance(scene.goal, ReachGoal):
         return _goal_signature(scene, [])
     return _goal_signature(scene, split_obstacles(scene, slots)[0])
@@ -150,8 +151,7 @@ def _goal_signature(scene: Scene, dedicated: list[Shape]) -> tuple:
         return ("reach", goal.direction is not None)
     wrapped = _wrapped(scene)
     index = [o is wrapped for o in dedicated].index(True)
-    return ("wrap", tuple(goal.sections), index, tuple(goal.axis_point),
-            tuple(goal.axis_direction))
+    return ("wrap", tuple(goal.sections), index)
 
 
 def field_key(mesh: Mesh) -> str:

@@ -322,3 +322,40 @@ def test_wrapping_rows_keep_the_sample_margin_between_waypoints_not_at_the_goal(
         wrap_rows = lb == WRAP_TOUCH
         assert wrap_rows.sum() == 2 * m  # the samples of sections 2 and 3
         assert bool(np.all(g[wrap_rows] >= lb[wrap_rows])) is holds
+
+
+def test_wraps_about_other_axes_share_one_solver_and_wind_about_their_own() -> None:
+    """wrap-pole and the same scene with its pole moved and turned: one key, one built
+    IK and trajectory NLP (the axis is a parameter), and the winding row of the shared
+    NLP under each scene's parameters is that scene's winding, measured independently
+    about its own axis (:func:`planner.geometry.wrap.winding_angle`)."""
+    import yaml
+
+    from planner.geometry.wrap import winding_angle
+    from planner.nlp.params import WRAP_EXTRA, dedicated_params
+    from planner.nlp.trajectory import config_function
+
+    doc = yaml.safe_load((SCENES / "wrap-pole.yaml").read_text())
+    here = scene_from_dict(doc)
+    doc["obstacles"][0].update({"position": [0.09, 0.03, 0.2], "rpy": [80, 0, 15]})
+    there = scene_from_dict(doc)
+    assert not np.allclose(here.goal.axis_direction, there.goal.axis_direction)
+    assert problem_key(here, 12) == problem_key(there, 12)
+    ws = PlannerWorkspace()
+    assert ws.ik(here) is ws.ik(there)
+    built = ws.trajectory(here, 12)
+    assert ws.trajectory(there, 12) is built
+    ctx = built.context
+    rows, _ = config_function(ctx, final=True)
+    q = np.array([[0.2, 3.0, 1.0], [0.17, -6.0, 8.0], [0.15, 10.0, -4.0]])
+    points = np.asarray(here.robot.backbone(q, ctx.m)[0])
+    ordered = np.concatenate([points[k - 1] for k in here.goal.sections])
+    wants = []
+    for scene in (here, there):
+        g = np.asarray(rows(ctx.scaling.to_z(q), np.zeros(ctx.nx), np.zeros(ctx.slot_size),
+                            scene.planner.clearance, dedicated_params(scene, built.key.slots),
+                            goal_params(scene), 1.0)).ravel()
+        want = winding_angle(ordered, scene.goal.axis_point, scene.goal.axis_direction)
+        assert g[-1] == pytest.approx(want - (scene.goal.angle + WRAP_EXTRA), abs=1e-9)
+        wants.append(want)
+    assert abs(wants[0] - wants[1]) > 0.1  # the axes wind the arm differently
