@@ -59,6 +59,8 @@ def family_targets(records: list[dict], family: str, peer: str) -> dict[str, str
             if _tip_path(mine[p]) and _tip_path(theirs[p])]
     converged = sum(int(r.get("nlp_converged") or 0) for r in mine.values())
     rejected = sum(int(r.get("nlp_rejected") or 0) for r in mine.values())
+    early = sum(int(r.get("nlp_early") or 0) for r in mine.values())
+    early_rejected = sum(int(r.get("nlp_early_rejected") or 0) for r in mine.values())
     peer_solved = sum(1 for r in theirs.values() if r["solved"])
     return {
         "family": family,
@@ -70,6 +72,7 @@ def family_targets(records: list[dict], family: str, peer: str) -> dict[str, str
                                                if r.get("iterations")])),
         "straight clear median [s]": _fmt(_median(straight)),
         "NLP rejected / converged": f"{rejected}/{converged}",
+        "of them early stops": f"{early_rejected}/{early}",
         "time / peer": _fmt(_median(ratios)),
         "tip path / peer": _fmt(_median(tips)),
     }

@@ -76,6 +76,8 @@ class Attempt:
     message: str = ""
     nlp_converged: int | None = None
     nlp_rejected: int | None = None
+    nlp_early: int | None = None
+    nlp_early_rejected: int | None = None
 
 
 @dataclass(frozen=True)
@@ -87,8 +89,10 @@ class RunRecord:
     ``smoothness`` OMPL's measure of it; ``clearance`` [m] verify's smallest obstacle
     distance; ``tip_error`` [m]; ``min_tension`` [N]; ``limit_utilisation`` (0 mid range, 1
     on a material limit); ``path`` ``K x n x 3`` nested lists (None without a path);
-    ``nlp_converged`` trajectory NLP solves that converged and ``nlp_rejected`` of those
-    that verify rejected (the pipeline's configurations). Unmeasured values are None.
+    ``nlp_converged`` trajectory NLP solves that converged (or stopped early at a feasible
+    iterate) and ``nlp_rejected`` of those that verify rejected, ``nlp_early`` and
+    ``nlp_early_rejected`` the same of the early stops alone (the pipeline's
+    configurations). Unmeasured values are None.
     """
 
     problem: str
@@ -111,6 +115,8 @@ class RunRecord:
     message: str = ""
     nlp_converged: int | None = None
     nlp_rejected: int | None = None
+    nlp_early: int | None = None
+    nlp_early_rejected: int | None = None
     path: list | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -132,7 +138,8 @@ def _finite(x: Any) -> float | None:
 # ---- the configurations ----
 def _from_plan(result: Any) -> Attempt:
     path = result.path if result.path.size else None
-    counts = {k: int(result.timings[k]) for k in ("nlp_converged", "nlp_rejected")
+    counts = {k: int(result.timings[k]) for k in ("nlp_converged", "nlp_rejected",
+                                                   "nlp_early", "nlp_early_rejected")
               if k in result.timings}
     return Attempt(BenchStatus[result.status.name], path, result.verification,
                    result.iterations, result.seed, result.message, **counts)
@@ -361,7 +368,8 @@ def measure(scene: Scene, planner: str, problem: str, family: str, seed: int,
                      iterations=attempt.iterations, winning_seed=attempt.won,
                      build_time=float(build_time), message=attempt.message[:500],
                      nlp_converged=attempt.nlp_converged, nlp_rejected=attempt.nlp_rejected,
-                     **kw)
+                     nlp_early=attempt.nlp_early,
+                     nlp_early_rejected=attempt.nlp_early_rejected, **kw)
 
 
 def failure(status: BenchStatus, *, planner: str, problem: str, family: str, seed: int,

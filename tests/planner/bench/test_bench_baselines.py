@@ -38,3 +38,31 @@ def test_the_pipeline_builds_the_pushed_lines_ik_before_its_runs_nlp_straight_do
     pipeline.ik(waypoint_problem(scene))
     assert len(pipeline) == n  # built by warm, found in the cache
     assert warm(scene, pipeline, needs("pipeline")) == 0.0
+
+
+def test_a_plans_nlp_counts_early_stops_too_reach_the_record() -> None:
+    """The pipeline's counts of judged NLP solutions, early stops among them, go from the
+    plan's timings into the run's attempt, and the targets table sums them per family."""
+    import types
+
+    import numpy as np
+
+    from benchmarks.optimiser_targets import family_targets
+    from planner.bench.baselines import _from_plan
+    from planner.result import PlanStatus
+
+    timings = {"nlp_converged": 3.0, "nlp_rejected": 2.0, "nlp_early": 2.0,
+               "nlp_early_rejected": 1.0}
+    result = types.SimpleNamespace(status=PlanStatus.SOLVED, path=np.zeros((2, 1, 3)),
+                                   verification=None, iterations=7, seed="nlp:straight",
+                                   message="", timings=timings)
+    attempt = _from_plan(result)
+    assert (attempt.nlp_converged, attempt.nlp_rejected) == (3, 2)
+    assert (attempt.nlp_early, attempt.nlp_early_rejected) == (2, 1)
+    records = [{"problem": f"p{i}", "family": "detour-reach", "planner": "pipeline",
+                "solved": True, "time": 1.0, "iterations": 7, "winning_seed": "nlp:straight",
+                "path_length": 1.0, "nlp_converged": 3, "nlp_rejected": 2, "nlp_early": 2,
+                "nlp_early_rejected": i} for i in range(3)]
+    row = family_targets(records, "detour-reach", "peer")
+    assert row["NLP rejected / converged"] == "6/9"
+    assert row["of them early stops"] == "3/6"
