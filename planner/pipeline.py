@@ -204,10 +204,11 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
     step = step_bound(scene, start_path)  # the guess's: clearance retries keep it
     label = won = f"nlp:{seed.source}"
     early = ctx.workspace.options.early_stop
-    attempt = 0
+    attempt, first = 0, True
     while attempt <= CLEARANCE_RETRIES:
-        if (attempt or start_path is not guess) and ctx.clock.expired():
+        if not first and ctx.clock.expired():
             return
+        first = False
         r = refine(scene, built, ctx.workspace, start_path, ctx.clock.solve_deadline(),
                    ctx.wrap_sign, step, clearance, ctx.margin_scale, early)
         ctx.timings["solve"] += r.seconds

@@ -25,26 +25,26 @@ SQP_TOL_PR = 1e-8
 class Deadline(ca.Callback):
     """IPOPT iteration callback that stops the solve once ``deadline`` has passed (the
     wall-clock limit without rebuilding the solver for every budget), or, when armed
-    with row bounds (:meth:`arm`), at the first iterate that keeps every row to
-    ``feasibility`` and whose cost fell by at most ``stall`` of its size over the last
-    ``window`` iterations (``early`` then records that the stop was this one)."""
+    with an :class:`EarlyStop` and the row bounds (:meth:`arm`), at the first iterate that
+    keeps every row to its ``feasibility`` and whose cost fell by at most ``stall`` of its
+    size over the last ``window`` iterations (``early`` then records that the stop was
+    this one)."""
 
     def __init__(self, name: str, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p, "f": 1}
         self.deadline = math.inf
-        self.bounds: tuple[np.ndarray, np.ndarray] | None = None
-        self.stall, self.window, self.feasibility = 0.0, 0, 0.0
+        self.rule: EarlyStop | None = None
+        self.bounds: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
         self.costs: list[float] = []
         self.early = False
         self._g, self._f = ca.nlpsol_out().index("g"), ca.nlpsol_out().index("f")
         self.construct(name, {})
 
-    def arm(self, lbg: np.ndarray | None, ubg: np.ndarray | None, stall: float,
-            window: int, feasibility: float) -> None:
-        """Stop early in the next solve (row bounds ``lbg, ubg`` ``(ng,)``), or not (None)."""
-        self.bounds = None if lbg is None or ubg is None else (lbg, ubg)
-        self.stall, self.window, self.feasibility = stall, window, feasibility
+    def arm(self, rule: EarlyStop | None, lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """Stop the next solve early by ``rule`` (None: at the deadline only), its rows'
+        bounds ``lbg, ubg`` ``(ng,)``."""
+        self.rule, self.bounds = rule, (lbg, ubg)
         self.costs, self.early = [], False
 
     def get_n_in(self) -> int:
@@ -66,17 +66,18 @@ class Deadline(ca.Callback):
     def eval(self, arg: Any) -> list[Any]:
         if time.perf_counter() > self.deadline:
             return [1]
-        if self.bounds is None:
+        rule = self.rule
+        if rule is None:
             return [0]
         lbg, ubg = self.bounds
         g = np.asarray(arg[self._g]).ravel()
         f = float(arg[self._f])
-        feasible = bool(np.all(g >= lbg - self.feasibility)
-                        and np.all(g <= ubg + self.feasibility))
+        feasible = bool(np.all(g >= lbg - rule.feasibility)
+                        and np.all(g <= ubg + rule.feasibility))
         self.costs.append(f if feasible else math.nan)
-        k = len(self.costs) - 1 - self.window
+        k = len(self.costs) - 1 - rule.window
         # NaN (an infeasible iterate then) compares False: no stop
-        if feasible and k >= 0 and self.costs[k] - f <= self.stall * abs(f):
+        if feasible and k >= 0 and self.costs[k] - f <= rule.stall * abs(f):
             self.early = True
             return [1]
         return [0]
@@ -178,17 +179,14 @@ def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
             stats = {"return_status": "QP_failure", "success": False, "iter_count": 0}
         return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
     stop = built.stop
-    if early is None:
-        stop.arm(None, None, 0.0, 0, 0.0)
-    else:
-        stop.arm(lbg, ubg, early.stall, early.window, early.feasibility)
+    stop.arm(early, lbg, ubg)
     stop.deadline = deadline
     sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
     stop.deadline = math.inf
     stats = dict(built.solver.stats())
     if stop.early:
         stats["return_status"] = SolveStatus.FEASIBLE.value
-    stop.arm(None, None, 0.0, 0, 0.0)
+    stop.arm(None, lbg, ubg)
     return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
 
 

@@ -324,14 +324,24 @@ def test_wrapping_rows_keep_the_sample_margin_between_waypoints_not_at_the_goal(
         assert bool(np.all(g[wrap_rows] >= lb[wrap_rows])) is holds
 
 
+def _winding_by_hand(points: np.ndarray, point: np.ndarray, direction: np.ndarray) -> float:
+    """The winding [rad] of ``points`` ``(M, 3)`` about the axis, summed from the turn
+    between consecutive points' projections: the signed angle about the unit axis ``a``
+    from ``r_j`` to ``r_{j+1}`` is ``atan2(a . (r_j x r_{j+1}), r_j . r_{j+1})``."""
+    a = np.asarray(direction, float) / np.linalg.norm(direction)
+    rel = points - point
+    r = rel - np.outer(rel @ a, a)
+    return float(sum(math.atan2(a @ np.cross(r[j], r[j + 1]), r[j] @ r[j + 1])
+                     for j in range(len(r) - 1)))
+
+
 def test_wraps_about_other_axes_share_one_solver_and_wind_about_their_own() -> None:
     """wrap-pole and the same scene with its pole moved and turned: one key, one built
     IK and trajectory NLP (the axis is a parameter), and the winding row of the shared
     NLP under each scene's parameters is that scene's winding, measured independently
-    about its own axis (:func:`planner.geometry.wrap.winding_angle`)."""
+    about its own axis (:func:`_winding_by_hand`)."""
     import yaml
 
-    from planner.geometry.wrap import winding_angle
     from planner.nlp.params import WRAP_EXTRA, dedicated_params
     from planner.nlp.trajectory import config_function
 
@@ -355,7 +365,7 @@ def test_wraps_about_other_axes_share_one_solver_and_wind_about_their_own() -> N
         g = np.asarray(rows(ctx.scaling.to_z(q), np.zeros(ctx.nx), np.zeros(ctx.slot_size),
                             scene.planner.clearance, dedicated_params(scene, built.key.slots),
                             goal_params(scene), 1.0)).ravel()
-        want = winding_angle(ordered, scene.goal.axis_point, scene.goal.axis_direction)
+        want = _winding_by_hand(ordered, scene.goal.axis_point, scene.goal.axis_direction)
         assert g[-1] == pytest.approx(want - (scene.goal.angle + WRAP_EXTRA), abs=1e-9)
         wants.append(want)
     assert abs(wants[0] - wants[1]) > 0.1  # the axes wind the arm differently

@@ -163,14 +163,17 @@ def test_the_iteration_callback_stops_where_the_rule_says() -> None:
         values = {"g": g, "f": f}
         return [ca.DM(values[n]) if n in values else ca.DM() for n in names]
 
+    from planner.nlp.options import EarlyStop
+
+    bounds = (np.zeros(1), np.full(1, np.inf))
     stop = Deadline("test_gate", 1, 1, 0)
-    stop.arm(np.zeros(1), np.full(1, np.inf), 0.1, 2, 1e-6)
+    stop.arm(EarlyStop(0.1, 2, 1e-6), *bounds)
     said = [int(stop.eval(arg(g, f))[0]) for g, f in ((-1.0, 10.0), (0.5, 5.0), (0.5, 4.8),
                                                         (0.5, 4.7))]
     assert said == [0, 0, 0, 1] and stop.early
-    stop.arm(np.zeros(1), np.full(1, np.inf), 0.01, 2, 1e-6)  # 0.3 > 0.047: goes on
+    stop.arm(EarlyStop(0.01, 2, 1e-6), *bounds)  # 0.3 > 0.047: goes on
     assert [int(stop.eval(arg(0.5, f))[0]) for f in (5.0, 4.8, 4.7)] == [0, 0, 0]
-    stop.arm(None, None, 0.0, 0, 0.0)
+    stop.arm(None, *bounds)
     assert [int(stop.eval(arg(0.5, 1.0))[0]) for _ in range(5)] == [0] * 5
     stop.deadline = 0.0  # passed
     assert int(stop.eval(arg(-1.0, 1.0))[0]) == 1 and not stop.early
