@@ -223,6 +223,111 @@ BLOCK = 32
 BLOCK_MIN = 4
 
 
+@dataclass(frozen=True)
+class _NullBlock:
+    """One block of ``A``'s null space: the direction ``null`` ``(nx,)`` (nonzero only on
+    ``support``, its largest entry 1 and its first nonzero entry positive) and the change
+    of total force along it, ``slope`` (0 when the force does not change)."""
+
+    support: np.ndarray
+    null: np.ndarray
+    slope: float
+
+
+@dataclass(frozen=True)
+class _ClosedForm:
+    """Every solution of ``A x = b``: ``x = pinv b + sum_k t_k null_k`` over the blocks,
+    for a full-row-rank, well-conditioned ``A`` whose null space splits into blocks of one
+    dimension on disjoint efforts. The efforts in no block (``fixed``) are then the same
+    in every solution, and each ``t_k`` is free within the bounds of its block's efforts
+    alone."""
+
+    pinv: np.ndarray  # (nx, 3 n_sections)
+    norm: float  # row-sum norm of pinv: how far x moves per unit change of b
+    blocks: tuple[_NullBlock, ...]
+    fixed: np.ndarray  # (nx,) bool
+
+    @classmethod
+    def of(cls, A: np.ndarray, force: np.ndarray) -> _ClosedForm | None:
+        """The closed form of ``A`` ``(m, nx)`` with the force per unit of each effort
+        ``force`` ``(nx,)``, or None where it does not apply. The efforts are grouped by
+        the sections they act on (rows of three per section); a group's own null space,
+        where it has one dimension, is a block, and the blocks must span ``A``'s."""
+        m, nx = A.shape
+        sv = np.linalg.svd(A, compute_uv=False)
+        if m > nx or sv.min() <= 1e-10 * sv.max():
+            return None
+        pinv = np.linalg.pinv(A)
+        groups: dict[bytes, list[int]] = {}
+        acts = np.any(A.reshape(m // 3, 3, nx) != 0.0, axis=1)  # (sections, nx)
+        for j in range(nx):
+            groups.setdefault(acts[:, j].tobytes(), []).append(j)
+        blocks = []
+        for cols in groups.values():
+            _, s_g, vt = np.linalg.svd(A[:, cols])
+            rank = int(np.sum(s_g > 1e-10 * sv.max()))
+            if len(cols) - rank > 1:
+                return None
+            if len(cols) - rank == 1:
+                null = np.zeros(nx)
+                null[cols] = vt[-1]
+                null[np.abs(null) < 1e-12 * np.abs(null).max()] = 0.0
+                support = np.flatnonzero(null)
+                null /= null[support[0]] * np.abs(null).max() / abs(null[support[0]])
+                slope = float(force @ null)
+                blocks.append(_NullBlock(support, null,
+                                         0.0 if abs(slope) <= 1e-12 * np.abs(force).max()
+                                         else slope))
+        if len(blocks) != nx - m:
+            return None
+        fixed = np.ones(nx, bool)
+        for block in blocks:
+            fixed[block.support] = False
+        return cls(pinv, float(np.abs(pinv).sum(axis=1).max()), tuple(blocks), fixed)
+
+    def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, band: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x (N, nx), held (N,), not held (N,))`` for the right-hand sides ``b``
+        ``(m, N)``, bounds ``lo``, ``hi`` ``(nx,)`` and the guard band ``band``
+        ``(N, nx)``: held where a solution keeps ``band`` inside every bound, not held
+        where none comes within ``band`` of them; ``x`` the solution of least force
+        within the bounds (the middle of each block's interval where the force ties)
+        when held, ``pinv b`` shifted into each block's interval where it is not empty."""
+        x0 = (self.pinv @ b).T
+        x = x0.copy()
+        f = self.fixed
+        inside = np.all((x0[:, f] >= lo[f] + band[:, f]) & (x0[:, f] <= hi[f] - band[:, f]),
+                        axis=1)
+        outside = np.any((x0[:, f] < lo[f] - band[:, f]) | (x0[:, f] > hi[f] + band[:, f]),
+                         axis=1)
+        for block in self.blocks:
+            sup = block.support
+            n, xs, bs = block.null[sup], x0[:, sup], band[:, sup]
+            t_lo, t_hi = _interval(xs, n, lo[sup] + bs, hi[sup] - bs)
+            inside &= t_lo <= t_hi
+            t_lo, t_hi = _interval(xs, n, lo[sup] - bs, hi[sup] + bs)
+            outside |= t_lo > t_hi
+            t_lo, t_hi = _interval(xs, n, np.broadcast_to(lo[sup], xs.shape),
+                                   np.broadcast_to(hi[sup], xs.shape))
+            t = (t_lo if block.slope > 0 else t_hi if block.slope < 0
+                 else 0.5 * (t_lo + t_hi))
+            t = np.where(np.isfinite(t), t, np.where(np.isfinite(t_lo), t_lo,
+                                                     np.where(np.isfinite(t_hi), t_hi, 0.0)))
+            t = np.where(t_lo <= t_hi, t, 0.0)
+            x[:, sup] += t[:, None] * n
+        return x, inside, outside
+
+
+def _interval(xs: np.ndarray, n: np.ndarray, lo: np.ndarray, hi: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_lo, t_hi)`` ``(N,)``: the amounts ``t`` with ``lo <= xs + t n <= hi`` for the
+    rows of ``xs`` ``(N, k)`` along the direction ``n`` ``(k,)`` without zeros; empty
+    where ``t_lo > t_hi``."""
+    with np.errstate(invalid="ignore"):
+        a, c = (lo - xs) / n, (hi - xs) / n
+    return np.where(n > 0, a, c).max(axis=1), np.where(n > 0, c, a).min(axis=1)
+
+
 class Statics:
     """Per-process statics workspace for one robot and load case (holds built solvers).
 
@@ -244,11 +349,9 @@ class Statics:
         self.A = statics_matrix(robot)
         self.tol = tol
         nx = self.A.shape[1]
-        # Whether the closed form applies (A square and well conditioned) and the row-sum
-        # norm of A's inverse (its guard band), once per A.
-        self._square = bool(self.A.shape[0] == nx and np.linalg.cond(self.A) < 1e10)
-        self._inv_norm = (float(np.abs(np.linalg.inv(self.A)).sum(axis=1).max())
-                          if self._square else 0.0)
+        # The closed form's pseudo-inverse and null-space blocks, once per A (None when
+        # the null space needs an LP: see :class:`_ClosedForm`).
+        self._closed = _ClosedForm.of(self.A, self.layout.force_per_unit)
         # Scale every unknown by its range so the LPs are well conditioned.
         width = self.layout.upper - self.layout.lower
         self._scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
@@ -282,10 +385,13 @@ class Statics:
 
     def min_efforts(self, q: Any) -> StaticsResult:
         """The efforts of least total force that hold ``q`` ``(n_sections, 3)`` with every
-        effort inside its range; if none exists, the closest one and what is violated."""
-        q = np.asarray(q, dtype=float)
-        self.robot.check_config(q)
-        b = np.asarray(self.rhs(q)).ravel()
+        effort inside its range; if none exists, the closest one and what is violated.
+        Where the least force is not unique (see :meth:`batch`), the tied efforts farthest
+        from the bounds along each section's null direction."""
+        return self.batch(np.asarray(q, dtype=float)[None])[0]
+
+    def _lp_efforts(self, b: np.ndarray) -> StaticsResult:
+        """:meth:`min_efforts` by one LP, for the right-hand side ``b`` ``(3 n_sections,)``."""
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
         cost = self.layout.force_per_unit * sc
         sol = self._lp(g=cost, a=self.A * sc, lba=b, uba=b, lbx=lo / sc, ubx=hi / sc)
@@ -309,16 +415,17 @@ class Statics:
         """``[(index, result)]`` for every configuration of ``qs`` ``(N, n_sections, 3)``
         that no efforts in range hold; the same verdicts and messages as
         :meth:`min_efforts`, batched (see :meth:`batch`)."""
-        qs = np.asarray(qs, dtype=float)
-        verdicts = self._closed_form(qs)
-        if verdicts is None:
-            return [(n, res) for n, res in enumerate(self.batch(qs)) if not res.feasible]
-        x, inside, outside = verdicts
+        qs = self._checked(qs)
+        if self._closed is None:
+            return [(n, res) for n, res in enumerate(self._block_batch(qs))
+                    if not res.feasible]
+        b = self._rhs(qs)
+        x, inside, outside = self._closed_form(b)
         # Results only for the configurations not held by the closed form (most are).
         out = []
         for n in np.flatnonzero(~inside):
-            res = (self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
-                   else self.min_efforts(qs[n]))
+            res = (self._unheld_result(x[n], b[:, n]) if outside[n]
+                   else self._lp_efforts(b[:, n]))
             if not res.feasible:
                 out.append((int(n), res))
         return out
@@ -332,35 +439,52 @@ class Statics:
         return np.array(rows).reshape(len(rows), self.A.shape[1])
 
     def batch(self, qs: Any) -> list[StaticsResult]:
-        """:meth:`min_efforts` of every configuration of ``qs`` ``(N, n_sections, 3)``:
-        the same verdicts, messages and (to the LP's tolerance) efforts.
+        """:meth:`min_efforts` of every configuration of ``qs`` ``(N, n_sections, 3)``.
 
-        When ``A`` is square and well conditioned the efforts are unique, ``x = A^-1 b(q)``,
-        and the check is closed form: inside the bounds by more than the LP's tolerances ->
-        held, outside by more -> not held (the LP's closest solution is that same ``x``);
-        in the guard band between, the LP decides. When ``A`` is not square, one LP of
-        :data:`BLOCK` configurations at a time decides (block diagonal, its cost the sum
-        of theirs: feasible iff each is, and then each block is that configuration's least
-        force; where efforts tie, possibly another of the tied ones); a block that is not
-        feasible is decided configuration by configuration, and so are fewer than
-        :data:`BLOCK_MIN`.
+        Where ``A`` has full row rank, is well conditioned and its null space splits into
+        one-dimensional blocks on disjoint sets of efforts (a square ``A``: no blocks; four
+        cables per section without a central chamber: one block per section, its opposite
+        pairs traded against each other), the check is closed form (:class:`_ClosedForm`):
+        the efforts are ``A^+ b(q)`` plus a free amount of each block's null direction,
+        and each amount ranges over an interval that the bounds give. Inside the bounds by
+        more than the LP's tolerances -> held, with each amount at the end of its interval
+        of least force (its middle where the force does not change along the block);
+        outside by more -> not held, with the closest efforts (for a square ``A`` the
+        unique ones, else one LP's); in the guard band between, one LP decides. Otherwise
+        one LP of :data:`BLOCK` configurations at a time decides (block diagonal, its cost
+        the sum of theirs: feasible iff each is, and then each block is that
+        configuration's least force; where efforts tie, possibly another of the tied
+        ones); a block that is not feasible is decided configuration by configuration, and
+        so are fewer than :data:`BLOCK_MIN`.
         """
-        qs = np.asarray(qs, dtype=float)
-        verdicts = self._closed_form(qs)
-        if verdicts is None:
+        qs = self._checked(qs)
+        if self._closed is None:
             return self._block_batch(qs)
-        x, inside, outside = verdicts
+        b = self._rhs(qs)
+        x, inside, outside = self._closed_form(b)
         return [self._result(StaticsStatus.FEASIBLE, x[n]) if inside[n]
-                else self._result(StaticsStatus.INFEASIBLE, x[n]) if outside[n]
-                else self.min_efforts(qs[n]) for n in range(qs.shape[0])]
+                else self._unheld_result(x[n], b[:, n]) if outside[n]
+                else self._lp_efforts(b[:, n]) for n in range(qs.shape[0])]
 
-    def _block_batch(self, qs: np.ndarray) -> list[StaticsResult]:
-        """:meth:`batch` for a non-square ``A``: block LPs of :data:`BLOCK` configurations
-        (the last block padded with copies of its last one; one of fewer than
-        :data:`BLOCK_MIN` configurations goes one by one), then :meth:`min_efforts` for
-        every configuration of a block that the joint LP does not hold."""
+    def _checked(self, qs: Any) -> np.ndarray:
+        """``qs`` as a float array ``(N, n_sections, 3)``, each checked by the robot."""
+        qs = np.asarray(qs, dtype=float)
         for q in qs:
             self.robot.check_config(q)
+        return qs
+
+    def _rhs(self, qs: np.ndarray) -> np.ndarray:
+        """``b(q)`` of every configuration: ``(3 n_sections, N)``."""
+        N = qs.shape[0]
+        if N == 0:
+            return np.zeros((self.A.shape[0], 0))
+        return np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))
+
+    def _block_batch(self, qs: np.ndarray) -> list[StaticsResult]:
+        """:meth:`batch` without the closed form: block LPs of :data:`BLOCK`
+        configurations (the last block padded with copies of its last one; one of fewer
+        than :data:`BLOCK_MIN` configurations goes one by one), then one LP for every
+        configuration of a block that the joint LP does not hold."""
         N, nx = qs.shape[0], self.A.shape[1]
         if N == 0:
             return []
@@ -372,7 +496,7 @@ class Statics:
                           {"error_on_fail": False, "highs": {"output_flag": False}})
             self._block = (lp, big)
         lp, big = self._block
-        b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
+        b = self._rhs(qs)
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
         cost = np.tile(self.layout.force_per_unit * sc, BLOCK)
         lbx, ubx = np.tile(lo / sc, BLOCK), np.tile(hi / sc, BLOCK)
@@ -381,7 +505,7 @@ class Statics:
             bk_ = b[:, k:k + BLOCK]
             n_real = bk_.shape[1]
             if n_real < BLOCK_MIN:
-                out += [self.min_efforts(q) for q in qs[k:k + n_real]]
+                out += [self._lp_efforts(bk_[:, j]) for j in range(n_real)]
                 continue
             rhs = np.concatenate([bk_, np.repeat(bk_[:, -1:], BLOCK - n_real, axis=1)],
                                  axis=1).T.ravel()
@@ -393,30 +517,29 @@ class Statics:
                 if ok and np.allclose(self.A @ x[j], bj, atol=1e-7 * (1 + np.abs(bj).max())):
                     out.append(self._result(StaticsStatus.FEASIBLE, x[j]))
                 else:
-                    out.append(self.min_efforts(qs[k + j]))
+                    out.append(self._lp_efforts(bj))
         return out
 
-    def _closed_form(self, qs: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """``(x (N, nx), held (N,), not held (N,))`` of :meth:`batch`'s closed form (neither
-        in the guard band), or None when ``A`` is not square and well conditioned."""
-        N = qs.shape[0]
-        if not self._square:
-            return None
-        if N == 0:
-            return np.zeros((0, self.A.shape[1])), np.zeros(0, bool), np.zeros(0, bool)
-        b = np.asarray(self.rhs.map(N)(np.concatenate(list(qs), axis=1)))  # (3n, N)
-        x = np.linalg.solve(self.A, b).T  # (N, nx)
+    def _closed_form(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x (N, nx), held (N,), not held (N,))`` of :meth:`batch`'s closed form for the
+        right-hand sides ``b`` ``(3 n_sections, N)`` (neither: in the guard band)."""
+        closed = self._closed
+        assert closed is not None
         lo, hi, sc = self.layout.lower, self.layout.upper, self._scale
-        inv_norm = self._inv_norm
         # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
         # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus
         # the violation slack of the report.
-        band = (100.0 * (1e-7 * sc + inv_norm * 1e-7 * (1.0 + np.abs(b).max(axis=0))[:, None])
-                + 10.0 * self.tol * sc)
-        inside = np.all((x >= lo + band) & (x <= hi - band), axis=1)
-        outside = np.any((x < lo - band) | (x > hi + band), axis=1)
-        return x, inside, outside
+        scale_b = (1.0 + np.abs(b).max(axis=0))[:, None] if b.shape[1] else np.zeros((0, 1))
+        band = (100.0 * (1e-7 * sc + closed.norm * 1e-7 * scale_b) + 10.0 * self.tol * sc)
+        return closed.solve(b, lo, hi, band)
+
+    def _unheld_result(self, x: np.ndarray, b: np.ndarray) -> StaticsResult:
+        """The not-held result of the closed form: ``x`` itself when the efforts are unique
+        (it is the closest), else the closest efforts by one LP."""
+        closed = self._closed
+        if closed is not None and not closed.blocks:
+            return self._result(StaticsStatus.INFEASIBLE, x)
+        return self._closest(b)
 
     def _closest(self, b: np.ndarray) -> StaticsResult:
         nx = self.A.shape[1]

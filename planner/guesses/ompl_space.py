@@ -71,8 +71,8 @@ class Validity:
     that :func:`~planner.geometry.motion.displacement_bound` puts within ``room`` of one of
     them keeps the
     clearance (the body moves at most that far, and the chain hugs the body within
-    ``sigma``), so FCL is not asked. Statics use :meth:`Statics.batch` (closed form where the
-    statics matrix is square; the same verdict as :meth:`Statics.min_efforts`).
+    ``sigma``), so FCL is not asked. Statics use :meth:`Statics.batch` (closed form where it
+    applies; the same verdict as :meth:`Statics.min_efforts`).
     """
 
     #: Clear configurations remembered for the displacement test.

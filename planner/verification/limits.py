@@ -8,15 +8,13 @@ vectorised over the grid and give the same violations as the per-point checks:
 - Limits are screened over all points at once (:func:`_maybe_outside_limits`, the same
   :meth:`kinematics.Robot.limit_excess`); the per-point check runs where the screen cannot
   rule a violation out.
-- Statics (:meth:`kinematics.Statics.unheld`, batched): when the statics matrix ``A`` is
-  square and well conditioned the efforts are unique, ``x = A^-1 b(q)`` (``b`` evaluated
-  for all points at once), and a point is held iff ``x`` is in range: decided in closed
-  form outside a guard band around the bounds (covering the LP's tolerances), by
-  :meth:`kinematics.Statics.min_efforts` inside it. Infeasible points report the
-  violations of that ``x``, which is the LP's closest solution. When ``A`` is not square
-  (redundant actuators: four cables, cables and a chamber), one LP decides 32 points at
-  once (:meth:`kinematics.Statics.batch`), and only the points of a block it does not
-  hold get an LP each.
+- Statics (:meth:`kinematics.Statics.unheld`, batched): where the efforts that balance a
+  shape are unique up to independent one-dimensional trades (a square statics matrix;
+  four cables per section), a point is held iff the bounds leave room for them, decided
+  in closed form outside a guard band around the bounds (covering the LP's tolerances)
+  and by one LP inside it; otherwise one LP decides 32 points at once and only the
+  points of a block it does not hold get an LP each. Infeasible points report the
+  violations of the closest efforts (see :meth:`kinematics.Statics.batch`).
 """
 
 from __future__ import annotations

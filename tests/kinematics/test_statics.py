@@ -171,6 +171,42 @@ def free_body_defects(spec: dict, q: np.ndarray, efforts: np.ndarray, gravity=No
     return np.array(out)
 
 
+def effort_bounds(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(lower, upper, force per unit)`` of the efforts in the doc's order (actuators
+    section by section, then central chambers), typed from ``spec``."""
+    lo, hi, force = [], [], []
+    for sec in spec["sections"]:
+        a = sec["actuation"]
+        rng = a["tension"] if a["kind"] == "cables" else a["pressure"]
+        for _ in range(a["count"]):
+            lo.append(rng["min"])
+            hi.append(rng["max"])
+            force.append(1.0 if a["kind"] == "cables" else a["pressure"]["area"])
+    for sec in spec["sections"]:
+        if "pressure" in sec:
+            lo.append(sec["pressure"]["min"])
+            hi.append(sec["pressure"]["max"])
+            force.append(sec["pressure"]["area"])
+    return np.array(lo), np.array(hi), np.array(force)
+
+
+def free_body_lp(spec: dict, q: np.ndarray, gravity=None, payload: float = 0.0):
+    """``linprog``'s least total force over the free-body balance of this file (affine in
+    the efforts, so its rows come from the defects of zero and of unit efforts), pressures
+    in kPa for conditioning: its result, with ``x`` back in N and Pa."""
+    lo, hi, force = effort_bounds(spec)
+    unit = np.where(force == 1.0, 1.0, 1e3)
+    nx = len(lo)
+    d0 = free_body_defects(spec, q, np.zeros(nx), gravity, payload).ravel()
+    M = np.column_stack([free_body_defects(spec, q, unit[j] * np.eye(nx)[j], gravity,
+                                           payload).ravel() - d0 for j in range(nx)])
+    lp = linprog(force * unit, A_eq=M, b_eq=-d0, method="highs",
+                 bounds=list(zip(lo / unit, hi / unit, strict=True)))
+    if lp.status == 0:
+        lp.x = lp.x * unit
+    return lp
+
+
 # ------------------------------------------------------------------ closed forms
 
 
@@ -379,6 +415,51 @@ def test_four_cables_least_force_matches_linprog():
         np.testing.assert_allclose(res.efforts[8:], ours[8:], rtol=1e-6, atol=1e-2)
 
 
+def test_four_cables_per_section_tie_in_the_middle_and_match_linprog():
+    """Three sections of four cables and no central chamber (the trunk's layout): a
+    section's own tensions sum to what its axial balance fixes, so the least total force
+    ties along the trade of its opposite pairs, ``(1, -1, 1, -1)``. Held / not held and
+    the total force agree with the free body's LP; every held row balances the free body
+    and sits in the middle of the trade the bounds allow, section by section."""
+    spec = {"sections": [
+        cable_section(count=4, offset=0.02, tension=(0.5, 50.0), bending=0.1, axial=800.0,
+                      rest=0.22),
+        cable_section(count=4, offset=0.016, angle=45.0, tension=(0.4, 40.0), bending=0.05,
+                      axial=600.0, rest=0.2, diameter=0.035),
+        cable_section(count=4, offset=0.012, angle=10.0, tension=(0.3, 30.0), bending=0.03,
+                      axial=400.0, rest=0.18, diameter=0.03),
+    ]}
+    robot = Robot.from_dict(spec)
+    statics = Statics(robot)
+    lo, hi, _ = effort_bounds(spec)
+    rng = np.random.default_rng(11)
+    free = np.stack([rng.uniform(0.12, 0.2, (30, 3)), rng.uniform(-6, 6, (30, 3)),
+                     rng.uniform(-6, 6, (30, 3))], axis=-1)  # (30, sections, (s, kx, ky))
+    qs = np.concatenate([free,
+                         np.stack([statics.shape_from_efforts(rng.uniform(lo, hi))
+                                   for _ in range(20)])])
+    results = statics.batch(qs)
+    verdicts = [res.feasible for res in results]
+    assert 0 < sum(verdicts) < len(qs)  # both outcomes exercised
+    assert [n for n, _ in statics.unheld(qs)] == [n for n, v in enumerate(verdicts) if not v]
+    trade = np.array([1.0, -1.0, 1.0, -1.0])
+    for q, res in zip(qs, results, strict=True):
+        lp = free_body_lp(spec, q)
+        assert res.feasible == (lp.status == 0)
+        if not res.feasible:
+            assert any("section" in v for v in res.violations)
+            continue
+        x = res.efforts
+        assert np.abs(free_body_defects(spec, q, x)).max() < 1e-6
+        assert x.sum() == pytest.approx(lp.x.sum(), rel=1e-9, abs=1e-9)
+        assert np.all(x >= lo - 1e-9) and np.all(x <= hi + 1e-9)
+        for k in range(3):
+            own = slice(4 * k, 4 * k + 4)
+            up = np.where(trade > 0, hi[own] - x[own], x[own] - lo[own]).min()
+            down = np.where(trade > 0, x[own] - lo[own], hi[own] - x[own]).min()
+            assert up == pytest.approx(down, abs=1e-7)
+
+
 # ================================================================== forward statics
 
 
@@ -569,7 +650,7 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
     """:meth:`Statics.held_efforts` (closed form where ``A`` is square, block LPs of
     ``BLOCK`` configurations where not: 40 of them, so the last block is padded): every row
     it holds balances the free body built in this file with the least total force, and
-    held / not held agrees with each configuration's own LP."""
+    held / not held agrees with the free body's own LP (:func:`free_body_lp`)."""
     if kind == "square":
         spec = {"sections": [cable_section(axial=3000.0, rest=0.22),
                              cable_section(angle=60.0, offset=0.011, axial=3000.0, rest=0.22,
@@ -590,13 +671,14 @@ def test_batched_efforts_balance_and_agree_with_the_lp(kind, mixed):
     assert held.any() and (~held).any()  # both outcomes exercised
     force = statics.layout.force_per_unit
     for q, x, ok in zip(qs, efforts, held, strict=True):
-        single = statics.min_efforts(q)
-        assert ok == single.feasible
+        lp = free_body_lp(spec, q, gravity, payload)
+        assert ok == (lp.status == 0)
+        assert ok == statics.min_efforts(q).feasible
         if ok:
             defect = free_body_defects(spec, q, x, gravity, payload)
             assert np.abs(defect).max() < 1e-6
-            # the least total force, as one configuration's own LP finds it
-            assert force @ x == pytest.approx(force @ single.efforts, rel=1e-6, abs=1e-6)
+            # the least total force, as the free body's own LP finds it
+            assert force @ x == pytest.approx(force @ lp.x, rel=1e-6, abs=1e-6)
     # 34: a full block and two configurations on their own (fewer than BLOCK_MIN)
     part = statics.held_efforts(qs[:34])
     np.testing.assert_array_equal(np.isfinite(part).all(axis=1), held[:34])

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
 from kinematics import Robot, arc_transform_xy
 from planner import load_scene, scene_from_dict
@@ -399,12 +400,15 @@ def test_closed_form_statics_agrees_with_the_lp_on_random_configurations():
     qs[-10:] = np.stack(held_shapes[:10]) * (1.0 + rng.normal(0.0, 0.05, (10, 1, 1)))
     fast = dict(_statics_failures(statics, qs))
     held = 0
+    bounds = list(zip(lay.lower, lay.upper, strict=True))
     for n, q in enumerate(qs):
-        res = statics.min_efforts(q)
-        held += res.feasible
-        assert (n not in fast) == res.feasible
-        if not res.feasible:
-            assert fast[n] == "; ".join(res.violations)
+        b = np.asarray(statics.rhs(q)).ravel()
+        lp = linprog(lay.force_per_unit, A_eq=statics.A, b_eq=b, bounds=bounds,
+                     method="highs")  # scipy's LP of the same equations
+        held += lp.status == 0
+        assert (n not in fast) == (lp.status == 0)
+        if n in fast:
+            assert fast[n] == "; ".join(statics.min_efforts(q).violations)
     assert 0 < held < len(qs)  # both outcomes exercised
 
 
