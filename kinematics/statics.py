@@ -291,8 +291,8 @@ class _ClosedForm:
         ``(m, N)``, bounds ``lo``, ``hi`` ``(nx,)`` and the guard band ``band``
         ``(N, nx)``: held where a solution keeps ``band`` inside every bound, not held
         where none comes within ``band`` of them; ``x`` the solution of least force
-        within the bounds (the middle of each block's interval where the force ties)
-        when held, ``pinv b`` shifted into each block's interval where it is not empty."""
+        within the bounds (where the force ties along a block, the least sum of squares
+        there) when held, ``pinv b`` shifted into each block's interval where it is not empty."""
         x0 = (self.pinv @ b).T
         x = x0.copy()
         f = self.fixed
@@ -310,7 +310,7 @@ class _ClosedForm:
             t_lo, t_hi = _interval(xs, n, np.broadcast_to(lo[sup], xs.shape),
                                    np.broadcast_to(hi[sup], xs.shape))
             t = (t_lo if block.slope > 0 else t_hi if block.slope < 0
-                 else 0.5 * (t_lo + t_hi))
+                 else np.clip(-(xs @ n) / (n @ n), t_lo, t_hi))
             t = np.where(np.isfinite(t), t, np.where(np.isfinite(t_lo), t_lo,
                                                      np.where(np.isfinite(t_hi), t_hi, 0.0)))
             t = np.where(t_lo <= t_hi, t, 0.0)
@@ -386,8 +386,8 @@ class Statics:
     def min_efforts(self, q: Any) -> StaticsResult:
         """The efforts of least total force that hold ``q`` ``(n_sections, 3)`` with every
         effort inside its range; if none exists, the closest one and what is violated.
-        Where the least force is not unique (see :meth:`batch`), the tied efforts farthest
-        from the bounds along each section's null direction."""
+        Where the least force is not unique (see :meth:`batch`), the tied efforts of least
+        sum of squares along each section's null direction."""
         return self.batch(np.asarray(q, dtype=float)[None])[0]
 
     def _lp_efforts(self, b: np.ndarray) -> StaticsResult:
@@ -448,7 +448,8 @@ class Statics:
         the efforts are ``A^+ b(q)`` plus a free amount of each block's null direction,
         and each amount ranges over an interval that the bounds give. Inside the bounds by
         more than the LP's tolerances -> held, with each amount at the end of its interval
-        of least force (its middle where the force does not change along the block);
+        of least force (where the force does not change along the block, the amount of
+        least sum of squared efforts in the interval: the least co-contraction);
         outside by more -> not held, with the closest efforts (for a square ``A`` the
         unique ones, else one LP's); in the guard band between, one LP decides. Otherwise
         one LP of :data:`BLOCK` configurations at a time decides (block diagonal, its cost

@@ -415,12 +415,13 @@ def test_four_cables_least_force_matches_linprog():
         np.testing.assert_allclose(res.efforts[8:], ours[8:], rtol=1e-6, atol=1e-2)
 
 
-def test_four_cables_per_section_tie_in_the_middle_and_match_linprog():
+def test_four_cables_per_section_tie_at_least_squares_and_match_linprog():
     """Three sections of four cables and no central chamber (the trunk's layout): a
     section's own tensions sum to what its axial balance fixes, so the least total force
     ties along the trade of its opposite pairs, ``(1, -1, 1, -1)``. Held / not held and
     the total force agree with the free body's LP; every held row balances the free body
-    and sits in the middle of the trade the bounds allow, section by section."""
+    and, section by section, has the least sum of squared tensions along the trade that
+    the bounds allow (orthogonal to it, or at the end of the trade's range)."""
     spec = {"sections": [
         cable_section(count=4, offset=0.02, tension=(0.5, 50.0), bending=0.1, axial=800.0,
                       rest=0.22),
@@ -443,6 +444,7 @@ def test_four_cables_per_section_tie_in_the_middle_and_match_linprog():
     assert 0 < sum(verdicts) < len(qs)  # both outcomes exercised
     assert [n for n, _ in statics.unheld(qs)] == [n for n, v in enumerate(verdicts) if not v]
     trade = np.array([1.0, -1.0, 1.0, -1.0])
+    ends = 0
     for q, res in zip(qs, results, strict=True):
         lp = free_body_lp(spec, q)
         assert res.feasible == (lp.status == 0)
@@ -457,7 +459,12 @@ def test_four_cables_per_section_tie_in_the_middle_and_match_linprog():
             own = slice(4 * k, 4 * k + 4)
             up = np.where(trade > 0, hi[own] - x[own], x[own] - lo[own]).min()
             down = np.where(trade > 0, x[own] - lo[own], hi[own] - x[own]).min()
-            assert up == pytest.approx(down, abs=1e-7)
+            # d/dt |x + t trade|^2 = 2 x.trade: zero inside, pointing out at an end
+            slope = x[own] @ trade
+            assert (abs(slope) < 1e-7 or (slope < 0 and up < 1e-7)
+                    or (slope > 0 and down < 1e-7)), (slope, up, down)
+            ends += up < 1e-7 or down < 1e-7
+    assert 0 < ends  # an end of a trade's range exercised
 
 
 # ================================================================== forward statics
