@@ -19,6 +19,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from planner.geometry.convex import PieceStore
 from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.keys import problem_key
 from planner.nlp.options import CostWeights
@@ -38,10 +39,11 @@ class Warmup:
     seconds: float
 
 
-def _digest(scene: Scene, options: SolverOptions) -> str | None:
-    """The trajectory structure of ``scene``'s plans, None where its key holds a mesh
-    field (a wrap goal's mesh object: never compiled as a structure)."""
-    key = problem_key(scene, scene.planner.waypoints, options.obstacle_slots)
+def _digest(scene: Scene, options: SolverOptions, store: PieceStore) -> str | None:
+    """The trajectory structure of ``scene``'s plans (meshes' pieces from ``store``), None
+    where its key holds a mesh field (a wrap goal's mesh object: never compiled as a
+    structure)."""
+    key = problem_key(scene, scene.planner.waypoints, options.obstacle_slots, store)
     if key.meshes:
         return None
     return structure_digest("trajectory", key, options, CostWeights())
@@ -59,16 +61,16 @@ def warm_shared(files: Iterable[str | Path], min_share: int = 2) -> Warmup:
 
     t0 = time.perf_counter()
     options = SolverOptions(compile_derivatives=True)
+    workspace = PlannerWorkspace(options)
     first: dict[str, Scene] = {}
     count: Counter[str] = Counter()
     for file in dict.fromkeys(str(f) for f in files):
         scene = load_scene(file)
-        digest = _digest(scene, options)
+        digest = _digest(scene, options, workspace.pieces)
         if digest is not None:
             count[digest] += 1
             first.setdefault(digest, scene)
     shared = [d for d, n in count.items() if n >= min_share]
-    workspace = PlannerWorkspace(options)
     for digest in shared:
         logger.info("warming structure %s (%d problems)", digest, count[digest])
         warm(first[digest], workspace, ("ik", "trajectory", "pushed"))

@@ -33,7 +33,9 @@ file of the pieces' half extents and poses in the mesh's own frame, named by a d
 the mesh digest, :data:`COACD_PARAMETERS`, the seed, CoACD's version and
 :data:`FORMAT_VERSION`. It is written under a temporary name and renamed into place; an
 entry that does not parse or does not match its key is rebuilt and rewritten. The caller
-names the directory (:func:`convex_pieces`); nothing is kept in memory between calls.
+names the directory (:class:`PieceStore`, :func:`convex_pieces`). A :class:`PieceStore`
+also keeps in memory the pieces it has read or made, per mesh digest, so that it reads
+(or decomposes) each mesh once; :func:`convex_pieces` makes a store per call.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ import os
 import tempfile
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -95,12 +97,19 @@ class Pieces:
     ``half_extents``: ``(k, 3)`` [m]; ``poses``: ``(k, 4, 4)`` transforms mesh frame <- box
     frame (rotation and centre [m]); ``inflation``: [m] added to every half extent so that
     the mesh's vertices and face centroids lie inside the boxes (already included);
-    ``fallback``: why the mesh is one bounding box (empty when CoACD decomposed it)."""
+    ``fallback``: why the mesh is one bounding box (empty when CoACD decomposed it). The
+    arrays are read-only copies (a :class:`PieceStore` shares them between calls)."""
 
     half_extents: np.ndarray
     poses: np.ndarray
     inflation: float = 0.0
     fallback: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("half_extents", "poses"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
 
     def __len__(self) -> int:
         return len(self.half_extents)
@@ -124,23 +133,45 @@ def coacd_version() -> str:
         return "absent"
 
 
-@dataclass(frozen=True)
 class PieceStore:
     """The convex pieces of meshes, read from the cache entries in ``directory`` or
     decomposed and stored there (None: nothing is read or written, every mesh is
-    decomposed). ``coacd``: CoACD's version, looked up once per store (a metadata lookup
-    costs more than reading an entry)."""
+    decomposed), and kept in memory per mesh digest: each mesh is read or decomposed once
+    per store. ``coacd``: CoACD's version (None: looked up at the first mesh, once per
+    store: a metadata lookup costs more than reading an entry). Not thread-safe."""
 
-    directory: Path | None
-    coacd: str = field(default_factory=coacd_version)
+    def __init__(self, directory: str | os.PathLike[str] | None,
+                 coacd: str | None = None) -> None:
+        self.directory = None if directory is None else Path(directory)
+        self._coacd = coacd
+        self._pieces: dict[str, Pieces] = {}
+
+    @property
+    def coacd(self) -> str:
+        """CoACD's version in the cache entries' keys (:func:`coacd_version`)."""
+        if self._coacd is None:
+            self._coacd = coacd_version()
+        return self._coacd
+
+    def __repr__(self) -> str:
+        return f"PieceStore({self.directory!r}, {len(self._pieces)} meshes in memory)"
 
     def pieces(self, mesh: Mesh) -> Pieces:
-        """``mesh``'s :class:`Pieces` from its cache entry, or :func:`decompose` d (and the
-        entry written) when there is none or it is unusable (logged)."""
+        """``mesh``'s :class:`Pieces`: kept from an earlier call for a mesh of the same
+        data (:attr:`~planner.geometry.shapes.Mesh.digest`), else from its cache entry, or
+        :func:`decompose` d (and the entry written) when there is none or it is unusable
+        (logged)."""
+        pieces = self._pieces.get(mesh.digest)
+        if pieces is None:
+            pieces = self._pieces[mesh.digest] = self._load(mesh)
+        return pieces
+
+    def _load(self, mesh: Mesh) -> Pieces:
+        """``mesh``'s pieces from its cache entry, else decomposed (and the entry written)."""
         if self.directory is None:
             return decompose(mesh)
         key = _key_fields(mesh.digest, self.coacd)
-        path = Path(self.directory) / f"{_entry_name(key)}.json"
+        path = self.directory / f"{_entry_name(key)}.json"
         if path.exists():
             pieces = _read(path, key)
             if pieces is not None:
@@ -162,7 +193,7 @@ def convex_pieces(mesh: Mesh, cache_dir: str | os.PathLike[str] | None = None
     ``"<mesh name>#<i>"``; read from ``cache_dir`` when it holds them, else decomposed
     and, with a ``cache_dir``, stored there (None: nothing is read or written). For many
     meshes, one :class:`PieceStore` costs less."""
-    return PieceStore(None if cache_dir is None else Path(cache_dir)).boxes(mesh)
+    return PieceStore(cache_dir).boxes(mesh)
 
 
 def decompose(mesh: Mesh) -> Pieces:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from planner.nlp.context import Context
 from planner.nlp.ik_problem import compile_ik
+from planner.nlp.keys import piece_store
 from planner.nlp.structure import (
     CompileJob,
     compile_structure,
@@ -31,7 +32,7 @@ def run_job(job_file: str) -> int:
     if lock is None or load_structure(directory, job.digest) is not None:
         return 0
     try:
-        ctx = Context(job.scene, job.key)
+        ctx = Context(job.scene, job.key, pieces=piece_store(job.options.cache_dir))
         if job.kind == "ik":
             compile_ik(ctx, job.options, directory, job.digest, concurrent=False)
         else:

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from kinematics import Statics
+from planner.geometry.convex import PieceStore
 from planner.geometry.shapes import Mesh, Shape
 from planner.geometry.wrap import winding_in_plane
 from planner.nlp.distance import (
@@ -39,7 +40,13 @@ from planner.nlp.distance import (
     kind_of,
     primitive_distance,
 )
-from planner.nlp.keys import ProblemKey, field_key, sample_margins, split_obstacles
+from planner.nlp.keys import (
+    ProblemKey,
+    field_key,
+    piece_store,
+    sample_margins,
+    split_obstacles,
+)
 from planner.nlp.layout import (
     N_REACH_PARAMS,
     N_WRAP_PARAMS,
@@ -91,17 +98,21 @@ class Rows:
 
 
 class Context:
-    """Everything the per-configuration rows need, built once per key."""
+    """Everything the per-configuration rows need, built once per key. ``fields``: mesh
+    distance fields already built (filled in with those built here); ``pieces``: the store
+    of meshes' convex pieces that every scene's obstacles are taken from (None: a store of
+    the default cache directory, :func:`planner.nlp.keys.piece_store`)."""
 
-    def __init__(self, scene: Scene, key: ProblemKey,
-                 fields: Fields | None = None) -> None:
+    def __init__(self, scene: Scene, key: ProblemKey, fields: Fields | None = None,
+                 pieces: PieceStore | None = None) -> None:
         robot = scene.robot
         self.robot = robot
         self.key = key
         self.slots = key.slots
+        self.pieces = piece_store() if pieces is None else pieces
         # the building scene's: only their kinds, meshes and the wrapped object's place
         # (all in the key) are used
-        self.obstacles = split_obstacles(scene, key.slots)[0]
+        self.obstacles = split_obstacles(scene, key.slots, self.pieces)[0]
         self.n_prim = sum(1 for o in self.obstacles if not isinstance(o, Mesh))
         self.has_mesh = self.n_prim < len(self.obstacles)
         self.scaling = Scaling.of(robot)
@@ -196,8 +207,9 @@ class Context:
 
     def slotted(self, scene: Scene) -> list[Shape]:
         """``scene``'s slotted obstacles (:func:`planner.nlp.keys.split_obstacles`; the solver
-        serves many scenes, so never those of the scene it was built for)."""
-        return split_obstacles(scene, self.slots)[1]
+        serves many scenes, so never those of the scene it was built for), meshes' pieces
+        from :attr:`pieces`."""
+        return split_obstacles(scene, self.slots, self.pieces)[1]
 
     def assign_slots(self, scene: Scene, qs: np.ndarray) -> Slots:
         """The slots of configurations ``qs`` ``(C, n_sections, 3)`` in ``scene``: its

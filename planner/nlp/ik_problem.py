@@ -15,6 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.geometry.convex import PieceStore
 from planner.nlp.compiled import compile_library, compile_sources
 from planner.nlp.context import (
     Context,
@@ -27,7 +28,7 @@ from planner.nlp.context import (
     mesh_data,
 )
 from planner.nlp.distance import N_SHAPE_PARAMS
-from planner.nlp.keys import ProblemKey
+from planner.nlp.keys import ProblemKey, piece_store
 from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
 from planner.nlp.options import CostWeights, SolverOptions
 from planner.nlp.solve import (
@@ -88,9 +89,10 @@ def _ik_cost(ctx: Context, q: Any, z: Any, z_flat: Any, start_z: Any, start_flat
 
 
 def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
-             fields: Fields | None = None) -> BuiltProblem:
-    """Goal-only IK: one configuration and its efforts under every constraint (``fields``:
-    see :func:`planner.nlp.trajectory.build_trajectory`).
+             fields: Fields | None = None, pieces: PieceStore | None = None
+             ) -> BuiltProblem:
+    """Goal-only IK: one configuration and its efforts under every constraint (``fields``,
+    ``pieces``: see :func:`planner.nlp.trajectory.build_trajectory`).
 
     Reach: least squares ``|tip - goal|^2 / tol^2 + (max(0, cos_tol - t.d) / (1 - cos_tol))^2``
     (tolerances shrunk by ``GOAL_SAFETY``) plus a small pull ``1e-4 |z - z_start|^2`` (prefer
@@ -105,7 +107,8 @@ def build_ik(scene: Scene, key: ProblemKey, options: SolverOptions,
     Without meshes, the solvers come compiled from the cache where they are there
     (:mod:`planner.nlp.structure`, as the trajectory NLP's)."""
     t0 = time.perf_counter()
-    ctx = Context(scene, key, fields)
+    ctx = Context(scene, key, fields,
+                  piece_store(options.cache_dir) if pieces is None else pieces)
     solvers = _solvers(ctx, scene, key, options)
     zlo, zhi = z_bounds(ctx.robot)
     elo, ehi = effort_bounds(ctx)

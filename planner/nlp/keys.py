@@ -2,8 +2,9 @@
 the scene's obstacles are split between rows of their own and obstacle slots.
 
 The NLPs (trajectory and IK) see a mesh obstacle as its convex pieces
-(:func:`planner.geometry.convex.convex_pieces`: boxes whose union contains the mesh, kept
-per mesh content in the cache directory, ``<cache>/convex``), in the mesh's place among
+(:mod:`planner.geometry.convex`: boxes whose union contains the mesh, kept per mesh
+content in the cache directory's ``convex`` folder by a
+:class:`~planner.geometry.convex.PieceStore`, :func:`piece_store`), in the mesh's place among
 the scene's obstacles (:func:`nlp_obstacles`); only a wrap goal's object stays a mesh,
 whose distance field is part of the key (:attr:`ProblemKey.meshes`). A mesh scene is then
 a scene of primitives to the NLPs and shares their built solvers; verification and the
@@ -19,11 +20,17 @@ rows for the ``S`` primitives nearest it (on the guess; for the IK, where each s
 starts), as parameters of the kind-generic distance. That cuts the rows of a cluttered
 scene by a large factor, and each IPOPT iteration with them, and one built solver then
 serves every such scene of the robot.
+
+The functions that see the NLPs' obstacles take the store of the meshes' pieces
+(``store``): a workspace's (:class:`planner.nlp.workspace.PlannerWorkspace`) reads each
+mesh's pieces once; None makes a store of the default cache directory for the call.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -56,16 +63,22 @@ def _wrapped(scene: Scene) -> Shape | None:
     return scene.obstacle(scene.goal.object) if isinstance(scene.goal, WrapGoal) else None
 
 
-def nlp_obstacles(scene: Scene) -> list[Shape]:
+def piece_store(directory: str | os.PathLike[str] | None = None) -> PieceStore:
+    """A store of meshes' convex pieces in the ``convex`` folder of ``directory`` (a
+    :attr:`planner.nlp.options.SolverOptions.cache_dir`; None:
+    :func:`planner.nlp.compiled.cache_dir`)."""
+    return PieceStore((cache_dir() if directory is None else Path(directory)) / "convex")
+
+
+def nlp_obstacles(scene: Scene, store: PieceStore | None = None) -> list[Shape]:
     """``scene``'s obstacles as the NLPs see them, in the scene's order: every mesh but a
-    wrap goal's object replaced by its convex pieces (boxes named ``"<mesh>#<i>"``, read
-    from or stored in ``<cache>/convex``, :func:`planner.nlp.compiled.cache_dir`)."""
+    wrap goal's object replaced by its convex pieces (boxes named ``"<mesh>#<i>"``, from
+    ``store``; None: :func:`piece_store` of the default cache directory)."""
     wrapped = _wrapped(scene)
     shapes: list[Shape] = []
-    store = None  # made at the first mesh: scenes without meshes never look CoACD up
     for o in scene.obstacles:
         if isinstance(o, Mesh) and o is not wrapped:
-            store = PieceStore(cache_dir() / "convex") if store is None else store
+            store = piece_store() if store is None else store
             shapes.extend(store.boxes(o))
         else:
             shapes.append(o)
@@ -90,38 +103,40 @@ def _split(shapes: list[Shape], wrapped: Shape | None, slots: int
     return [o for o in _ordered(shapes) if not any(o is s for s in slotted)], slotted
 
 
-def ordered_obstacles(scene: Scene) -> list[Shape]:
-    """The NLPs' obstacles (:func:`nlp_obstacles`) in their order: primitives grouped by
-    kind (stable: the scene's order within a kind), then a wrap goal's mesh."""
-    return _ordered(nlp_obstacles(scene))
+def ordered_obstacles(scene: Scene, store: PieceStore | None = None) -> list[Shape]:
+    """The NLPs' obstacles (:func:`nlp_obstacles`, meshes' pieces from ``store``) in their
+    order: primitives grouped by kind (stable: the scene's order within a kind), then a
+    wrap goal's mesh."""
+    return _ordered(nlp_obstacles(scene, store))
 
 
-def slottable(scene: Scene) -> list[Shape]:
-    """Every primitive of the NLPs (:func:`nlp_obstacles`: meshes as their pieces) but a
-    wrap goal's object, in the scene's order."""
-    return _slottable(nlp_obstacles(scene), _wrapped(scene))
+def slottable(scene: Scene, store: PieceStore | None = None) -> list[Shape]:
+    """Every primitive of the NLPs (:func:`nlp_obstacles`: meshes as their pieces, from
+    ``store``) but a wrap goal's object, in the scene's order."""
+    return _slottable(nlp_obstacles(scene, store), _wrapped(scene))
 
 
-def slot_count(scene: Scene, slots: int) -> int:
+def slot_count(scene: Scene, slots: int, store: PieceStore | None = None) -> int:
     """The obstacle slots per sample of an NLP of ``scene`` asked for ``slots``: that many
-    when the scene has more slottable obstacles (:func:`slottable`), else none (every
-    obstacle its own rows: slots would not cut the rows, and the kind-generic distance
-    costs more to evaluate than the typed ones)."""
-    return _slot_count(len(slottable(scene)), slots)
+    when the scene has more slottable obstacles (:func:`slottable`, meshes' pieces from
+    ``store``), else none (every obstacle its own rows: slots would not cut the rows, and
+    the kind-generic distance costs more to evaluate than the typed ones)."""
+    return _slot_count(len(slottable(scene, store)), slots)
 
 
 def _slot_count(n_slottable: int, slots: int) -> int:
     return slots if 0 < slots < n_slottable else 0
 
 
-def split_obstacles(scene: Scene, slots: int) -> tuple[list[Shape], list[Shape]]:
+def split_obstacles(scene: Scene, slots: int, store: PieceStore | None = None
+                    ) -> tuple[list[Shape], list[Shape]]:
     """``(dedicated, slotted)`` for an NLP of ``scene`` with ``slots`` obstacle slots per
     sample (:func:`slot_count`), of the NLPs' obstacles (:func:`nlp_obstacles`: meshes as
-    their pieces). Dedicated obstacles have rows of their own (every sample against each,
-    typed distances in :func:`ordered_obstacles` order): all of them without slots, else a
-    wrap goal's object. The slotted ones (every other primitive, in the scene's order)
-    are kept clear through slots (:mod:`planner.nlp.slots`)."""
-    return _split(nlp_obstacles(scene), _wrapped(scene), slots)
+    their pieces, from ``store``). Dedicated obstacles have rows of their own (every sample
+    against each, typed distances in :func:`ordered_obstacles` order): all of them without
+    slots, else a wrap goal's object. The slotted ones (every other primitive, in the
+    scene's order) are kept clear through slots (:mod:`planner.nlp.slots`)."""
+    return _split(nlp_obstacles(scene, store), _wrapped(scene), slots)
 
 
 def points_per_section(robot: Robot, goal: Any) -> int:
@@ -135,14 +150,15 @@ def sample_margins(robot: Robot, m: int) -> np.ndarray:
     return np.array([sec.length[1] / (m - 1) / 4.0 for sec in robot.sections])
 
 
-def goal_signature(scene: Scene, slots: int = 0) -> tuple:
+def goal_signature(scene: Scene, slots: int = 0, store: PieceStore | None = None) -> tuple:
     """What a built solver takes from the goal: a reach goal's structure; a wrap goal's
     sections and the object's place among the dedicated obstacles of an NLP with ``slots``
-    slots (:func:`split_obstacles`; its rows are the object's). A wrap's axis, angle and
-    gap are parameters (:func:`planner.nlp.params.goal_params`), not part of the key."""
+    slots (:func:`split_obstacles`, meshes' pieces from ``store``; its rows are the
+    object's). A wrap's axis, angle and gap are parameters
+    (:func:`planner.nlp.params.goal_params`), not part of the key."""
     if isinstance(scene.goal, ReachGoal):
         return _goal_signature(scene, [])
-    return _goal_signature(scene, split_obstacles(scene, slots)[0])
+    return _goal_signature(scene, split_obstacles(scene, slots, store)[0])
 
 
 def _goal_signature(scene: Scene, dedicated: list[Shape]) -> tuple:
@@ -160,10 +176,11 @@ def field_key(mesh: Mesh) -> str:
     return mesh.digest + repr(mesh.pose)
 
 
-def problem_key(scene: Scene, waypoints: int, slots: int = 0) -> ProblemKey:
+def problem_key(scene: Scene, waypoints: int, slots: int = 0,
+                store: PieceStore | None = None) -> ProblemKey:
     """The key of ``scene``'s NLP over ``waypoints`` configurations asked for ``slots``
-    obstacle slots per sample (:func:`slot_count`)."""
-    shapes, wrapped = nlp_obstacles(scene), _wrapped(scene)
+    obstacle slots per sample (:func:`slot_count`; meshes' pieces from ``store``)."""
+    shapes, wrapped = nlp_obstacles(scene, store), _wrapped(scene)
     slots = _slot_count(len(_slottable(shapes, wrapped)), slots)
     own, _ = _split(shapes, wrapped, slots)
     return ProblemKey(

@@ -88,7 +88,9 @@ class SolverOptions:
     #: loads them as well.
     load_compiled: bool = field(
         default_factory=lambda: _environment_flag("TENTACLE_LOAD_COMPILED"))
-    #: where compiled blocks are kept; None: :func:`planner.nlp.compiled.cache_dir`
+    #: where compiled blocks, and in its ``convex`` folder meshes' convex pieces
+    #: (:func:`planner.nlp.keys.piece_store`), are kept; None:
+    #: :func:`planner.nlp.compiled.cache_dir`
     cache_dir: str | None = None
     #: obstacle slots per backbone sample of the trajectory NLP (:mod:`planner.nlp.slots`): the
     #: primitives nearest each sample of the guess. Fewer slots make smaller NLPs that miss more

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kinematics import Statics
+from planner.geometry.convex import PieceStore
 from planner.geometry.shapes import Mesh
 from planner.geometry.wrap import plane_basis
 from planner.nlp.distance import shape_params
@@ -37,10 +38,12 @@ WRAP_EXTRA = math.radians(3.0)
 MARGIN_LADDER: tuple[float, ...] = (1.0, 0.25)
 
 
-def dedicated_params(scene: Scene, slots: int) -> np.ndarray:
+def dedicated_params(scene: Scene, slots: int, store: PieceStore | None = None
+                     ) -> np.ndarray:
     """``(15 k,)``: :func:`planner.nlp.distance.shape_params` of the ``k`` primitives among
-    the dedicated obstacles (:func:`planner.nlp.keys.split_obstacles`)."""
-    rows = [shape_params(o) for o in split_obstacles(scene, slots)[0]
+    the dedicated obstacles (:func:`planner.nlp.keys.split_obstacles`, meshes' pieces from
+    ``store``)."""
+    rows = [shape_params(o) for o in split_obstacles(scene, slots, store)[0]
             if not isinstance(o, Mesh)]
     return np.concatenate(rows) if rows else np.zeros(0)
 
@@ -107,7 +110,7 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
     clearance = scene.planner.clearance if clearance is None else float(clearance)
     return built.p_layout.pack(
         start=start_z, clearance=clearance, slots=given,
-        obstacles=dedicated_params(scene, built.key.slots),
+        obstacles=dedicated_params(scene, built.key.slots, built.context.pieces),
         goal=goal_params(scene, wrap_sign, goal_q), step=step,
         travel=2.0 * scene.robot.max_length if travel is None else travel,
         margin_scale=margin_scale)

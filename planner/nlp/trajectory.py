@@ -21,6 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.geometry.convex import PieceStore
 from planner.nlp.assembly import (
     DerivativeBlocks,
     TrajectoryLayout,
@@ -42,7 +43,7 @@ from planner.nlp.context import (
     mesh_data,
 )
 from planner.nlp.distance import N_SHAPE_PARAMS
-from planner.nlp.keys import ProblemKey
+from planner.nlp.keys import ProblemKey, piece_store
 from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
 from planner.nlp.options import CostWeights, SolverOptions
 from planner.nlp.solve import BuiltProblem, nlpsol
@@ -258,17 +259,22 @@ def _cost(fns: TrajectoryFunctions, s: _Symbols, weights: CostWeights, K: int
 
 def build_trajectory(scene: Scene, key: ProblemKey, options: SolverOptions,
                      weights: CostWeights = DEFAULT_WEIGHTS,
-                     fields: Fields | None = None) -> BuiltProblem:
+                     fields: Fields | None = None, pieces: PieceStore | None = None
+                     ) -> BuiltProblem:
     """The trajectory NLP over ``key.waypoints`` waypoints (the first fixed to the start):
     variables ``z_1 .. z_{K-1}`` and efforts at every waypoint and segment midpoint.
     ``fields``: mesh distance fields already built (see
-    :class:`planner.nlp.workspace.PlannerWorkspace`), filled in with those built here.
+    :class:`planner.nlp.workspace.PlannerWorkspace`), filled in with those built here;
+    ``pieces``: the store of meshes' convex pieces the solver takes every scene's
+    obstacles from (:attr:`planner.nlp.context.Context.pieces`; None:
+    :func:`planner.nlp.keys.piece_store` of ``options.cache_dir``).
 
     An MX graph of calls to the per-configuration Functions
     (:func:`trajectory_functions`); without meshes these come compiled from the cache where
     they are there (:mod:`planner.nlp.structure`)."""
     t0 = time.perf_counter()
-    ctx = Context(scene, key, fields)
+    ctx = Context(scene, key, fields,
+                  piece_store(options.cache_dir) if pieces is None else pieces)
     robot = ctx.robot
     K = key.waypoints
     fns = _functions(ctx, scene, key, options, weights)

@@ -163,6 +163,58 @@ def test_a_second_call_reads_the_cache(tmp_path, monkeypatch, caplog) -> None:
     assert list(tmp_path.glob("*.json")) == entries
 
 
+def test_a_store_reads_each_entry_once(tmp_path, monkeypatch) -> None:
+    """One store asked many times for a mesh and for the same data elsewhere under another
+    name: the entry is read once and CoACD never runs; the boxes are those of a fresh
+    store, in the same order and with the same names."""
+    import coacd
+
+    mesh = blob(POSE)
+    moved = Mesh.from_arrays("other", mesh.vertices, mesh.faces, _pose((0, 0, 90), (1, 0, 0)))
+    want, want_moved = convex_pieces(mesh, tmp_path), convex_pieces(moved, tmp_path)
+    reads = []
+    real = convex._read
+
+    def read(path, key):
+        reads.append(path)
+        return real(path, key)
+
+    monkeypatch.setattr(convex, "_read", read)
+    monkeypatch.setattr(coacd, "run_coacd", _raise)
+    store = PieceStore(tmp_path)
+    for _ in range(5):
+        assert store.boxes(mesh) == want
+        assert store.boxes(moved) == want_moved
+    assert len(reads) == 1
+    assert [b.name for b in store.boxes(moved)] == [f"other#{i}" for i in range(len(want))]
+    assert PieceStore(tmp_path).boxes(mesh) == want and len(reads) == 2  # a new store reads
+
+
+def test_a_store_without_a_directory_decomposes_each_mesh_once(tmp_path, monkeypatch) -> None:
+    """Without a directory nothing is written, and each mesh's data is decomposed once
+    per store; the kept pieces are read-only (every call shares them)."""
+    made = []
+    real = convex.decompose
+
+    def decompose_once(mesh):
+        made.append(mesh.name)
+        return real(mesh)
+
+    monkeypatch.setattr(convex, "decompose", decompose_once)
+    monkeypatch.chdir(tmp_path)
+    store = PieceStore(None)
+    a, b = cube(), cube(POSE)
+    first = store.pieces(a)
+    assert all(store.pieces(m) is first for m in (a, b, a))
+    assert store.pieces(blob()) is not first
+    assert made == ["cube", "blob"]
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError):
+        first.half_extents[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        first.poses[0, 0, 0] = 1.0
+
+
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "other key", "nan", "negative",
                                     "sheared"])
 def test_a_damaged_cache_entry_is_rebuilt(tmp_path, caplog, damage: str) -> None:

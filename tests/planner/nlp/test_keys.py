@@ -5,19 +5,27 @@ a wrap goal's mesh object stays a mesh with rows of its own."""
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 
 import numpy as np
 import pytest
 from plan_scenes import SCENES, one_section
 
 from planner import scene_from_dict
-from planner.geometry.convex import convex_pieces
+from planner.geometry import convex
+from planner.geometry.convex import PieceStore, convex_pieces
 from planner.geometry.sdf import signed_distance
 from planner.geometry.shapes import Box, Mesh
-from planner.nlp import PlannerWorkspace, ordered_obstacles, problem_key, split_obstacles
+from planner.nlp import (
+    PlannerWorkspace,
+    SolverOptions,
+    ordered_obstacles,
+    problem_key,
+    split_obstacles,
+)
 from planner.nlp.distance import N_SHAPE_PARAMS
-from planner.nlp.keys import field_key, nlp_obstacles, slot_count, slottable
-from planner.nlp.params import dedicated_params
+from planner.nlp.keys import field_key, nlp_obstacles, piece_store, slot_count, slottable
+from planner.nlp.params import dedicated_params, parameters, slots_at
 from planner.nlp.slots import assign
 
 MESHES = SCENES / "meshes"
@@ -67,6 +75,62 @@ def test_the_nlps_see_each_mesh_as_its_pieces_in_its_place(tmp_path, monkeypatch
     assert ordered_obstacles(scene) == [o for o in want if o is not ball] + [ball]
     assert slottable(scene) == want
     assert len(list((tmp_path / "convex").glob("*.json"))) == 2  # one entry per mesh
+
+
+def _count_loads(monkeypatch) -> Counter:
+    """Counts of the pieces' cache entries read and meshes decomposed, from now on."""
+    loads: Counter = Counter()
+    read, decompose = convex._read, convex.decompose
+
+    def counted_read(path, key):
+        loads["read"] += 1
+        return read(path, key)
+
+    def counted_decompose(mesh):
+        loads["decompose"] += 1
+        return decompose(mesh)
+
+    monkeypatch.setattr(convex, "_read", counted_read)
+    monkeypatch.setattr(convex, "decompose", counted_decompose)
+    return loads
+
+
+def test_a_workspace_takes_each_meshs_pieces_once_from_its_cache_dir(tmp_path,
+                                                                      monkeypatch) -> None:
+    """A workspace's pieces live in ``<SolverOptions.cache_dir>/convex``, not the default
+    cache. However often its keys, its IK's context and the parameters ask for a plan's
+    obstacles, each mesh is decomposed once; another workspace reads each entry once. The
+    obstacles are those of a fresh store: the same, in the same order, with the same
+    names."""
+    default, mine = tmp_path / "default", tmp_path / "mine"
+    monkeypatch.setenv("TENTACLE_CACHE", str(default))
+    scene = _scene([RING, BALL, ROCK])
+    loads = _count_loads(monkeypatch)
+    ws = PlannerWorkspace(SolverOptions(cache_dir=str(mine)))
+    built = ws.ik(scene)
+    assert built.context.pieces is ws.pieces and built.key.slots
+    for _ in range(3):
+        assert ws.ik(scene) is built
+        slots = slots_at(scene, built, scene.start[None])
+        parameters(scene, built, slots)
+        split_obstacles(scene, 3, ws.pieces)
+    assert loads == {"decompose": 2}
+    assert len(list((mine / "convex").glob("*.json"))) == 2
+    assert not default.exists()
+
+    loads.clear()
+    again = PlannerWorkspace(SolverOptions(cache_dir=str(mine)))
+    seen = nlp_obstacles(scene, again.pieces)
+    for _ in range(3):
+        assert again.trajectory(scene, 6).context.slotted(scene) == seen
+        assert nlp_obstacles(scene, again.pieces) == seen
+    assert loads == {"read": 2}
+    fresh = nlp_obstacles(scene, PieceStore(mine / "convex"))
+    assert seen == fresh and [o.name for o in seen] == [o.name for o in fresh]
+    assert seen[0].name == "ring#0" and seen[-1].name.startswith("rock#")
+    assert problem_key(scene, 6, 3, again.pieces) == problem_key(scene, 6, 3,
+                                                                 piece_store(mine))
+    assert not default.exists()
 
 
 def test_a_mesh_scene_has_the_key_of_a_scene_of_primitives() -> None:
