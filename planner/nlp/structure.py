@@ -47,9 +47,17 @@ logger = logging.getLogger(__name__)
 T = TypeVar("T")
 
 #: The sources a structure's Functions are built from (globs below the project's root):
-#: the kinematics, the NLPs, and the shapes and winding geometry they read.
-_SOURCES = ("kinematics/*.py", "planner/nlp/*.py", "planner/geometry/shapes.py",
-            "planner/geometry/wrap.py")
+#: every module the builders (:mod:`planner.nlp.trajectory`, :mod:`planner.nlp.ik_problem`)
+#: import, directly or not (a test checks the list against the import graph). The modules
+#: that only drive built solvers (the IK's search, refinement, the workspace) are not in
+#: it, so editing them keeps the compiled structures.
+_SOURCES = ("kinematics/*.py",
+            *(f"planner/nlp/{name}.py" for name in (
+                "assembly", "compiled", "context", "distance", "field_derivatives",
+                "ik_problem", "keys", "layout", "mesh_field", "options", "slots", "solve",
+                "status", "structure", "trajectory")),
+            *(f"planner/geometry/{name}.py" for name in ("convex", "sdf", "shapes", "wrap")),
+            *(f"planner/scene/{name}.py" for name in ("mesh", "model", "reader")))
 #: Which Functions share a library (compiled concurrently, one compiler each).
 _GROUPS = (("hess_inner",), ("hess_last",), ("jac_inner", "jac_last"),
            ("inner", "inner_bounds", "last", "last_bounds", "travel", "jac_travel",

@@ -58,6 +58,31 @@ def test_the_digest_names_what_the_functions_are_built_from():
     assert structure_digest("ik", key, options, weights) != base
 
 
+def test_the_digested_sources_cover_every_module_the_builders_import():
+    """A module the builders import (directly or through others) is in the digest; one
+    that only drives built solvers (the IK's search) is not, so editing it keeps the
+    compiled structures."""
+    from pathlib import Path
+
+    import grimp
+
+    from planner.nlp.structure import _SOURCES
+
+    root = Path(__file__).resolve().parents[3]
+    digested = {p.resolve() for pattern in _SOURCES for p in root.glob(pattern)}
+    graph = grimp.build_graph("planner", "kinematics")
+    builders = {"planner.nlp.trajectory", "planner.nlp.ik_problem"}
+    needed = set(builders)
+    for module in builders:
+        needed |= graph.find_upstream_modules(module)
+    for module in needed:
+        path = root / Path(*module.split("."))
+        path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+        assert path.resolve() in digested, module
+    assert (root / "planner/nlp/ik.py").resolve() not in digested
+    assert (root / "planner/nlp/ik_starts.py").resolve() not in digested
+
+
 def _values(built, scene, K):
     """The NLP's cost gradient, constraint Jacobian and Lagrangian Hessian at fixed random
     points (the same points for every call)."""
