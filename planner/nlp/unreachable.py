@@ -17,8 +17,22 @@
   no configuration. The bound leaves out the sections' own radii, so it holds for
   backbones that touch the object too.
 
-Each certificate is a few vector operations: the plan reports the goal unreachable before
-it builds or solves anything.
+- **Reach goal buried in an obstacle**: the signed distance is 1-Lipschitz, so a tip
+  within the tolerance of a goal that lies deeper than the tolerance inside an obstacle is
+  itself inside it, and the tip is a point of the arm.
+- **Reach goal enclosed by obstacles**: a grid of cells around the goal (:func:`enclosed`),
+  each cell blocked when it lies wholly inside a primitive (its centre deeper than half
+  its diagonal). The backbone is a curve from the base to a tip within the tolerance of
+  the goal; starting from the cells that ball touches, a flood fill through the unblocked
+  cells, neighbours across faces, edges and corners alike, collects every cell such a
+  curve can reach without entering a blocked one. When the fill stays off the grid's
+  border and away from the base, every backbone to the goal enters a blocked cell: the
+  arm would pass through an obstacle. Meshes block nothing (a weaker certificate, never
+  a wrong one).
+
+Each certificate is a few vector operations (the enclosure a flood fill over a few
+thousand cells): the plan reports the goal unreachable before it builds or solves
+anything.
 """
 
 from __future__ import annotations
@@ -26,15 +40,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import ndimage
 
 from planner.geometry.sdf import signed_distance
-from planner.geometry.shapes import Box, Capsule, Cylinder, Shape, pose_matrix
+from planner.geometry.shapes import Box, Capsule, Cylinder, Mesh, Shape, pose_matrix
 from planner.scene.model import ReachGoal, Scene, WrapGoal
 
-__all__ = ["beyond_reach", "inscribed_radius", "unreachable"]
+__all__ = ["beyond_reach", "buried", "enclosed", "inscribed_radius", "unreachable"]
 
 #: Relative slack of the winding bound's comparison (rounding in the scene's numbers).
 WINDING_SLACK = 1e-9
+#: Slack [m] of the buried-goal and enclosure comparisons (rounding in the distances).
+DISTANCE_SLACK = 1e-9
+#: The enclosure grids tried, ``(cell [m], half width [m])`` around the goal, finest last:
+#: walls thicker than ``(1 + sqrt 3)`` cells always hold a layer of blocked cells.
+ENCLOSURE_GRIDS: tuple[tuple[float, float], ...] = ((0.01, 0.12), (0.005, 0.1))
 
 
 def inscribed_radius(shape: Shape, axis_point: np.ndarray, axis_direction: np.ndarray,
@@ -91,13 +111,85 @@ def beyond_reach(scene: Scene) -> str | None:
     return None
 
 
+def buried(scene: Scene) -> str | None:
+    """Why every tip that meets ``scene``'s reach goal lies inside an obstacle (the goal
+    deeper inside one than the tolerance), or None (also for a wrap goal)."""
+    goal = scene.goal
+    if not isinstance(goal, ReachGoal):
+        return None
+    for o in scene.obstacles:
+        depth = -float(signed_distance(o, goal.position[None])[0])
+        if depth > goal.tolerance + DISTANCE_SLACK:
+            return (f"the goal lies {depth:.4g} m inside {o.name!r}, deeper than the "
+                    f"tolerance {goal.tolerance:.4g} m: every tip that meets it is inside")
+    return None
+
+
+def enclosed(scene: Scene, grids: tuple[tuple[float, float], ...] = ENCLOSURE_GRIDS
+             ) -> str | None:
+    """Why every backbone from the base to ``scene``'s reach goal passes through an
+    obstacle (the goal enclosed by cells wholly inside primitives, module docstring), or
+    None when no grid of ``grids`` (``(cell [m], half width [m])``, each centred on the
+    goal) shows it (also for a wrap goal)."""
+    goal = scene.goal
+    if not isinstance(goal, ReachGoal):
+        return None
+    prims = [o for o in scene.obstacles if not isinstance(o, Mesh)]
+    base = scene.robot.T_world_base[:3, 3]
+    for cell, half in grids:
+        if not prims or np.max(np.abs(base - goal.position)) <= half + cell:
+            continue  # the base inside the grid: it cannot show the enclosure
+        n = 2 * math.ceil(half / cell) + 1
+        # a primitive farther from the goal than the cube's corners blocks no cell of it
+        near = [o for o in prims if signed_distance(o, goal.position[None])[0]
+                <= math.sqrt(3.0) * (n // 2 + 1) * cell]
+        if not near or _ray_escapes(near, goal.position, cell, n // 2):
+            continue  # the fill reaches the border along a ray: no enclosure
+        ticks = (np.arange(n) - n // 2) * cell
+        centres = goal.position + np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"),
+                                           axis=-1).reshape(-1, 3)
+        blocked = _blocked(near, centres, cell).reshape(n, n, n)
+        # the cells the tolerance ball around the goal touches
+        reach = goal.tolerance + 0.5 * math.sqrt(3.0) * cell
+        seeds = (np.linalg.norm(centres - goal.position, axis=1) <= reach).reshape(n, n, n)
+        labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3, 3), bool))
+        filled = np.isin(labels, np.unique(labels[seeds & ~blocked]))
+        filled &= labels > 0
+        border = filled[[0, -1]].any() or filled[:, [0, -1]].any() or \
+            filled[:, :, [0, -1]].any()
+        if not border:
+            return (f"the goal is enclosed: every path from it leaves a "
+                    f"{2 * half:.3g} m cube around it only through obstacles "
+                    f"(a grid of {cell:.3g} m cells), and the base lies outside the cube")
+    return None
+
+
+def _blocked(prims: list[Shape], centres: np.ndarray, cell: float) -> np.ndarray:
+    """``(N,)`` bool: whether each cell (centres ``(N, 3)`` [m], side ``cell`` [m]) lies
+    wholly inside one of the primitives ``prims``."""
+    deepest = np.max([-signed_distance(o, centres) for o in prims], axis=0)
+    return deepest > 0.5 * math.sqrt(3.0) * cell + DISTANCE_SLACK
+
+
+def _ray_escapes(prims: list[Shape], centre: np.ndarray, cell: float, k: int) -> bool:
+    """Whether a straight run of unblocked cells (:func:`_blocked`) leads from the cell at
+    ``centre`` to the border of the grid ``k`` cells away, along one of the 26 directions
+    between neighbours (each step to a neighbour: the flood fill would follow it)."""
+    steps = np.array([d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], float) - 1.0
+    runs = centre + cell * steps[:, None, :] * np.arange(k + 1)[None, :, None]  # (26, k+1, 3)
+    clear = ~_blocked(prims, runs.reshape(-1, 3), cell).reshape(len(steps), k + 1)
+    return bool(clear.all(axis=1).any())
+
+
 def unreachable(scene: Scene) -> str | None:
     """Why no configuration can meet ``scene``'s goal (see the module docstring), or None
     when no certificate applies (the goal may still be unreachable)."""
     why = beyond_reach(scene)
     goal = scene.goal
-    if why is not None or not isinstance(goal, WrapGoal):
+    if why is not None:
         return why
+    if not isinstance(goal, WrapGoal):
+        return buried(scene) or enclosed(scene)
     robot = scene.robot
     rho = inscribed_radius(scene.obstacle(goal.object), goal.axis_point, goal.axis_direction,
                            robot.T_world_base[:3, 3], robot.max_length)

@@ -97,3 +97,64 @@ def test_a_reach_goal_beyond_the_reach_bound_is_refused() -> None:
     doc["goal"]["position"] = (base + np.array([0, 0, longest - 0.05])).tolist()
     assert unreachable(scene_from_dict(doc)) is None
     assert math.isfinite(longest)
+
+
+def _reach(obstacles: list[dict], goal: list[float] | None = None):
+    """cluttered-reach with its obstacles replaced (the goal kept unless given)."""
+    doc = yaml.safe_load((ROOT / "scenes" / "cluttered-reach.yaml").read_text())
+    doc["obstacles"] = obstacles
+    if goal is not None:
+        doc["goal"]["position"] = goal
+    return scene_from_dict(doc)
+
+
+def _shell(centre: np.ndarray, cavity: float, wall: float, skip: int | None = None
+           ) -> list[dict]:
+    """Six boxes closing a cubic cavity of half side ``cavity`` about ``centre`` with walls
+    ``wall`` thick (wall ``skip`` left out), corners overlapping."""
+    out = []
+    side = 2 * (cavity + wall)
+    for i, (axis, sign) in enumerate((a, s) for a in range(3) for s in (-1, 1)):
+        if i == skip:
+            continue
+        size = [side] * 3
+        size[axis] = wall
+        pos = np.array(centre, float)
+        pos[axis] += sign * (cavity + wall / 2)
+        out.append({"name": f"wall{i}", "kind": "box", "size": size, "position": pos.tolist()})
+    return out
+
+
+def test_a_goal_deeper_inside_an_obstacle_than_the_tolerance_is_refused() -> None:
+    """A ball of radius R about the goal: a tip within the tolerance t lies R - t inside
+    it when R > t; with R < t a tip can meet the goal outside the ball."""
+    scene = _reach([])
+    goal, t = scene.goal.position, scene.goal.tolerance
+    ball = {"name": "ball", "kind": "sphere", "radius": 3 * t, "position": goal.tolist()}
+    why = unreachable(_reach([ball]))
+    assert why is not None and f"{3 * t:.4g} m inside 'ball'" in why
+    ball["radius"] = 0.8 * t
+    assert unreachable(_reach([ball])) is None
+
+
+def test_a_goal_closed_in_by_six_walls_is_refused_and_an_open_box_is_not() -> None:
+    """Walls 3 cm thick about a 6 cm cavity around the goal, the base outside: every curve
+    from the base to the goal crosses a wall. With a wall left out, or walls thinner than
+    the finest grid can see (1 mm), there is no certificate (and none is claimed)."""
+    scene = _reach([])
+    goal = scene.goal.position
+    why = unreachable(_reach(_shell(goal, 0.03, 0.03)))
+    assert why is not None and "enclosed" in why
+    for skip in range(6):
+        assert unreachable(_reach(_shell(goal, 0.03, 0.03, skip=skip))) is None
+    assert unreachable(_reach(_shell(goal, 0.03, 0.001))) is None
+    # the goal off-centre in the cavity (the grid's cells then straddle the walls): shut
+    shifted = _shell(np.add(goal, (0.012, -0.008, 0.005)), 0.03, 0.03)
+    assert unreachable(_reach(shifted)) is not None
+
+
+def test_the_plan_refuses_an_enclosed_goal_before_building_anything() -> None:
+    scene = _reach(_shell(_reach([]).goal.position, 0.03, 0.03))
+    result = plan(scene, use_ompl=False)
+    assert result.status is PlanStatus.UNREACHABLE_GOAL and "enclosed" in result.message
+    assert result.timings["build"] == 0.0 and result.timings["ik"] == 0.0
