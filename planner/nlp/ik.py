@@ -54,6 +54,11 @@ logger = logging.getLogger(__name__)
 #: Clearance parameter [m] of the first stage: every clearance row ``d - need >=
 #: clearance`` holds for any configuration near the scene (obstacle rows disabled).
 FREE_CLEARANCE = -1.0
+#: A plan's search for its goal configuration (the planner's and the OMPL peer's) takes at
+#: most this many starts and this share of the plan's time: goals deep in a narrow
+#: passage take tens of random starts, and the path needs the rest of the time.
+GOAL_STARTS = 48
+GOAL_SHARE = 0.5
 
 
 class IKStatus(enum.Enum):

@@ -299,6 +299,39 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
     assert result.solver_status == "User_Requested_Stop"
 
 
+def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) -> None:
+    """The plan's IK gets ``GOAL_STARTS`` starts and ``GOAL_SHARE`` of the time: a search
+    that ran out of its share is a solver failure that says so; one that ran out of the
+    plan's whole time is a time limit."""
+    import time
+
+    import planner.pipeline as pp
+    from planner.nlp.ik import GOAL_SHARE, GOAL_STARTS, IKResult, IKStatus
+
+    scene, _, _ = _detour_scene()
+    calls = []
+
+    def no_goal(scene, workspace, rng, *, starts, deadline, worlds, wait=0.0):
+        calls.append((time.perf_counter(), starts, deadline))
+        time.sleep(wait)
+        return IKResult(IKStatus.TIME_LIMIT)
+
+    monkeypatch.setattr(pp, "solve_ik", no_goal)
+    limit = 60.0
+    t0 = time.perf_counter()
+    result = plan(scene, use_ompl=False, time_limit=limit)
+    now, starts, deadline = calls[0]
+    assert starts == GOAL_STARTS
+    # a share of what is left before the solve deadline (the limit less a reserve)
+    assert t0 + GOAL_SHARE * 0.8 * limit < deadline < now + GOAL_SHARE * limit
+    assert result.status is PlanStatus.SOLVER_FAILED and not result.success
+    assert "used its share of the time" in result.message
+    monkeypatch.setattr(pp, "solve_ik",
+                        lambda *a, **kw: no_goal(*a, **kw, wait=0.6))
+    result = plan(scene, use_ompl=False, time_limit=0.5)
+    assert result.status is PlanStatus.TIME_LIMIT
+
+
 def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypatch) -> None:
     """A path that passes through an obstacle where its guess did not is solved again
     from the guess with half the step bound (each time); a guess that passes through
