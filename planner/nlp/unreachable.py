@@ -17,9 +17,10 @@
   no configuration. The bound leaves out the sections' own radii, so it holds for
   backbones that touch the object too.
 
-- **Reach goal buried in an obstacle**: the signed distance is 1-Lipschitz, so a tip
-  within the tolerance of a goal that lies deeper than the tolerance inside an obstacle is
-  itself inside it, and the tip is a point of the arm.
+- **Reach goal buried in a primitive**: the signed distance is 1-Lipschitz, so a tip
+  within the tolerance of a goal that lies deeper than the tolerance inside a primitive is
+  itself inside it, and the tip is a point of the arm. (Not a mesh: inside an open mesh
+  is no collision to its judge.)
 - **Reach goal enclosed by obstacles**: a grid of cells around the goal (:func:`enclosed`),
   each cell blocked when it lies wholly inside a primitive (its centre deeper than half
   its diagonal). The backbone is a curve from the base to a tip within the tolerance of
@@ -112,12 +113,14 @@ def beyond_reach(scene: Scene) -> str | None:
 
 
 def buried(scene: Scene) -> str | None:
-    """Why every tip that meets ``scene``'s reach goal lies inside an obstacle (the goal
-    deeper inside one than the tolerance), or None (also for a wrap goal)."""
+    """Why every tip that meets ``scene``'s reach goal lies inside a primitive obstacle
+    (the goal deeper inside one than the tolerance), or None (also for a wrap goal)."""
     goal = scene.goal
     if not isinstance(goal, ReachGoal):
         return None
     for o in scene.obstacles:
+        if isinstance(o, Mesh):
+            continue
         depth = -float(signed_distance(o, goal.position[None])[0])
         if depth > goal.tolerance + DISTANCE_SLACK:
             return (f"the goal lies {depth:.4g} m inside {o.name!r}, deeper than the "
@@ -137,9 +140,9 @@ def enclosed(scene: Scene, grids: tuple[tuple[float, float], ...] = ENCLOSURE_GR
     prims = [o for o in scene.obstacles if not isinstance(o, Mesh)]
     base = scene.robot.T_world_base[:3, 3]
     for cell, half in grids:
-        if not prims or np.max(np.abs(base - goal.position)) <= half + cell:
-            continue  # the base inside the grid: it cannot show the enclosure
         n = 2 * math.ceil(half / cell) + 1
+        if not prims or np.max(np.abs(base - goal.position)) <= (n // 2 + 0.5) * cell:
+            continue  # the base on the grid: it cannot show the enclosure
         # a primitive farther from the goal than the cube's corners blocks no cell of it
         near = [o for o in prims if signed_distance(o, goal.position[None])[0]
                 <= math.sqrt(3.0) * (n // 2 + 1) * cell]
