@@ -224,6 +224,20 @@ def _rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
             @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
 
 
+def test_the_plans_certificates_refuse_every_infeasible_kind_and_no_feasible_problem(
+        generated: tuple[Path, dict[str, list[dict]]]) -> None:
+    """:func:`planner.nlp.unreachable.unreachable` against the generator's own verdicts:
+    a certificate for each of the four infeasible kinds (beyond reach, buried, enclosed, a
+    winding too long), none for a problem with a witness path the judge accepts."""
+    from planner.nlp.unreachable import unreachable
+
+    out, _ = generated
+    for row in generate_family("infeasible", 4, SEED + 1, out / "certs"):  # one per kind
+        assert unreachable(_load(row)[2]) is not None, row["id"]
+    for row in _feasible_rows(generated):
+        assert unreachable(_load(row)[2]) is None, row["id"]
+
+
 def test_same_seed_same_bytes(generated: tuple[Path, dict[str, list[dict]]],
                               tmp_path: Path) -> None:
     for name, rows in generated[1].items():
