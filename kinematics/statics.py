@@ -273,7 +273,7 @@ class _ClosedForm:
                 null[cols] = vt[-1]
                 null[np.abs(null) < 1e-12 * np.abs(null).max()] = 0.0
                 support = np.flatnonzero(null)
-                null /= null[support[0]] * np.abs(null).max() / abs(null[support[0]])
+                null /= np.sign(null[support[0]]) * np.abs(null).max()
                 slope = float(force @ null)
                 blocks.append(_NullBlock(support, null,
                                          0.0 if abs(slope) <= 1e-12 * np.abs(force).max()
@@ -424,8 +424,7 @@ class Statics:
         # Results only for the configurations not held by the closed form (most are).
         out = []
         for n in np.flatnonzero(~inside):
-            res = (self._unheld_result(x[n], b[:, n]) if outside[n]
-                   else self._lp_efforts(b[:, n]))
+            res = self._decided(x[n], b[:, n], False, bool(outside[n]))
             if not res.feasible:
                 out.append((int(n), res))
         return out
@@ -463,9 +462,8 @@ class Statics:
             return self._block_batch(qs)
         b = self._rhs(qs)
         x, inside, outside = self._closed_form(b)
-        return [self._result(StaticsStatus.FEASIBLE, x[n]) if inside[n]
-                else self._unheld_result(x[n], b[:, n]) if outside[n]
-                else self._lp_efforts(b[:, n]) for n in range(qs.shape[0])]
+        return [self._decided(x[n], b[:, n], bool(inside[n]), bool(outside[n]))
+                for n in range(qs.shape[0])]
 
     def _checked(self, qs: Any) -> np.ndarray:
         """``qs`` as a float array ``(N, n_sections, 3)``, each checked by the robot."""
@@ -530,15 +528,21 @@ class Statics:
         # What an LP answer may deviate from x by (bound tolerance 1e-7 on the scaled
         # unknowns, balance tolerance 1e-7 (1 + |b|)), with a factor 100 of safety, plus
         # the violation slack of the report.
-        scale_b = (1.0 + np.abs(b).max(axis=0))[:, None] if b.shape[1] else np.zeros((0, 1))
+        scale_b = (1.0 + np.abs(b).max(axis=0))[:, None]
         band = (100.0 * (1e-7 * sc + closed.norm * 1e-7 * scale_b) + 10.0 * self.tol * sc)
         return closed.solve(b, lo, hi, band)
 
-    def _unheld_result(self, x: np.ndarray, b: np.ndarray) -> StaticsResult:
-        """The not-held result of the closed form: ``x`` itself when the efforts are unique
-        (it is the closest), else the closest efforts by one LP."""
-        closed = self._closed
-        if closed is not None and not closed.blocks:
+    def _decided(self, x: np.ndarray, b: np.ndarray, held: bool, unheld: bool
+                 ) -> StaticsResult:
+        """The result for the right-hand side ``b`` of the closed form's efforts ``x`` and
+        verdict: held; not held (``x`` itself where the efforts are unique, as it is then
+        the closest, else the closest efforts by one LP); neither (one LP decides)."""
+        if held:
+            return self._result(StaticsStatus.FEASIBLE, x)
+        if not unheld:
+            return self._lp_efforts(b)
+        assert self._closed is not None
+        if not self._closed.blocks:
             return self._result(StaticsStatus.INFEASIBLE, x)
         return self._closest(b)
 
