@@ -100,7 +100,8 @@ def _split(shapes: list[Shape], wrapped: Shape | None, slots: int
     if slots == 0:
         return _ordered(shapes), []
     slotted = _slottable(shapes, wrapped)
-    return [o for o in _ordered(shapes) if not any(o is s for s in slotted)], slotted
+    ids = {id(o) for o in slotted}
+    return [o for o in _ordered(shapes) if id(o) not in ids], slotted
 
 
 def ordered_obstacles(scene: Scene, store: PieceStore | None = None) -> list[Shape]:
@@ -156,12 +157,14 @@ def goal_signature(scene: Scene, slots: int = 0, store: PieceStore | None = None
     slots (:func:`split_obstacles`, meshes' pieces from ``store``; its rows are the
     object's). A wrap's axis, angle and gap are parameters
     (:func:`planner.nlp.params.goal_params`), not part of the key."""
-    if isinstance(scene.goal, ReachGoal):
-        return _goal_signature(scene, [])
-    return _goal_signature(scene, split_obstacles(scene, slots, store)[0])
+    wrap = _wrapped(scene) is not None
+    dedicated = split_obstacles(scene, slots, store)[0] if wrap else []
+    return _goal_signature(scene, dedicated)
 
 
 def _goal_signature(scene: Scene, dedicated: list[Shape]) -> tuple:
+    """:func:`goal_signature` given the NLP's dedicated obstacles (unused for a reach
+    goal)."""
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         return ("reach", goal.direction is not None)
