@@ -50,7 +50,7 @@ from planner.guesses.leader import FollowTheLeader
 from planner.guesses.pushed import PushedLine
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
-from planner.nlp.ik import GOAL_SHARE, GOAL_STARTS, IKStatus, solve_ik
+from planner.nlp.ik import IKStatus, goal_search
 from planner.nlp.refine import refine, step_bound
 from planner.nlp.status import SolveStatus
 from planner.nlp.unreachable import unreachable
@@ -260,21 +260,22 @@ def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
                        message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
     ctx.build(lambda: ctx.workspace.ik(scene))
     t0 = time.perf_counter()
-    ik = solve_ik(scene, ctx.workspace, ctx.rng, starts=GOAL_STARTS,
-                  deadline=ctx.clock.share(GOAL_SHARE), worlds=ctx.worlds)
+    ik = goal_search(scene, ctx.workspace, ctx.rng, ctx.clock.solve_deadline(), ctx.worlds)
     ctx.timings["ik"] = time.perf_counter() - t0
     ctx.timings["ik_iterations"] = float(ik.iterations)
     if not ik.found:
         # Unreachable only when proven (beyond the arm's reach); a search that found no
         # goal configuration is a solver failure, not a proof (a time limit only when the
         # plan's clock ran out, not the search's share of it).
-        timed_out = ik.status is IKStatus.TIME_LIMIT and ctx.clock.expired()
-        status = (PlanStatus.TIME_LIMIT if timed_out else
-                  {IKStatus.OUT_OF_REACH: PlanStatus.UNREACHABLE_GOAL}.get(
-                      ik.status, PlanStatus.SOLVER_FAILED))
-        why = ("the goal search used its share of the time without finding a goal "
-               "configuration" if ik.status is IKStatus.TIME_LIMIT and not timed_out
-               else ik.status.value)
+        if ik.status is IKStatus.TIME_LIMIT and not ctx.clock.expired():
+            status = PlanStatus.SOLVER_FAILED
+            why = "the goal search used its share of the time without finding a goal " \
+                  "configuration"
+        else:
+            status = {IKStatus.TIME_LIMIT: PlanStatus.TIME_LIMIT,
+                      IKStatus.OUT_OF_REACH: PlanStatus.UNREACHABLE_GOAL}.get(
+                          ik.status, PlanStatus.SOLVER_FAILED)
+            why = ik.status.value
         closest = f"; the closest candidate was rejected: {ik.closest}" if ik.closest else ""
         return _result(ctx, status, message=f"{status.message}: {why}{closest}")
     q_goal = ik.solutions[0]

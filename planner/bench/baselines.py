@@ -175,7 +175,7 @@ def _ompl_alone(scene: Scene, *, seed: int, time_limit: float, workspace: Any, l
     configuration, ``solve(q_goal, seed, seconds_left)`` (an :class:`Attempt` when it
     refuses, else ``(path or None, OMPL's status)``), and verify as judge, all within
     ``time_limit`` [s] (verify cut at the deadline like the pipeline's)."""
-    from planner.nlp.ik import GOAL_SHARE, GOAL_STARTS, IKStatus, solve_ik
+    from planner.nlp.ik import IKStatus, goal_search
     from planner.pipeline import check_start
     from planner.verification import verify
 
@@ -184,8 +184,7 @@ def _ompl_alone(scene: Scene, *, seed: int, time_limit: float, workspace: Any, l
     if why is not None:
         return Attempt(BenchStatus.INVALID_START, message=why)
     rng = np.random.default_rng(seed)
-    ik = solve_ik(scene, workspace, rng, starts=GOAL_STARTS,
-                  deadline=time.perf_counter() + GOAL_SHARE * time_limit)  # as the plan's
+    ik = goal_search(scene, workspace, rng, deadline)  # as the plan's
     if not ik.found:
         status = {IKStatus.TIME_LIMIT: BenchStatus.SOLVER_FAILED,
                   IKStatus.OUT_OF_REACH: BenchStatus.UNREACHABLE_GOAL}.get(

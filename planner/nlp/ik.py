@@ -54,9 +54,9 @@ logger = logging.getLogger(__name__)
 #: Clearance parameter [m] of the first stage: every clearance row ``d - need >=
 #: clearance`` holds for any configuration near the scene (obstacle rows disabled).
 FREE_CLEARANCE = -1.0
-#: A plan's search for its goal configuration (the planner's and the OMPL peer's) takes at
-#: most this many starts and this share of the plan's time: goals deep in a narrow
-#: passage take tens of random starts, and the path needs the rest of the time.
+#: A plan's search for its goal configuration (:func:`goal_search`) takes at most this
+#: many starts and this share of the plan's time: goals deep in a narrow passage take tens
+#: of random starts, and the path needs the rest of the time.
 GOAL_STARTS = 48
 GOAL_SHARE = 0.5
 
@@ -366,3 +366,13 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
         if search.try_start(attempt, start, z0) and len(search.found) >= max_solutions:
             break
     return search.result(timed_out, t0)
+
+
+def goal_search(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator,
+                until: float, worlds: Worlds | None = None) -> IKResult:
+    """A plan's goal configuration (the planner's and the OMPL peer's alike):
+    :func:`solve_ik` with :data:`GOAL_STARTS` starts, stopping at :data:`GOAL_SHARE` of the
+    time left before ``until`` (``time.perf_counter()`` seconds, the plan's deadline)."""
+    now = time.perf_counter()
+    return solve_ik(scene, workspace, rng, starts=GOAL_STARTS,
+                    deadline=now + GOAL_SHARE * (until - now), worlds=worlds)

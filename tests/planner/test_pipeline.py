@@ -305,7 +305,7 @@ def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) ->
     plan's whole time is a time limit."""
     import time
 
-    import planner.pipeline as pp
+    import planner.nlp.ik as ik_module
     from planner.nlp.ik import GOAL_SHARE, GOAL_STARTS, IKResult, IKStatus
 
     scene, _, _ = _detour_scene()
@@ -316,7 +316,7 @@ def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) ->
         time.sleep(wait)
         return IKResult(IKStatus.TIME_LIMIT)
 
-    monkeypatch.setattr(pp, "solve_ik", no_goal)
+    monkeypatch.setattr(ik_module, "solve_ik", no_goal)
     limit = 60.0
     t0 = time.perf_counter()
     result = plan(scene, use_ompl=False, time_limit=limit)
@@ -326,7 +326,7 @@ def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) ->
     assert t0 + GOAL_SHARE * 0.8 * limit < deadline < now + GOAL_SHARE * limit
     assert result.status is PlanStatus.SOLVER_FAILED and not result.success
     assert "used its share of the time" in result.message
-    monkeypatch.setattr(pp, "solve_ik",
+    monkeypatch.setattr(ik_module, "solve_ik",
                         lambda *a, **kw: no_goal(*a, **kw, wait=0.6))
     result = plan(scene, use_ompl=False, time_limit=0.5)
     assert result.status is PlanStatus.TIME_LIMIT
