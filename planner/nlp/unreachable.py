@@ -156,8 +156,7 @@ def enclosed(scene: Scene, grids: tuple[tuple[float, float], ...] = ENCLOSURE_GR
         reach = goal.tolerance + 0.5 * math.sqrt(3.0) * cell
         seeds = (np.linalg.norm(centres - goal.position, axis=1) <= reach).reshape(n, n, n)
         labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3, 3), bool))
-        filled = np.isin(labels, np.unique(labels[seeds & ~blocked]))
-        filled &= labels > 0
+        filled = np.isin(labels, labels[seeds & ~blocked])  # unblocked cells: labels > 0
         border = filled[[0, -1]].any() or filled[:, [0, -1]].any() or \
             filled[:, :, [0, -1]].any()
         if not border:
