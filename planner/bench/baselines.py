@@ -4,10 +4,11 @@ Every configuration is a function ``(scene, *, seed, time_limit, workspace) -> A
 with the same wall-clock ``time_limit`` [s] for everything it does (IK included), and is
 judged by the same :func:`planner.verification.judge.verify`:
 
-- ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, NLP
-  from the straight line, follow-the-leader guess + NLP, OMPL guesses + NLP);
+- ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, the
+  growth along the goal's arc, NLP from the straight line and from that growth,
+  follow-the-leader guess + NLP, OMPL guesses + NLP);
 - ``nlp-straight``: :func:`planner.plan` with :data:`NLP_STRAIGHT` (``use_ompl``, ``use_leader``,
-  ``use_pushed`` off: the NLP from the straight-line guess only);
+  ``use_pushed``, ``use_arc`` off: the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
   simplification (:func:`planner.guesses.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
@@ -148,7 +149,7 @@ def _from_plan(result: Any) -> Attempt:
 #: The options of the ``pipeline`` configuration: :func:`planner.plan`'s defaults.
 PIPELINE = PlanOptions()
 #: The options of ``nlp-straight``: the NLP from the straight-line guess only.
-NLP_STRAIGHT = PlanOptions(use_pushed=False, use_leader=False, use_ompl=False)
+NLP_STRAIGHT = PlanOptions(use_pushed=False, use_leader=False, use_arc=False, use_ompl=False)
 
 
 def run_pipeline(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -> Attempt:

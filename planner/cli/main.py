@@ -211,9 +211,11 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    "path whose tip travels least (default: the first verified path)")
     p.add_argument("--no-ompl", action="store_true",
                    help="no OMPL initial guesses (the straight line, and for reach goals the "
-                   "follow-the-leader guess, only)")
+                   "follow-the-leader guess and the growth along the arc, only)")
     p.add_argument("--no-leader", action="store_true",
                    help="no follow-the-leader initial guess for a reach goal")
+    p.add_argument("--no-arc", action="store_true",
+                   help="no growth along the one circular arc to the goal as an initial guess")
     p.add_argument("--no-pushed", action="store_true",
                    help="do not try the straight line pushed clear of the obstacles as a "
                    "path for a reach goal")
@@ -321,6 +323,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     began = time.perf_counter()
     options = PlanOptions(seed=args.seed, time_limit=args.time_limit, keep_best=args.keep_best,
                           use_pushed=not args.no_pushed, use_leader=not args.no_leader,
+                          use_arc=not args.no_arc,
                           use_ompl=not args.no_ompl, ompl_planner=args.ompl_planner,
                           compile=args.compile)
     workspace = PlannerWorkspace(SolverOptions(compile_derivatives=options.compile))

@@ -3,8 +3,10 @@
 A guess reads what it needs from the :class:`~planner.context.PlanContext` (the scene, the
 goal configuration, the solver workspace, the clock, the random generator) and yields
 :class:`~planner.context.Candidate` paths of ``ctx.waypoints`` configurations, from the
-start to ``ctx.q_goal``, until it has no more or the clock runs out. A new guess is one
-module with one such class, added to a list in :mod:`planner.pipeline`.
+start to ``ctx.q_goal`` (or to another configuration at the goal that the guess builds,
+as :mod:`planner.guesses.arc` does: the judge checks the goal, and the trajectory NLP takes
+a seed's last configuration as its goal's), until it has no more or the clock runs out. A
+new guess is one module with one such class, added to a list in :mod:`planner.pipeline`.
 """
 
 from __future__ import annotations

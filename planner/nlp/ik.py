@@ -16,7 +16,9 @@ goes straight to the judge (which saves the full solve). Otherwise the full prob
 from that solution, once per sample-margin scale of
 :data:`planner.nlp.params.MARGIN_LADDER` (each from the previous solution) until the judge
 accepts. The scene's start (reach goals) gets the SQP without the obstacles, and then,
-unless the judge accepted its solution, the full problem directly. Each candidate is
+unless the judge accepted its solution, the full problem directly. A start that meets the
+goal by construction (``Start.exact``: the single arc to a reach goal) is judged as it
+stands first, and is a goal configuration when the judge accepts it. Each candidate is
 checked independently with :func:`planner.verification.judge.verify` as a one-waypoint path
 (only its start-mismatch violation ignored), so a returned goal is one the judge accepts
 (unless the caller asks for no judge, ``judge=False``, and judges what it builds of the
@@ -38,7 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from kinematics import Statics
-from planner.nlp.ik_starts import Start
+from planner.nlp.ik_starts import SCENE_START, Start
 from planner.nlp.ik_starts import starts as start_stream
 from planner.nlp.params import MARGIN_LADDER, initial_efforts, parameters, slots_at
 from planner.nlp.refine import SLOT_RETRIES
@@ -235,6 +237,20 @@ class _Search:
             z, e, ok, cost = self.run_once(z0, e0, p_off, False)
         return _FreeSolve(z, e, ok, cost, False)
 
+    def margin_held(self, z: np.ndarray, p: np.ndarray) -> float:
+        """The largest sample-margin scale of :data:`MARGIN_LADDER` at which the scaled
+        configuration ``z`` keeps every clearance row of the IK under ``p`` (with the
+        slots taken at ``z``); the ladder's last when it keeps none, or when the IK has no
+        Gauss-Newton SQP to evaluate its rows with."""
+        if self.built.gauss_newton is None:
+            return MARGIN_LADDER[-1]
+        x = self.built.x_layout.pack(z, self.efforts(z))
+        for mu in MARGIN_LADDER:
+            p_mu, slots = self.slotted_at(self.built.p_layout.replace(p, margin_scale=mu), z)
+            if clearance_holds(self.built, p_mu, x) and not self.uncovered_at(p_mu, slots, z):
+                return mu
+        return MARGIN_LADDER[-1]
+
     def consider(self, z: np.ndarray, cost: float, label: str, mu: float) -> bool:
         """Judge the candidate ``z`` (kept in ``found`` when accepted, else its reason in
         ``rejected``)."""
@@ -251,15 +267,19 @@ class _Search:
         self.rejected.append((cost, problems))
         return False
 
-    def try_start(self, attempt: int, start: Start, z0: np.ndarray) -> bool:
-        """Solve the ``attempt``-th start, scaled to ``z0``, in stages (see the module
-        docstring); whether it gave an accepted goal."""
+    def try_start(self, start: Start, z0: np.ndarray) -> bool:
+        """Solve from ``start``, scaled to ``z0``, in stages (see the module docstring),
+        after judging it as it stands when it is ``exact``; whether it gave an accepted
+        goal."""
         # every full solve takes the slots again where it starts
         slots = slots_at(self.scene, self.built, self.built.scaling.to_q(z0)[None])
         p_full = parameters(self.scene, self.built, slots, wrap_sign=start.sign)
+        if start.exact and self.consider(z0, 0.0, f"{start.label} (as it stands)",
+                                         self.margin_held(z0, p_full)):
+            return True
         accepted = False
         free = None  # stage 1's solution, when already computed
-        if attempt == 0 and not isinstance(self.scene.goal, WrapGoal):
+        if start.label == SCENE_START and not isinstance(self.scene.goal, WrapGoal):
             accepted, free = self._scene_start(z0, p_full, start.label)
         if not accepted and time.perf_counter() <= self.deadline:
             accepted = self._staged(z0, p_full, start.label, free)
@@ -357,13 +377,13 @@ def solve_ik(scene: Scene, workspace: PlannerWorkspace, rng: np.random.Generator
     timed_out = False
     lo = np.tile([0.0, -0.99, -0.99], (n, 1))
     stream = start_stream(scene, rng, search.statics)
-    for attempt in range(starts):
+    for _ in range(starts):
         if time.perf_counter() > deadline:
             timed_out = True
             break
         start = next(stream)
         z0 = np.clip(search.built.scaling.to_z(start.q), lo, 1.0 - 1e-3)
-        if search.try_start(attempt, start, z0) and len(search.found) >= max_solutions:
+        if search.try_start(start, z0) and len(search.found) >= max_solutions:
             break
     return search.result(timed_out, t0)
 

@@ -1,10 +1,12 @@
 """Starts of the IK search (:func:`planner.nlp.ik.solve_ik`), in the order tried (all
 deterministic given the ``numpy.random.Generator``):
 
-* reach: the scene's start, then geometric seeds -- every section bent in the one plane
-  through the arm's axis and the goal, with the single circular arc from the base to the
-  goal (and, with a tip direction, arcs that also turn the tip towards it) -- then random
-  starts whose bending planes scatter around that plane;
+* reach: the exact single circular arc from the base to the goal (:func:`single_arc`),
+  judged as it stands before it is solved from, then the scene's start, then geometric
+  seeds -- every section bent in the one plane
+  through the arm's axis and the goal, near that arc (and, with a tip direction, arcs that
+  also turn the tip towards it) -- then random starts whose bending planes scatter around
+  that plane;
 * wrap: the wrapping sections curled about the object's axis at the contact radius, the
   proximal sections bent (a small 2-D search) so that the curl is centred on the axis,
   both winding senses, the one whose curl the actuators come nearer to holding first
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinematics import Statics
+from kinematics.limits import curvature_limit
 from kinematics.robot import Section
 from planner.geometry.wrap import winding_angle
 from planner.scene.model import ReachGoal, Scene, WrapGoal
@@ -30,11 +33,20 @@ from planner.scene.model import ReachGoal, Scene, WrapGoal
 SEED_BEND = 0.85
 
 
+#: Label of the scene's own start among the IK's starts.
+SCENE_START = "scene start"
+
+
 @dataclass(frozen=True)
 class Start:
+    """One start of the IK search: ``q`` ``(n_sections, 3)`` [m, 1/m]; ``sign``: a wrap's
+    winding sense of the goal rows; ``exact``: ``q`` meets the goal by construction, so the
+    search judges it as it stands before solving from it."""
+
     label: str
-    q: np.ndarray  # (n_sections, 3) [m, 1/m]
-    sign: float = 1.0  # wrap: winding sense of the goal rows
+    q: np.ndarray
+    sign: float = 1.0
+    exact: bool = False
 
 
 def _seed_lengths(sec: Section) -> tuple[float, float]:
@@ -98,6 +110,40 @@ def _arc_points(lengths: np.ndarray, kappas: np.ndarray) -> tuple[np.ndarray, fl
             x = x + (math.sin(th) / k) * t + ((1.0 - math.cos(th)) / k) * nrm
         heading += th
     return x, heading
+
+
+def single_arc(scene: Scene, position: np.ndarray | None = None) -> np.ndarray | None:
+    """The configuration ``(n_sections, 3)`` [m, 1/m] whose backbone is the one circular
+    arc that leaves the base along its axis and ends at ``position`` (default: the reach
+    goal's) [m, world]: every section with the same curvature vector, the arc's length
+    shared among the sections in proportion to their seed length ranges
+    (:func:`_seed_lengths`). The circle is unique: tangent to the base's axis at the base
+    and through the point, ``R = |d|^2 / (2 b)``, turning ``2 atan2(b, a)`` (``a``, ``b``:
+    the point's height along the axis and distance from it). None when that length lies
+    outside the sections' seed ranges or a section would bend past :data:`SEED_BEND` of its
+    material limit (:func:`kinematics.limits.curvature_limit`)."""
+    if position is None:
+        assert isinstance(scene.goal, ReachGoal)
+        position = scene.goal.position
+    R, o = _base_frame(scene)
+    d = R.T @ (np.asarray(position, float) - o)
+    a, b = float(d[2]), float(np.hypot(d[0], d[1]))
+    if b < 1e-9 * max(abs(a), 1e-9):
+        kappa, length, phi = 0.0, a, 0.0
+    else:
+        radius = (a * a + b * b) / (2.0 * b)
+        kappa, length = 1.0 / radius, radius * 2.0 * math.atan2(b, a)
+        phi = math.atan2(float(d[1]), float(d[0]))
+    ranges = np.array([_seed_lengths(sec) for sec in scene.robot.sections])
+    lo, span = ranges[:, 0], ranges[:, 1] - ranges[:, 0]
+    if not lo.sum() <= length <= lo.sum() + span.sum():
+        return None
+    lengths = lo + (length - lo.sum()) * span / span.sum()
+    for s, sec in zip(lengths, scene.robot.sections, strict=True):
+        if kappa > SEED_BEND * float(curvature_limit(s, *sec.length, sec.diameter)):
+            return None
+    return np.column_stack([lengths, np.full(len(lengths), kappa * math.cos(phi)),
+                            np.full(len(lengths), kappa * math.sin(phi))])
 
 
 def reach_seeds(scene: Scene) -> list[Start]:
@@ -266,7 +312,10 @@ def starts(scene: Scene, rng: np.random.Generator, statics: Statics | None
         yield from nearest_held(wrap_seeds(scene, rng))
         while True:
             yield from nearest_held(wrap_seeds(scene, rng, jitter=0.15))
-    yield Start("scene start", np.array(scene.start, float))
+    yield Start(SCENE_START, np.array(scene.start, float))
+    arc = single_arc(scene)
+    if arc is not None:
+        yield Start("single arc", arc, exact=True)
     yield from reach_seeds(scene)
     while True:
         yield random_reach(scene, rng)

@@ -130,7 +130,7 @@ def test_nlp_detours_where_the_straight_line_collides() -> None:
     # The straight line to the goal configuration is rejected by the judge ...
     assert not verify(scene, straight_line(q0, qg, 12)).accepted
     # ... the plan goes through the trajectory NLP and verify accepts its path.
-    result = plan(scene, use_ompl=False, use_pushed=False)
+    result = plan(scene, use_ompl=False, use_pushed=False, use_arc=False)
     assert result.success, result.message
     assert result.seed == "nlp:straight" and result.timings["trajectory_solves"] >= 1
     assert verify(scene, result.path).accepted
@@ -158,7 +158,7 @@ def test_converged_nlp_solutions_and_their_rejections_are_counted(monkeypatch) -
         return v
 
     monkeypatch.setattr(pc, "verify", first_nlp_path_rejected)
-    result = plan(scene, use_ompl=False, use_pushed=False)
+    result = plan(scene, use_ompl=False, use_pushed=False, use_arc=False)
     assert result.success and result.seed.startswith("nlp:")
     assert rejected == [1]
     assert result.timings["nlp_rejected"] == 1
@@ -176,7 +176,7 @@ def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
 
     scene, _, _ = _detour_scene()
     ws = PlannerWorkspace()
-    plan(scene, use_ompl=False, workspace=ws)  # builds the solvers
+    plan(scene, use_ompl=False, use_arc=False, workspace=ws)  # builds the solvers
     seen = []
     real = pc.verify
 
@@ -194,7 +194,7 @@ def test_every_candidate_is_judged_inside_the_time_limit(monkeypatch) -> None:
     monkeypatch.setattr(pc, "verify", spy)
     monkeypatch.setattr(pp, "refine", refine_spy)
     t0 = time.perf_counter()
-    result = plan(scene, use_ompl=False, workspace=ws, time_limit=7.0)
+    result = plan(scene, use_ompl=False, use_arc=False, workspace=ws, time_limit=7.0)
     t1 = time.perf_counter()
     assert result.success and result.timings["build"] == 0.0
     assert len(seen) >= 2  # the straight line and the NLP's path
@@ -292,7 +292,7 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
         return Refined(guess, SolveStatus.STOPPED, "User_Requested_Stop", 3, 0.0)
 
     monkeypatch.setattr(pp, "refine", stopped)
-    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
+    result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False,
                   time_limit=60.0)
     assert result.timings["total"] < 60.0
     assert result.status is PlanStatus.TIME_LIMIT and not result.success
@@ -354,7 +354,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
 
     monkeypatch.setattr(pp, "refine", refine)
     monkeypatch.setattr(pp, "tunnels", fake_tunnels)
-    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False,
+    result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False,
                   time_limit=60.0)
     assert not result.success
     assert len(calls) == 1 + pp.CLEARANCE_RETRIES
@@ -367,7 +367,7 @@ def test_a_jump_the_guess_went_round_is_solved_again_with_shorter_steps(monkeypa
     assert result.message.endswith("; the path passes through ball)")  # said, not hidden
     calls.clear()
     guess_clear["value"] = False
-    plan(scene, use_ompl=False, use_leader=False, use_pushed=False, time_limit=60.0)
+    plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False, time_limit=60.0)
     assert len(calls) == 1
 
 
@@ -391,7 +391,7 @@ def test_an_early_stop_verify_rejects_is_resumed_to_convergence(monkeypatch) -> 
                     margin_scale, early)
 
     monkeypatch.setattr(pp, "refine", refine)
-    result = plan(scene, use_ompl=False, use_leader=False, use_pushed=False)
+    result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False)
     assert result.success and result.seed == "nlp:straight:resumed"
     assert len(calls) == 2
     assert calls[0][1] is not None and calls[1][1] is None
@@ -424,9 +424,9 @@ def test_a_reused_workspace_plans_a_scene_as_a_fresh_one_does() -> None:
     ws = PlannerWorkspace()
     assert ws.trajectory(other, 12) is ws.trajectory(scene, 12)
     assert ws.trajectory(scene, 12).context.slots == 3
-    fresh = plan(scene, use_ompl=False)
-    plan(other, use_ompl=False, workspace=ws)
-    again = plan(scene, use_ompl=False, workspace=ws)
+    fresh = plan(scene, use_ompl=False, use_arc=False)
+    plan(other, use_ompl=False, use_arc=False, workspace=ws)
+    again = plan(scene, use_ompl=False, use_arc=False, workspace=ws)
     assert fresh.success and fresh.seed == "nlp:straight"
     assert np.array_equal(fresh.path, again.path) and fresh.iterations == again.iterations
 

@@ -80,9 +80,10 @@ def test_only_the_ompl_guess_leads_to_success() -> None:
     assert ik.found
     assert not verify(scene, straight_line(scene.start, ik.solutions[0],
                                            scene.planner.waypoints)).accepted
-    # without OMPL (and the follow-the-leader guess): the NLP from the straight line fails
-    # (see _fin_scene)
-    straight = plan(scene, workspace=ws, use_ompl=False, use_leader=False, use_pushed=False)
+    # without OMPL (and the follow-the-leader and arc guesses): the NLP from the straight
+    # line fails (see _fin_scene)
+    straight = plan(scene, workspace=ws, use_ompl=False, use_leader=False, use_arc=False,
+                    use_pushed=False)
     assert not straight.success, straight.message
     assert straight.status is PlanStatus.SOLVER_FAILED
     assert straight.seed is not None and straight.seed.startswith("nlp:straight")
@@ -91,7 +92,7 @@ def test_only_the_ompl_guess_leads_to_success() -> None:
     assert math.isnan(straight.min_clearance)
     assert straight.to_dict()["verification"]["complete"] is False
     # with OMPL: the first RRTConnect guess, refined by the NLP, is accepted
-    result = plan(scene, workspace=ws, use_leader=False, use_pushed=False)
+    result = plan(scene, workspace=ws, use_leader=False, use_arc=False, use_pushed=False)
     assert result.success, result.message
     assert result.seed is not None and result.seed.startswith("nlp:ompl:RRTConnect:")
     assert verify(scene, result.path).accepted
@@ -113,7 +114,7 @@ def test_an_endpoint_that_ompl_refuses_costs_its_guesses_not_the_plan(caplog) ->
         raise InvalidEndpointError("start", ["distance 0.01 m to fin is below the clearance"])
 
     with caplog.at_level("WARNING", logger="planner.pipeline"):
-        result = plan(scene, ompl_path=refusing, use_leader=False, use_pushed=False)
+        result = plan(scene, ompl_path=refusing, use_leader=False, use_arc=False, use_pushed=False)
     assert calls  # every OMPL guess was asked for, and none raised out of plan
     assert not result.success and result.status is PlanStatus.SOLVER_FAILED
     assert result.seed is not None and result.seed.startswith("nlp:straight")
