@@ -61,6 +61,9 @@ class PlanOptions:
             (:mod:`planner.guesses.leader`).
         use_arc: try the growth along the one circular arc to the goal
             (:mod:`planner.guesses.arc`), as a path of its own and refined.
+        use_curl: for a wrap goal, try curling onto the object through the goal's
+            uncurled shape (:mod:`planner.guesses.curl`), as a path of its own and
+            refined.
         use_ompl: refine OMPL guesses (:mod:`planner.guesses.ompl_guess`).
         ompl_planner: the OMPL geometric planner of those guesses, one of
             :data:`OMPL_PLANNERS`.
@@ -75,13 +78,14 @@ class PlanOptions:
     use_pushed: bool = True
     use_leader: bool = True
     use_arc: bool = True
+    use_curl: bool = True
     use_ompl: bool = True
     ompl_planner: str = "RRTConnect"
     compile: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("keep_best", "use_pushed", "use_leader", "use_arc", "use_ompl",
-                     "compile"):
+        for name in ("keep_best", "use_pushed", "use_leader", "use_arc", "use_curl",
+                     "use_ompl", "compile"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PlanOptions.{name}: expected true or false, got "
                                  f"{getattr(self, name)!r}")

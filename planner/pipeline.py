@@ -11,12 +11,15 @@
 3. **Direct candidates** (:data:`DIRECT`), judged as they are: the straight line in
    configuration space to the goal configuration (``"straight"``), then, for a reach goal,
    that line pushed clear of the obstacles (``"pushed"``), then the growth along the one
-   circular arc to the goal (``"arc"``, :mod:`planner.guesses.arc`: threads holes). The
-   first accepted ends this stage.
-4. **Refined candidates** (:data:`SEEDS`): the trajectory NLP from the straight line
-   (``"nlp:straight"``), from the growth along the arc (``"nlp:arc"``), from the
-   follow-the-leader guess (``"nlp:leader"``) and from OMPL
-   paths (``"nlp:ompl:<planner>:<i>"``), each judged after its solve. A solve ends at the
+   circular arc to the goal (``"arc"``, :mod:`planner.guesses.arc`: threads holes), or,
+   for a wrap goal, the curl onto the object through the goal's uncurled shape
+   (``"curl"``, :mod:`planner.guesses.curl`). The first accepted ends this stage.
+4. **Refined candidates** (:data:`SEEDS`): the trajectory NLP from the curl
+   (``"nlp:curl"``, wrap goals: the straight line to a wrap often runs through the object
+   or the table, and its NLP then runs for hundreds of iterations), from the straight
+   line (``"nlp:straight"``), from the growth along the arc (``"nlp:arc"``), from the
+   follow-the-leader guess (``"nlp:leader"``) and from OMPL paths
+   (``"nlp:ompl:<planner>:<i>"``), each judged after its solve. A solve ends at the
    first feasible iterate whose cost has stalled
    (:class:`~planner.nlp.options.EarlyStop`); when verify rejects that path, the solve
    goes on from it to IPOPT's convergence (``":resumed"``). A candidate rejected
@@ -49,6 +52,7 @@ import numpy as np
 from planner.context import JUDGE, Candidate, PlanContext
 from planner.guesses.arc import ArcGrowth
 from planner.guesses.base import Guess
+from planner.guesses.curl import CurlIn
 from planner.guesses.leader import FollowTheLeader
 from planner.guesses.pushed import PushedLine
 from planner.guesses.straight import StraightLine
@@ -68,9 +72,9 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_def
            "path_cost", "plan", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
-DIRECT: tuple[str, ...] = ("straight", "pushed", "arc")
+DIRECT: tuple[str, ...] = ("straight", "pushed", "arc", "curl")
 #: Guesses the trajectory NLP refines, in order.
-SEEDS: tuple[str, ...] = ("straight", "arc", "leader", "ompl")
+SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
 #: or, for a path through an obstacle, from the guess with half the step bound.
@@ -95,6 +99,8 @@ def _guesses(options: PlanOptions, ompl_path: Callable[..., Any] | None
         out["leader"] = FollowTheLeader()
     if options.use_arc:
         out["arc"] = ArcGrowth()
+    if options.use_curl:
+        out["curl"] = CurlIn()
     if options.use_ompl:
         from planner.guesses.ompl_guess import OmplGuesses  # lazy: optional stage
 

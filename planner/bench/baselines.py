@@ -5,10 +5,11 @@ with the same wall-clock ``time_limit`` [s] for everything it does (IK included)
 judged by the same :func:`planner.verification.judge.verify`:
 
 - ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, the
-  growth along the goal's arc, NLP from the straight line and from that growth,
+  growth along the goal's arc, the curl onto a wrapped object, NLP from the straight line
+  and from those two,
   follow-the-leader guess + NLP, OMPL guesses + NLP);
 - ``nlp-straight``: :func:`planner.plan` with :data:`NLP_STRAIGHT` (``use_ompl``, ``use_leader``,
-  ``use_pushed``, ``use_arc`` off: the NLP from the straight-line guess only);
+  ``use_pushed``, ``use_arc``, ``use_curl`` off: the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path
   simplification (:func:`planner.guesses.ompl_guess.ompl_solve`), then verify;
 - ``ompl-bitstar``: the same with BIT* (asymptotically optimal, runs to its time or
@@ -149,7 +150,8 @@ def _from_plan(result: Any) -> Attempt:
 #: The options of the ``pipeline`` configuration: :func:`planner.plan`'s defaults.
 PIPELINE = PlanOptions()
 #: The options of ``nlp-straight``: the NLP from the straight-line guess only.
-NLP_STRAIGHT = PlanOptions(use_pushed=False, use_leader=False, use_arc=False, use_ompl=False)
+NLP_STRAIGHT = PlanOptions(use_pushed=False, use_leader=False, use_arc=False, use_curl=False,
+                           use_ompl=False)
 
 
 def run_pipeline(scene: Scene, *, seed: int, time_limit: float, workspace: Any) -> Attempt:

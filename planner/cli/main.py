@@ -216,6 +216,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    help="no follow-the-leader initial guess for a reach goal")
     p.add_argument("--no-arc", action="store_true",
                    help="no growth along the one circular arc to the goal as an initial guess")
+    p.add_argument("--no-curl", action="store_true",
+                   help="no curl onto the object through the goal's uncurled shape as an "
+                   "initial guess for a wrap goal")
     p.add_argument("--no-pushed", action="store_true",
                    help="do not try the straight line pushed clear of the obstacles as a "
                    "path for a reach goal")
@@ -323,7 +326,7 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     began = time.perf_counter()
     options = PlanOptions(seed=args.seed, time_limit=args.time_limit, keep_best=args.keep_best,
                           use_pushed=not args.no_pushed, use_leader=not args.no_leader,
-                          use_arc=not args.no_arc,
+                          use_arc=not args.no_arc, use_curl=not args.no_curl,
                           use_ompl=not args.no_ompl, ompl_planner=args.ompl_planner,
                           compile=args.compile)
     workspace = PlannerWorkspace(SolverOptions(compile_derivatives=options.compile))

@@ -59,8 +59,8 @@ class FakePlanner:
         self.status, self.raises, self.calls = status, raises, []
         self.planners: list[str] = []
         self.workspaces: list[Any] = []
-        # (use_ompl, use_leader, use_pushed, use_arc)
-        self.guesses: list[tuple[bool, bool, bool, bool]] = []
+        # (use_ompl, use_leader, use_pushed, use_arc, use_curl)
+        self.guesses: list[tuple[bool, ...]] = []
 
     def __call__(self, scene: Scene, options: PlanOptions | None = None, *,
                  workspace: Any = None, **overrides: Any) -> PlanResult:
@@ -68,7 +68,7 @@ class FakePlanner:
         self.calls.append({"seed": o.seed, "time_limit": o.time_limit,
                            "keep_best": o.keep_best})
         self.planners.append(o.ompl_planner)
-        self.guesses.append((o.use_ompl, o.use_leader, o.use_pushed, o.use_arc))
+        self.guesses.append((o.use_ompl, o.use_leader, o.use_pushed, o.use_arc, o.use_curl))
         self.workspaces.append(workspace)
         os.write(1, b"IPOPT-like noise written to file descriptor 1\n")
         print("python noise on sys.stdout")
@@ -136,10 +136,12 @@ def test_keep_best_is_passed_on(monkeypatch, capfd, scene_file):
 
 
 @pytest.mark.parametrize(("flags", "guesses"), [
-    ((), (True, True, True, True)), (("--no-ompl",), (False, True, True, True)),
-    (("--no-leader",), (True, False, True, True)), (("--no-pushed",), (True, True, False, True)),
-    (("--no-arc",), (True, True, True, False)),
-    (("--no-ompl", "--no-leader", "--no-pushed", "--no-arc"), (False, False, False, False))])
+    ((), (True,) * 5), (("--no-ompl",), (False, True, True, True, True)),
+    (("--no-leader",), (True, False, True, True, True)),
+    (("--no-pushed",), (True, True, False, True, True)),
+    (("--no-arc",), (True, True, True, False, True)),
+    (("--no-curl",), (True, True, True, True, False)),
+    (("--no-ompl", "--no-leader", "--no-pushed", "--no-arc", "--no-curl"), (False,) * 5)])
 def test_the_guess_switches_are_passed_on(monkeypatch, capfd, scene_file, flags, guesses):
     fake = install(monkeypatch, FakePlanner())
     code, _, err = run(capfd, "plan", str(scene_file), *flags, "-q")

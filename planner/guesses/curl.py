@@ -1,0 +1,84 @@
+"""Curling onto the object: a wrap goal reached through its own uncurled shape.
+
+The wrapping sections of a wrap goal configuration lie on a circle about the object. The
+same configuration with the wrapping sections' curvature scaled down by ``c < 1`` (the
+*pre-wrap*; the sections before them unchanged) starts each wrapping arc at the same
+point and tangent on a wider circle, and a wider circle through the same point with the
+same tangent, bending the same way, contains the narrower one: while the wrapping
+sections curl from ``c`` up to the goal's curvature they close in on the object without
+crossing it (exactly so when they share one curvature vector). The guess goes from the
+start to the pre-wrap, then curls to the goal; the trajectory NLP refines it and
+``verify`` judges it like any other. Less curvature needs different cable tensions, so
+``c`` is the first of :data:`CURL_STEPS` whose guess statics hold all along (sampled),
+else the one with the fewest unheld samples.
+
+Wrap goals only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinematics import Statics
+from planner.context import Candidate, PlanContext
+from planner.guesses.leader import resample
+from planner.scene.model import Scene, WrapGoal
+
+__all__ = ["CURL_STEPS", "CurlIn", "curl_in", "pre_wrap"]
+
+#: Candidate scales of the wrapping sections' curvature at the pre-wrap, in the order
+#: tried (least curled first: farthest from the object).
+CURL_STEPS: tuple[float, ...] = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+#: Configurations of a candidate guess (evenly along it) whose statics are checked.
+STATICS_SAMPLES = 48
+
+
+def pre_wrap(q_goal: np.ndarray, sections: tuple[int, ...], c: float) -> np.ndarray:
+    """``q_goal`` ``(n_sections, 3)`` [m, 1/m] with the curvature vectors of the wrapping
+    ``sections`` (1-based, as the scene's goal names them) scaled by ``c``."""
+    q = np.array(q_goal, float)
+    rows = [k - 1 for k in sections]
+    q[rows, 1:] *= c
+    return q
+
+
+def curl_in(scene: Scene, q_goal: np.ndarray, waypoints: int,
+            statics: Statics | None = None) -> np.ndarray | None:
+    """The guess ``(waypoints, n_sections, 3)``: ``scene.start`` -> the pre-wrap of
+    ``q_goal`` (its ``c`` chosen by ``statics`` as the module docstring says; the first
+    of :data:`CURL_STEPS` without) -> ``q_goal``, resampled evenly in the NLP's normalised
+    coordinates (:func:`planner.guesses.leader.resample`); None unless the goal is a
+    wrap."""
+    goal = scene.goal
+    if not isinstance(goal, WrapGoal):
+        return None
+    start, q_goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
+    best: tuple[int, np.ndarray] | None = None
+    for c in CURL_STEPS:
+        pre = pre_wrap(q_goal, goal.sections, c)
+        if statics is None:
+            return resample(scene, [start, pre, q_goal], waypoints)
+        unheld = len(statics.unheld(resample(scene, [start, pre, q_goal], STATICS_SAMPLES)))
+        if best is None or unheld < best[0]:
+            best = (unheld, pre)
+        if unheld == 0:
+            break
+    assert best is not None
+    return resample(scene, [start, best[1], q_goal], waypoints)
+
+
+@dataclass(frozen=True)
+class CurlIn:
+    """The curl onto the object through the goal's pre-wrap (:func:`curl_in`), for wrap
+    goals."""
+
+    name: str = "curl"
+
+    def propose(self, ctx: PlanContext) -> Iterator[Candidate]:
+        assert ctx.q_goal is not None
+        path = curl_in(ctx.scene, ctx.q_goal, ctx.waypoints, ctx.workspace.statics(ctx.scene))
+        if path is not None:
+            yield Candidate(path, self.name)
