@@ -27,7 +27,7 @@ import numpy as np
 from kinematics import Statics
 from kinematics.limits import length_limits
 from planner.context import Candidate, PlanContext
-from planner.guesses.leader import resample
+from planner.guesses.leader import through_held
 from planner.nlp.ik_starts import single_arc
 from planner.scene.model import ReachGoal, Scene
 
@@ -84,20 +84,10 @@ def arc_growth(scene: Scene, q_goal: np.ndarray, waypoints: int,
     for k, sec in enumerate(scene.robot.sections):
         lo, hi = (float(v) for v in length_limits(kappa, *sec.length, sec.diameter))
         short[k] = min(lo + VIA_OFFSET * max(hi - lo, 0.0), q_goal[k, 0])
-    start = np.asarray(scene.start, float)
-    if statics is None:
-        return resample(scene, [start, _via(q_goal, short, 0.0), q_goal], waypoints)
-    vias = [shortest_held(q_goal, short, statics)]
-    vias += [_via(q_goal, short, t) for t in VIA_STEPS]
-    best: tuple[int, np.ndarray] | None = None
-    for via in vias:
-        unheld = len(statics.unheld(resample(scene, [start, via, q_goal], STATICS_SAMPLES)))
-        if best is None or unheld < best[0]:
-            best = (unheld, via)
-        if unheld == 0:
-            break
-    assert best is not None
-    return resample(scene, [start, best[1], q_goal], waypoints)
+    vias = [_via(q_goal, short, t) for t in VIA_STEPS]
+    if statics is not None:
+        vias.insert(0, shortest_held(q_goal, short, statics))
+    return through_held(scene, vias, q_goal, waypoints, statics, STATICS_SAMPLES)
 
 
 def _via(q_goal: np.ndarray, short: np.ndarray, t: float) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 
 from kinematics import Statics
 from planner.context import Candidate, PlanContext
-from planner.guesses.leader import resample
+from planner.guesses.leader import through_held
 from planner.scene.model import Scene, WrapGoal
 
 __all__ = ["CURL_STEPS", "CurlIn", "curl_in", "pre_wrap"]
@@ -55,19 +55,8 @@ def curl_in(scene: Scene, q_goal: np.ndarray, waypoints: int,
     goal = scene.goal
     if not isinstance(goal, WrapGoal):
         return None
-    start, q_goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
-    best: tuple[int, np.ndarray] | None = None
-    for c in CURL_STEPS:
-        pre = pre_wrap(q_goal, goal.sections, c)
-        if statics is None:
-            return resample(scene, [start, pre, q_goal], waypoints)
-        unheld = len(statics.unheld(resample(scene, [start, pre, q_goal], STATICS_SAMPLES)))
-        if best is None or unheld < best[0]:
-            best = (unheld, pre)
-        if unheld == 0:
-            break
-    assert best is not None
-    return resample(scene, [start, best[1], q_goal], waypoints)
+    pres = (pre_wrap(q_goal, goal.sections, c) for c in CURL_STEPS)
+    return through_held(scene, pres, q_goal, waypoints, statics, STATICS_SAMPLES)
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,12 @@ import dataclasses
 import logging
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
+from kinematics import Statics
 from planner.context import Candidate, PlanContext
 from planner.geometry.polyline import along, even_along
 from planner.nlp import PlannerWorkspace, Scaling
@@ -66,6 +67,27 @@ def resample(scene: Scene, configs: list[np.ndarray], waypoints: int) -> np.ndar
     path = scaling.to_q(G.reshape(waypoints, *Z.shape[1:]))
     path[0], path[-1] = configs[0], configs[-1]
     return path
+
+
+def through_held(scene: Scene, vias: Iterable[np.ndarray], q_goal: np.ndarray,
+                 waypoints: int, statics: Statics | None, samples: int = 48) -> np.ndarray:
+    """``(waypoints, n_sections, 3)``: :func:`resample` of ``scene.start`` -> via ->
+    ``q_goal`` for the first of ``vias`` (each ``(n_sections, 3)``; at least one) whose
+    polyline ``statics`` holds at all of ``samples`` configurations evenly along it, else
+    for the one held at the most of them; the first via when ``statics`` is None (no
+    stiffness: nothing to hold)."""
+    start, q_goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
+    best: tuple[int, np.ndarray] | None = None
+    for via in vias:
+        if statics is None:
+            return resample(scene, [start, via, q_goal], waypoints)
+        unheld = len(statics.unheld(resample(scene, [start, via, q_goal], samples)))
+        if best is None or unheld < best[0]:
+            best = (unheld, via)
+        if unheld == 0:
+            break
+    assert best is not None, "no via given"
+    return resample(scene, [start, best[1], q_goal], waypoints)
 
 
 def leader_guess(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,

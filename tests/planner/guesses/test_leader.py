@@ -9,7 +9,14 @@ import pytest
 from plan_scenes import STIFFNESS, cable_section, one_section
 
 from planner import scene_from_dict
-from planner.guesses.leader import FRACTIONS, TOLERANCE, leader_guess, leader_targets, resample
+from planner.guesses.leader import (
+    FRACTIONS,
+    TOLERANCE,
+    leader_guess,
+    leader_targets,
+    resample,
+    through_held,
+)
 from planner.nlp import PlannerWorkspace, Scaling
 
 
@@ -92,3 +99,32 @@ def test_no_guess_for_a_wrap_goal() -> None:
     scene = load_scene("scenes/wrap-pole.yaml")
     assert leader_guess(scene, PlannerWorkspace(), scene.start, 5,
                         np.random.default_rng(0), deadline=math.inf) is None
+
+
+class _LengthStatics:
+    """Holds a configuration iff its first section is at least ``shortest`` long."""
+
+    def __init__(self, shortest: float) -> None:
+        self.shortest = shortest
+
+    def unheld(self, qs: np.ndarray) -> list[tuple[int, None]]:
+        return [(i, None) for i, q in enumerate(qs) if q[0, 0] < self.shortest]
+
+
+def test_through_held_takes_the_first_via_held_all_along_else_the_best() -> None:
+    scene = _scene()  # starts straight at 0.19 m
+    start, goal = np.asarray(scene.start, float), np.array([[0.25, 2.0, 0.0]])
+    vias = [np.array([[s, 1.0, 0.0]]) for s in (0.12, 0.16, 0.2, 0.22)]
+
+    def through(via: np.ndarray) -> np.ndarray:
+        return resample(scene, [start, via, goal], 9)
+
+    # held from 0.18 m: the vias at 0.12 and 0.16 m leave it, 0.2 m is the first held
+    np.testing.assert_array_equal(through_held(scene, vias, goal, 9, _LengthStatics(0.18)),
+                                  through(vias[2]))
+    # held from 0.2 m only: none all along (the start is 0.19 m); the 0.22 m via keeps
+    # the most samples held
+    np.testing.assert_array_equal(through_held(scene, vias, goal, 9, _LengthStatics(0.2)),
+                                  through(vias[3]))
+    # no statics: the first via
+    np.testing.assert_array_equal(through_held(scene, vias, goal, 9, None), through(vias[0]))
