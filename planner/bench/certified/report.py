@@ -19,8 +19,9 @@ Per family and planner (:func:`family_rows`, :func:`summary_markdown`):
 - the trajectory NLP's converged solves and how many of them verify rejected (the NLP's
   rows missed something between or at its samples);
 - which stage produced each success (``RunRecord.winning_seed``: straight line, pushed
-  line, NLP from the straight line, from follow-the-leader, from OMPL), so that the
-  optimiser's own share is visible.
+  line, growth along the arc, curl onto the object, NLP from the straight line, from the
+  arc, from the curl, from follow-the-leader, from OMPL), so that the optimiser's own share
+  is visible.
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ NO_PLAN = frozenset(s.name.lower() for s in BenchStatus) - {
 #: :func:`independent_rejects`): finer sampling for less, coarser for more.
 JUDGED_MARGIN = 1.0e-3
 #: Stages of a success, in report order (see :func:`stage_of`).
-STAGES = ("straight", "pushed", "nlp:straight", "nlp:leader", "nlp:ompl", "other")
+STAGES = ("straight", "pushed", "arc", "curl", "nlp:straight", "nlp:arc", "nlp:curl",
+          "nlp:leader", "nlp:ompl", "other")
 
 
 @dataclass(frozen=True)
@@ -80,10 +82,10 @@ def stage_of(winning_seed: str | None) -> str:
     (``"nlp:ompl:RRTConnect:0:clearance+1"`` -> ``"nlp:ompl"``); ``"other"`` for labels of
     other configurations (the OMPL-only ones)."""
     label = winning_seed or ""
-    for stage in ("nlp:straight", "nlp:leader", "nlp:ompl"):
+    for stage in ("nlp:straight", "nlp:arc", "nlp:curl", "nlp:leader", "nlp:ompl"):
         if label.startswith(stage):
             return stage
-    return label if label in ("straight", "pushed") else "other"
+    return label if label in ("straight", "pushed", "arc", "curl") else "other"
 
 
 def peer_of(planners: Sequence[str]) -> str | None:

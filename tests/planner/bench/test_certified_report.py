@@ -38,6 +38,8 @@ def test_stages_and_the_peer_are_named_from_labels() -> None:
     assert stage_of("straight") == "straight" and stage_of("pushed") == "pushed"
     assert stage_of("nlp:ompl:RRTConnect:0:clearance+1") == "nlp:ompl"
     assert stage_of("nlp:straight:steps/2") == "nlp:straight"
+    assert stage_of("arc") == "arc" and stage_of("curl") == "curl"
+    assert stage_of("nlp:arc:resumed") == "nlp:arc" and stage_of("nlp:curl") == "nlp:curl"
     assert stage_of("ompl:RRTConnect") == "other" and stage_of(None) == "other"
     assert peer_of(["pipeline", "ompl-rrtconnect", "ompl-peer-bitstar"]) == "ompl-peer-bitstar"
     assert peer_of(["pipeline", "ompl-bitstar"]) == "ompl-bitstar"
