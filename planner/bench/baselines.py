@@ -6,8 +6,7 @@ judged by the same :func:`planner.verification.judge.verify`:
 
 - ``pipeline``: :func:`planner.plan` (straight line, the straight line pushed clear, the
   growth along the goal's arc, the curl onto a wrapped object, NLP from the straight line
-  and from those two,
-  follow-the-leader guess + NLP, OMPL guesses + NLP);
+  and from those two, follow-the-leader guess + NLP, OMPL guesses + NLP);
 - ``nlp-straight``: :func:`planner.plan` with :data:`NLP_STRAIGHT` (``use_ompl``, ``use_leader``,
   ``use_pushed``, ``use_arc``, ``use_curl`` off: the NLP from the straight-line guess only);
 - ``ompl-rrtconnect``: IK for a goal configuration, then OMPL's RRTConnect with path

@@ -210,8 +210,7 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    help="try every initial guess within the time limit and keep the verified "
                    "path whose tip travels least (default: the first verified path)")
     p.add_argument("--no-ompl", action="store_true",
-                   help="no OMPL initial guesses (the straight line, and for reach goals the "
-                   "follow-the-leader guess and the growth along the arc, only)")
+                   help="no OMPL initial guesses (the other guesses only)")
     p.add_argument("--no-leader", action="store_true",
                    help="no follow-the-leader initial guess for a reach goal")
     p.add_argument("--no-arc", action="store_true",

@@ -1,12 +1,11 @@
 """Starts of the IK search (:func:`planner.nlp.ik.solve_ik`), in the order tried (all
 deterministic given the ``numpy.random.Generator``):
 
-* reach: the exact single circular arc from the base to the goal (:func:`single_arc`),
-  judged as it stands before it is solved from, then the scene's start, then geometric
-  seeds -- every section bent in the one plane
-  through the arm's axis and the goal, near that arc (and, with a tip direction, arcs that
-  also turn the tip towards it) -- then random starts whose bending planes scatter around
-  that plane;
+* reach: the scene's start, then the exact single circular arc from the base to the goal
+  (:func:`single_arc`), judged as it stands before it is solved from, then geometric seeds
+  -- every section bent in the one plane through the arm's axis and the goal, near that
+  arc (and, with a tip direction, arcs that also turn the tip towards it) -- then random
+  starts whose bending planes scatter around that plane;
 * wrap: the wrapping sections curled about the object's axis at the contact radius, the
   proximal sections bent (a small 2-D search) so that the curl is centred on the axis,
   both winding senses, the one whose curl the actuators come nearer to holding first
