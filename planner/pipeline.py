@@ -10,10 +10,12 @@
    is provably out of reach, ``SOLVER_FAILED`` when no start led to a goal configuration.
 3. **Direct candidates** (:data:`DIRECT`), judged as they are: the straight line in
    configuration space to the goal configuration (``"straight"``), then, for a reach goal,
-   that line pushed clear of the obstacles (``"pushed"``), then the growth along the one
-   circular arc to the goal (``"arc"``, :mod:`planner.guesses.arc`: threads holes), or,
-   for a wrap goal, the curl onto the object through the goal's uncurled shape
-   (``"curl"``, :mod:`planner.guesses.curl`). The first accepted ends this stage.
+   the growth along the one circular arc to the goal (``"arc"``,
+   :mod:`planner.guesses.arc`: threads holes; one check, where the pushed line costs ten
+   IK solves and a check) and the straight line pushed clear of the obstacles
+   (``"pushed"``), or, for a wrap goal, the curl onto the object through the goal's
+   uncurled shape (``"curl"``, :mod:`planner.guesses.curl`). The first accepted ends this
+   stage.
 4. **Refined candidates** (:data:`SEEDS`): the trajectory NLP from the curl
    (``"nlp:curl"``, wrap goals: the straight line to a wrap often runs through the object
    or the table, and its NLP then runs for hundreds of iterations), from the straight
@@ -72,7 +74,7 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_def
            "path_cost", "plan", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
-DIRECT: tuple[str, ...] = ("straight", "pushed", "arc", "curl")
+DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
