@@ -344,10 +344,13 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         return goal
     ctx, outcome = goal, _Outcome(goal)
     # ---- candidates judged as they are ----
-    if (solved := _judge_direct(ctx, guesses, outcome)) is not None:
+    judged: dict[str, list[Candidate]] = {}
+    if (solved := _judge_direct(ctx, guesses, outcome, judged)) is not None:
         return solved
     # ---- candidates refined by the NLP, then judged ----
-    seeds = [guesses[n].propose(ctx) for n in SEEDS if n in guesses]  # draws in plan order
+    # a guess judged in full above is refined from the same candidates, not proposed again
+    seeds = [iter(judged[n]) if n in judged else guesses[n].propose(ctx)
+             for n in SEEDS if n in guesses]  # draws in plan order
     for proposals in seeds:
         for seed in _timed(ctx, _until_expired(ctx, proposals)):
             for cand, v in _refinements(ctx, seed):
@@ -375,14 +378,18 @@ def _count_solve(ctx: PlanContext, cand: Candidate, v: Verification) -> None:
         ctx.timings["nlp_early_rejected"] += not v.accepted
 
 
-def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome
-                  ) -> PlanResult | None:
+def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome,
+                  judged: dict[str, list[Candidate]]) -> PlanResult | None:
     """Judge the candidates of the :data:`DIRECT` guesses as they are, until one is
-    accepted: the plan when that ends it (first path wins), else None. The first check's
-    time sets the clock's reserve: an NLP solve stops that much before the deadline, so
-    that its path can still be judged."""
+    accepted: the plan when that ends it (first path wins), else None. ``judged`` gets the
+    candidates of every guess whose candidates were all judged, by name (the NLP refines
+    them without proposing them again). The first check's time sets the clock's reserve:
+    an NLP solve stops that much before the deadline, so that its path can still be
+    judged."""
     for name in (n for n in DIRECT if n in guesses):
+        made: list[Candidate] = []
         for cand in _timed(ctx, guesses[name].propose(ctx)):
+            made.append(cand)
             t0 = time.perf_counter()
             v = ctx.judge(cand.path)
             if not ctx.clock.reserve:
@@ -393,6 +400,7 @@ def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome
                 if outcome.accept(cand, v):
                     return _result(ctx, PlanStatus.SOLVED, cand, v)
                 return None  # kept as the best so far; the NLP's candidates follow
+        judged[name] = made
     return None
 
 
