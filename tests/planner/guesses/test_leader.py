@@ -122,9 +122,10 @@ def test_through_held_takes_the_first_via_held_all_along_else_the_best() -> None
     # held from 0.18 m: the vias at 0.12 and 0.16 m leave it, 0.2 m is the first held
     np.testing.assert_array_equal(through_held(scene, vias, goal, 9, _LengthStatics(0.18)),
                                   through(vias[2]))
-    # held from 0.2 m only: none all along (the start is 0.19 m); the 0.22 m via keeps
-    # the most samples held
-    np.testing.assert_array_equal(through_held(scene, vias, goal, 9, _LengthStatics(0.2)),
-                                  through(vias[3]))
+    # of the vias at 0.12 and 0.16 m, held from 0.18 m, neither is held all along: the
+    # polyline dips below 0.18 m for 0.12 of its 0.20 m of length through 0.12 m, for 0.04
+    # of 0.12 m through 0.16 m, so the 0.16 m via keeps the most samples held
+    np.testing.assert_array_equal(
+        through_held(scene, vias[:2], goal, 9, _LengthStatics(0.18)), through(vias[1]))
     # no statics: the first via
     np.testing.assert_array_equal(through_held(scene, vias, goal, 9, None), through(vias[0]))
