@@ -29,7 +29,9 @@ The verdict rests on the same bound with the same requirements, so the two engin
 the same paths but where a margin is within rounding of zero or the finest resolution
 decides. The violations are reported as the FCL engine reports them (collision or
 clearance at a sample, or a clearance that cannot be proven between two), though at other
-samples; ``first_violation`` stops after the round that finds one and keeps the earliest.
+samples; ``first_violation`` stops at the earliest violation of the round that finds one
+(measuring that round's samples exactly in path order, up to it), and the statistics then
+cover the samples up to it.
 """
 
 from __future__ import annotations
@@ -351,6 +353,9 @@ class BatchProof:
         self.keyed: list[KeyedViolation] = []
         self.leaves: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.failed: list[float] = []
+        #: the path position [m] of the sample whose violation stopped the proof
+        #: (``first_violation``); the statistics then cover the samples up to it
+        self.stop_u: float | None = None
 
     # ---- measuring ----
     def sample(self, u: np.ndarray) -> np.ndarray:
@@ -372,30 +377,49 @@ class BatchProof:
         return rows
 
     def _judge(self, rows: np.ndarray) -> None:
-        """Report the violations of the samples ``rows`` whose bounds do not rule one out."""
+        """Report the violations of the samples ``rows`` whose bounds do not rule one out.
+
+        With ``first_violation`` those samples are made exact one at a time in path order
+        up to the first violation (the one the whole round's would be reduced to): a mesh
+        sample in collision costs a penetration depth, and the later ones are not needed.
+        """
         st = self.store
         maybe = rows[(st.d[rows].min(axis=1) < 0.0) | (st.m[rows].min(axis=1) < 0.0)]
         if not maybe.size:
             return
+        if self.options.first_violation:
+            for r in maybe[np.lexsort((maybe, st.t[maybe], st.seg[maybe]))].tolist():
+                st.refine(np.array([r]))
+                if self._report(r):
+                    self.stop_u = float(st.u[r])
+                    raise _Stop
+            return
         st.refine(maybe)
         for r in maybe.tolist():
-            i, t = int(st.seg[r]), float(st.t[r])
-            distance = float(st.d[r].min())
-            k = int(np.argmin(st.m[r]))
-            margin, nearest = float(st.m[r, k]), st.nearest(r, k)
-            key = (i, t, _COLLISION_ORDER, r)
-            if distance < 0.0:
-                self.keyed.append((key, Violation(
-                    ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t)))
-            elif margin < 0.0 and st.touching(r, k):
-                self.keyed.append((key, Violation(
-                    ViolationKind.COLLISION, f"wrapping section {k + 1} enters {nearest} by "
-                    f"{-margin:.4g} m", i, t)))
-            elif margin < 0.0:
-                self.keyed.append((key, Violation(
-                    ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "
-                    f"required {self.queries.required:.4g} m", i, t)))
-        self._maybe_stop()
+            self._report(r)
+
+    def _report(self, r: int) -> bool:
+        """Report the violation of the exact sample ``r``, if it has one; whether it has."""
+        st = self.store
+        i, t = int(st.seg[r]), float(st.t[r])
+        distance = float(st.d[r].min())
+        k = int(np.argmin(st.m[r]))
+        margin, nearest = float(st.m[r, k]), st.nearest(r, k)
+        key = (i, t, _COLLISION_ORDER, r)
+        if distance < 0.0:
+            self.keyed.append((key, Violation(
+                ViolationKind.COLLISION, f"overlaps {nearest} by {-distance:.4g} m", i, t)))
+        elif margin < 0.0 and st.touching(r, k):
+            self.keyed.append((key, Violation(
+                ViolationKind.COLLISION, f"wrapping section {k + 1} enters {nearest} by "
+                f"{-margin:.4g} m", i, t)))
+        elif margin < 0.0:
+            self.keyed.append((key, Violation(
+                ViolationKind.CLEARANCE, f"{distance:.4g} m from {nearest}, below the "
+                f"required {self.queries.required:.4g} m", i, t)))
+        else:
+            return False
+        return True
 
     def _maybe_stop(self) -> None:
         if self.keyed and self.options.first_violation:
@@ -492,22 +516,34 @@ class BatchProof:
                                      int(i), float(t))))
 
     # ---- statistics ----
+    def _checked(self, rows: np.ndarray) -> np.ndarray:
+        """Which of ``rows`` the statistics cover: all, or those up to the sample that
+        stopped the proof."""
+        if self.stop_u is None:
+            return np.ones(rows.shape, bool)
+        return self.store.u[rows] <= self.stop_u
+
     def _min_distance(self) -> float:
         """Smallest exact distance over the samples' sections."""
         st = self.store
-        if not st.size:
+        rows = np.flatnonzero(self._checked(np.arange(st.size)))
+        if not rows.size:
             return math.inf
-        return _refined_min(st.d, st.exact, lambda r, k: st.refine(
-            np.array([r]), _one(st.q.n_sections, k)), lambda: st.d)
+        return _refined_min(st.d[rows], st.exact[rows], lambda n, k: st.refine(
+            rows[n:n + 1], _one(st.q.n_sections, k)), lambda: st.d[rows])
 
     def _min_proven(self) -> float:
         """Smallest exact ``(D_a + D_b - Delta) / 2`` over the proven intervals."""
         if not self.leaves:
             return math.inf
         st = self.store
-        a = np.concatenate([x[0] for x in self.leaves])
         b = np.concatenate([x[1] for x in self.leaves])
-        delta = np.concatenate([x[2] for x in self.leaves])
+        keep = self._checked(b)
+        if not keep.any():
+            return math.inf
+        b = b[keep]
+        a = np.concatenate([x[0] for x in self.leaves])[keep]
+        delta = np.concatenate([x[2] for x in self.leaves])[keep]
 
         def values() -> np.ndarray:
             return (st.d[a] + st.d[b] - delta) / 2.0

@@ -281,3 +281,40 @@ def test_a_path_through_a_mesh_between_clear_waypoints_is_rejected_by_both() -> 
         mesh, pose=(*pose[:3], pose[3] + 0.2, *pose[4:]))))
     for engine, v in judged(moved, path).items():
         assert v.accepted, (engine, v.message)
+
+
+def test_stopping_at_the_first_violation_measures_no_mesh_sample_past_it(monkeypatch) -> None:
+    """A 30 mm cube that many samples of the motion overlap: the quick check reports one of
+    the full check's violations and measures the depth of at most that one overlap (each
+    costs a search over the mesh), and its statistics cover no more than the full check's."""
+    import dataclasses
+
+    import trimesh
+
+    import planner.geometry.world as world
+    from planner.geometry.shapes import IDENTITY, Mesh
+
+    cube = trimesh.creation.box(extents=[0.03] * 3)
+    pose = list(IDENTITY)
+    pose[3], pose[7], pose[11] = (float(x) for x in _MID)
+    mesh = Mesh.from_arrays("cube", cube.vertices, cube.faces, tuple(pose))
+    path = np.stack([A, B])
+    base = scene([], path)
+    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    depths: list[int] = []
+    original = world.deepest
+
+    def counting(*args, **kw):
+        depths.append(1)
+        return original(*args, **kw)
+
+    monkeypatch.setattr(world, "deepest", counting)
+    full = verify(sc, path)
+    n_full = len(depths)
+    depths.clear()
+    quick = verify(sc, path, VerifyOptions(first_violation=True))
+    assert not full.accepted and not quick.accepted
+    assert len(quick.violations) == 1 and not quick.complete
+    assert str(quick.violations[0]) in {str(v) for v in full.violations}
+    assert n_full > 1 and len(depths) <= 1
+    assert quick.min_clearance >= full.min_clearance
