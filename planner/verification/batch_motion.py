@@ -13,10 +13,12 @@ are measured:
   (:func:`planner.geometry.batch.group_minima`, exact for boxes, spheres and capsules, a
   search's value with a rigorous lower bound within ~1e-11 m for cylinders; the decisions
   are taken on that bound). Meshes start from a lower bound, the distance to their
-  bounding boxes (all samples at once), and are measured with FCL per sample
-  (:meth:`planner.geometry.world.CollisionWorld.section_clearances`) only where a decision
-  or a statistic needs more than the bound: as in the FCL engine, a decision the bound
-  settles is the one the exact value takes.
+  bounding boxes (all samples at once); where a decision needs more, a sample is measured
+  with FCL (:meth:`planner.geometry.world.CollisionWorld.section_clearances`), whose
+  distance less :func:`planner.geometry.separation.refine_window` is a second, tighter
+  lower bound, and only where that does not settle it either (or a statistic needs it) is
+  the exact value computed. As in the FCL engine, a decision a bound settles is the one
+  the exact value takes.
 - The first round samples the waypoints; every later round splits, all at once, the
   intervals the bound does not prove yet (and whose ends have no violation of their own).
   An interval is cut into as many equal pieces as its least margin suggests
@@ -197,12 +199,24 @@ class _MeshSample:
         self.world, self.chain, self.sections, self.arm = world, chain, sections, arm
         self._found: dict[int, LazyClearance] | None = None
 
-    def exact(self, k: int) -> Clearance:
-        """Section ``k``'s exact clearance (refined, as the FCL engine's)."""
+    def _lazy(self, k: int) -> LazyClearance:
         if self._found is None:
             found = self.world.section_clearances(self.chain, self.sections, arm=self.arm)
             self._found = dict(zip(self.sections, found, strict=True))
-        return self._found[k].exact()
+        return self._found[k]
+
+    def lower(self, k: int) -> tuple[float, Clearance | None]:
+        """Section ``k``'s lower bound from FCL's distances
+        (:attr:`planner.geometry.results.LazyClearance.lower`, within
+        :func:`planner.geometry.separation.refine_window` of the exact value) and its exact
+        clearance when that is already known (an overlap, or no pair near enough to
+        refine), else None."""
+        lazy = self._lazy(k)
+        return lazy.lower, (lazy.exact() if lazy.resolved else None)
+
+    def exact(self, k: int) -> Clearance:
+        """Section ``k``'s exact clearance (refined, as the FCL engine's)."""
+        return self._lazy(k).exact()
 
 
 @dataclass
@@ -233,6 +247,7 @@ class _Store:
         self.d = np.zeros((0, n))
         self.m = np.zeros((0, n))
         self.exact = np.zeros((0, n), bool)
+        self.tight = np.zeros((0, n), bool)
         self.which = np.zeros((0, n), np.int64)
         self.counts = np.array([p.counts for p in queries.parts]).reshape(n_parts, n)
         self.offset = np.array([p.offset for p in queries.parts]).reshape(n_parts, n)
@@ -259,6 +274,7 @@ class _Store:
             if lz is not None:
                 exact &= np.equal(lz, None)
         self.exact = np.concatenate([self.exact, exact])
+        self.tight = np.concatenate([self.tight, exact])
         self._combine(rows)
         return rows
 
@@ -292,8 +308,40 @@ class _Store:
                     c = lazy.exact(k)
                     self.values[p][r, k] = c.distance
                     self.names[p][r, k] = c.obstacle or ""
-        self.exact[rows[r_idx], k_idx] = True
+        self.exact[rows[r_idx], k_idx] = self.tight[rows[r_idx], k_idx] = True
         self._combine(np.unique(rows[r_idx]))
+
+    def tighten(self, rows: np.ndarray, mask: np.ndarray | None = None) -> None:
+        """Raise the mesh bounds of the sections ``mask`` ``(len(rows), n)`` (default all)
+        of ``rows`` from the bounding boxes' to FCL's (:meth:`_MeshSample.lower`): one FCL
+        query per sample, where the exact value costs a search over the triangles near
+        it. Entries whose FCL answer is already exact become exact."""
+        rows = np.asarray(rows, np.int64)
+        if not rows.size:
+            return
+        todo = ~self.tight[rows] if mask is None else (mask & ~self.tight[rows])
+        if not todo.any():
+            return
+        r_idx, k_idx = np.nonzero(todo)
+        r_all, k_all = rows[r_idx], k_idx
+        resolved = np.ones(r_all.size, bool)
+        for p, lz in enumerate(self.lazies):
+            if lz is None:
+                continue
+            for n, (r, k) in enumerate(zip(r_all.tolist(), k_all.tolist(), strict=True)):
+                lazy = lz[r, k]
+                if lazy is None:
+                    continue
+                low, c = lazy.lower(k)
+                if c is None:
+                    self.values[p][r, k] = max(self.values[p][r, k], low)
+                    resolved[n] = False
+                else:
+                    self.values[p][r, k] = c.distance
+                    self.names[p][r, k] = c.obstacle or ""
+        self.tight[r_all, k_all] = True
+        self.exact[r_all[resolved], k_all[resolved]] = True
+        self._combine(np.unique(r_all))
 
     def nearest(self, r: int, k: int) -> str:
         """The obstacle of sample ``r``'s smallest margin of section ``k``."""
@@ -384,19 +432,30 @@ class BatchProof:
         sample in collision costs a penetration depth, and the later ones are not needed.
         """
         st = self.store
-        maybe = rows[(st.d[rows].min(axis=1) < 0.0) | (st.m[rows].min(axis=1) < 0.0)]
+        maybe = rows[self._doubtful(rows)]
         if not maybe.size:
             return
         if self.options.first_violation:
             for r in maybe[np.lexsort((maybe, st.t[maybe], st.seg[maybe]))].tolist():
-                st.refine(np.array([r]))
+                one = np.array([r])
+                st.tighten(one)
+                if not self._doubtful(one)[0]:
+                    continue
+                st.refine(one)
                 if self._report(r):
                     self.stop_u = float(st.u[r])
                     raise _Stop
             return
+        st.tighten(maybe)
+        maybe = maybe[self._doubtful(maybe)]
         st.refine(maybe)
         for r in maybe.tolist():
             self._report(r)
+
+    def _doubtful(self, rows: np.ndarray) -> np.ndarray:
+        """Which of ``rows`` their bounds do not clear of a violation."""
+        st = self.store
+        return (st.d[rows].min(axis=1) < 0.0) | (st.m[rows].min(axis=1) < 0.0)
 
     def _report(self, r: int) -> bool:
         """Report the violation of the exact sample ``r``, if it has one; whether it has."""
@@ -452,14 +511,15 @@ class BatchProof:
         delta = travel.sections(st.u[b]) - travel.sections(st.u[a])  # (I, n)
         lower = st.m[a] + st.m[b] - delta
         unsettled = lower < 0.0
-        if st.q.has_meshes and unsettled.any():
+        for make in (st.tighten, st.refine) if st.q.has_meshes else ():
             open_ = unsettled & ~(st.exact[a] & st.exact[b])
-            if open_.any():
-                pick = open_.any(axis=1)
-                st.refine(a[pick], open_[pick])
-                st.refine(b[pick], open_[pick])
-                lower = st.m[a] + st.m[b] - delta
-                unsettled = lower < 0.0
+            if not open_.any():
+                break
+            pick = open_.any(axis=1)
+            make(a[pick], open_[pick])
+            make(b[pick], open_[pick])
+            lower = st.m[a] + st.m[b] - delta
+            unsettled = lower < 0.0
         proven = ~unsettled.any(axis=1)
         if proven.any():
             self.leaves.append((a[proven], b[proven], delta[proven]))

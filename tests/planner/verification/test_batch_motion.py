@@ -318,3 +318,67 @@ def test_stopping_at_the_first_violation_measures_no_mesh_sample_past_it(monkeyp
     assert str(quick.violations[0]) in {str(v) for v in full.violations}
     assert n_full > 1 and len(depths) <= 1
     assert quick.min_clearance >= full.min_clearance
+
+
+def _ball_mesh_at_gap(gap: float, radius: float = 0.03):
+    """A convex polyhedral ball (icosphere mesh) beside the tip's sweep whose true gap to
+    the body is ``gap`` [m]: the dense sweep's signed distance to the polyhedron, from
+    trimesh's point-triangle distance outside it and the face planes inside it (it is
+    convex). ``(Mesh obstacle, true gap)``."""
+    import trimesh
+
+    from planner.geometry.shapes import IDENTITY, Mesh
+
+    ball = trimesh.creation.icosphere(subdivisions=1, radius=radius)
+    tri = ball.vertices[ball.faces]
+    normals, offsets = ball.face_normals, np.einsum("ij,ij->i", ball.face_normals, tri[:, 0])
+    r_in = float(offsets.min())
+    sweep = _SWEEP.reshape(-1, 3)
+
+    def true_gap(offset: float) -> float:
+        c = _MID + offset * _OUT
+        rel = sweep - c
+        dist = np.linalg.norm(rel, axis=1)
+        p = rel[dist <= dist.min() + (radius - r_in) + 1e-3]  # where the nearest can be
+        height = p @ normals.T - offsets  # (P, F): > 0 outside a face's plane
+        inside = (height <= 0.0).all(axis=1)
+        signed = np.where(inside, height.max(axis=1), np.inf)
+        out = np.flatnonzero(~inside)
+        if out.size:
+            pts = np.repeat(p[out], len(tri), axis=0)
+            near = trimesh.triangles.closest_point(np.tile(tri, (out.size, 1, 1)), pts)
+            signed[out] = np.linalg.norm(near - pts, axis=1).reshape(out.size, -1).min(axis=1)
+        return float(signed.min()) - RADIUS
+
+    x0, x1 = radius + RADIUS + gap, radius + RADIUS + gap + 0.001
+    g0, g1 = true_gap(x0), true_gap(x1)
+    for _ in range(8):
+        if g1 == g0:
+            break
+        x0, x1 = x1, x1 + (gap - g1) * (x1 - x0) / (g1 - g0)
+        g0, g1 = g1, true_gap(x1)
+    pose = list(IDENTITY)
+    pose[3], pose[7], pose[11] = (float(x) for x in _MID + x1 * _OUT)
+    return Mesh.from_arrays("ball", ball.vertices, ball.faces, tuple(pose)), g1
+
+
+@pytest.mark.parametrize("gap, accepted", [
+    (0.02, True),                      # far: FCL's bound settles it
+    (REQUIRED + SLACK + 3e-4, True),   # grazing: within FCL's window, the exact value
+    (REQUIRED - 3e-4, False),
+    (-2e-4, False),                    # a shallow overlap between the waypoints
+])
+def test_a_path_that_grazes_a_mesh(gap: float, accepted: bool) -> None:
+    import dataclasses
+
+    mesh, true = _ball_mesh_at_gap(gap)
+    assert true == pytest.approx(gap, abs=2e-6)
+    path = np.stack([A, 0.5 * (A + B), B]) if gap > 0.01 else np.stack([A, B])
+    base = scene([], path)
+    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    for engine, v in judged(sc, path).items():
+        assert v.accepted is accepted, (engine, v.message)
+        if accepted:
+            assert REQUIRED <= v.proven_clearance <= true + 1e-9, engine
+        elif gap < 0.0:
+            assert ViolationKind.COLLISION in {x.kind for x in v.violations}, engine
