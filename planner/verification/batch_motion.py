@@ -292,13 +292,9 @@ class _Store:
 
     def refine(self, rows: np.ndarray, mask: np.ndarray | None = None) -> None:
         """Make the sections ``mask`` ``(len(rows), n)`` (default all) of ``rows`` exact."""
-        rows = np.asarray(rows, np.int64)
-        if not rows.size:
+        rows, r_idx, k_idx = _entries(rows, mask, self.exact)
+        if not r_idx.size:
             return
-        todo = ~self.exact[rows] if mask is None else (mask & ~self.exact[rows])
-        if not todo.any():
-            return
-        r_idx, k_idx = np.nonzero(todo)
         for p, lz in enumerate(self.lazies):
             if lz is None:
                 continue
@@ -316,13 +312,9 @@ class _Store:
         of ``rows`` from the bounding boxes' to FCL's (:meth:`_MeshSample.lower`): one FCL
         query per sample, where the exact value costs a search over the triangles near
         it. Entries whose FCL answer is already exact become exact."""
-        rows = np.asarray(rows, np.int64)
-        if not rows.size:
+        rows, r_idx, k_idx = _entries(rows, mask, self.tight)
+        if not r_idx.size:
             return
-        todo = ~self.tight[rows] if mask is None else (mask & ~self.tight[rows])
-        if not todo.any():
-            return
-        r_idx, k_idx = np.nonzero(todo)
         r_all, k_all = rows[r_idx], k_idx
         resolved = np.ones(r_all.size, bool)
         for p, lz in enumerate(self.lazies):
@@ -350,6 +342,18 @@ class _Store:
     def touching(self, r: int, k: int) -> bool:
         """Whether that margin is a wrapping section's to the wrapped object."""
         return not bool(self.counts[int(self.which[r, k]), k])
+
+
+def _entries(rows: np.ndarray, mask: np.ndarray | None, done: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``rows`` as an index array and the (position in ``rows``, section) pairs of the
+    entries ``mask`` (default all) selects that are not ``done`` yet."""
+    rows = np.asarray(rows, np.int64)
+    if not rows.size:
+        return rows, np.zeros(0, np.int64), np.zeros(0, np.int64)
+    todo = ~done[rows] if mask is None else (mask & ~done[rows])
+    r_idx, k_idx = np.nonzero(todo)
+    return rows, r_idx, k_idx
 
 
 class _Stop(Exception):

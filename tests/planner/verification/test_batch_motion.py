@@ -84,15 +84,22 @@ def _sphere_at_gap(gap: float, radius: float = 0.03) -> tuple[dict, float]:
         c = _MID + offset * _OUT
         return float(np.linalg.norm(_SWEEP - c, axis=-1).min()) - radius - RADIUS
 
-    x0, x1 = radius + RADIUS + gap, radius + RADIUS + gap + 0.001
+    x, g = _offset_at_gap(true_gap, radius + RADIUS + gap, gap)
+    c = _MID + x * _OUT
+    return {"name": "ball", "kind": "sphere", "radius": radius, "position": c.tolist()}, g
+
+
+def _offset_at_gap(true_gap, x0: float, gap: float) -> tuple[float, float]:
+    """The offset along ``_OUT`` where ``true_gap(offset)`` is ``gap`` [m], by a few secant
+    steps from ``x0``: ``(offset, true gap there)``."""
+    x1 = x0 + 0.001
     g0, g1 = true_gap(x0), true_gap(x1)
-    for _ in range(6):
+    for _ in range(8):
         if g1 == g0:
             break
         x0, x1 = x1, x1 + (gap - g1) * (x1 - x0) / (g1 - g0)
         g0, g1 = g1, true_gap(x1)
-    c = _MID + x1 * _OUT
-    return {"name": "ball", "kind": "sphere", "radius": radius, "position": c.tolist()}, g1
+    return x1, g1
 
 
 @pytest.mark.parametrize("gap, accepted", [
@@ -350,16 +357,10 @@ def _ball_mesh_at_gap(gap: float, radius: float = 0.03):
             signed[out] = np.linalg.norm(near - pts, axis=1).reshape(out.size, -1).min(axis=1)
         return float(signed.min()) - RADIUS
 
-    x0, x1 = radius + RADIUS + gap, radius + RADIUS + gap + 0.001
-    g0, g1 = true_gap(x0), true_gap(x1)
-    for _ in range(8):
-        if g1 == g0:
-            break
-        x0, x1 = x1, x1 + (gap - g1) * (x1 - x0) / (g1 - g0)
-        g0, g1 = g1, true_gap(x1)
+    x, g = _offset_at_gap(true_gap, radius + RADIUS + gap, gap)
     pose = list(IDENTITY)
-    pose[3], pose[7], pose[11] = (float(x) for x in _MID + x1 * _OUT)
-    return Mesh.from_arrays("ball", ball.vertices, ball.faces, tuple(pose)), g1
+    pose[3], pose[7], pose[11] = (float(v) for v in _MID + x * _OUT)
+    return Mesh.from_arrays("ball", ball.vertices, ball.faces, tuple(pose)), g
 
 
 @pytest.mark.parametrize("gap, accepted", [
