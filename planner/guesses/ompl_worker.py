@@ -9,9 +9,11 @@ import logging
 import math
 import multiprocessing as mp
 import os
+import sys
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -55,7 +57,8 @@ def run_seeded(solve: Callable[[dict[str, Any]], dict[str, Any]], job: dict[str,
     ctx.set_forkserver_preload(preload)
     receiver, sender = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_worker, args=(sender, solve, job), daemon=True, name=name)
-    proc.start()
+    with _main_module_hidden():
+        proc.start()
     sender.close()
     try:
         if not receiver.poll(max(timeout, 0.1)):
@@ -78,6 +81,35 @@ def run_seeded(solve: Callable[[dict[str, Any]], dict[str, Any]], job: dict[str,
     if kind == "error":
         raise error(f"the worker {name} failed:\n{payload}")
     return payload
+
+
+@contextmanager
+def _main_module_hidden() -> Iterator[None]:
+    """Hide where the caller's ``__main__`` module came from while a worker starts.
+
+    multiprocessing imports the parent's main script in every forkserver child (to unpickle
+    what it defines), which runs a script without an ``if __name__ == "__main__":`` guard
+    again in the worker, plan and all: the worker dies and the parent sees a broken pipe.
+    The worker runs functions of this package only, so it needs nothing from ``__main__``;
+    without ``__file__`` and ``__spec__`` the child skips that import."""
+    main = sys.modules.get("__main__")
+    if main is None:
+        yield
+        return
+    missing = object()
+    saved = {k: getattr(main, k, missing) for k in ("__file__", "__spec__")}
+    try:
+        if saved["__file__"] is not missing:
+            del main.__file__
+        main.__spec__ = None
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is missing:
+                if hasattr(main, key):
+                    delattr(main, key)
+            else:
+                setattr(main, key, value)
 
 
 def _worker(conn: Any, solve: Callable[[dict[str, Any]], dict[str, Any]],
