@@ -11,13 +11,13 @@ Penetration depth, in NumPy (:func:`penetration`). For a convex primitive, the c
 depth is ``r - min_t sd(a + t (b - a))`` (the signed distance along the axis is convex),
 pushed out along the obstacle's normal. For a mesh, the deepest point of the capsule,
 ``max over axis points p of (depth(p) + r)``, found by sampling the axis at spacing ``<=
-spacing`` and polishing the best sample by golden-section search within its bracket (a
-local search: exact when the deepest point's basin is wider than the spacing, else within
-half the spacing); it is a lower bound on the translational depth, exact for a ball in a
-convex mesh. FCL's signed distance is not used: unsigned ``fcl.distance`` of overlapping
-shapes returns ``-1`` (a placeholder) except capsule-capsule, the signed request still
-returns ``-1`` for a mesh, and its EPA never returns for a capsule whose axis passes
-through a sphere's centre (python-fcl 0.7).
+spacing`` and polishing the best sample within its bracket by rounds of evenly spaced
+samples (a local search: exact, to ``8**-6`` of the bracket, when the deepest point's
+basin is wider than the spacing, else within half the spacing); it is a lower bound on
+the translational depth, exact for a ball in a convex mesh. FCL's signed distance is not
+used: unsigned ``fcl.distance`` of overlapping shapes returns ``-1`` (a placeholder)
+except capsule-capsule, the signed request still returns ``-1`` for a mesh, and its EPA
+never returns for a capsule whose axis passes through a sphere's centre (python-fcl 0.7).
 
 ``meshes`` maps an obstacle's index to ``(local triangles (F, 3, 3), world AABB low (3,),
 high (3,))`` [m] (:meth:`planner.geometry.world.CollisionWorld.__init__`).
@@ -36,7 +36,6 @@ from planner.geometry.fcl_objects import ChainObjects
 from planner.geometry.results import CollisionCheck, Overlap, OverlapKind, Pair
 from planner.geometry.sdf import (
     closest_points_on_triangles,
-    golden_min,
     inside_mesh,
     segment_distance,
     signed_distance,
@@ -53,6 +52,12 @@ __all__ = [
     "penetration",
     "surface_pairs",
 ]
+
+#: Rounds and points per round of the polish of a mesh's deepest axis point: each round
+#: narrows the bracket to two of its sixteen steps, 8**-6 of the first bracket (two axis
+#: samples) in all.
+_POLISH_ROUNDS = 6
+_POLISH_POINTS = 17
 
 #: Per mesh obstacle index: local triangles ``(F, 3, 3)`` and the world AABB ``(3,)``, ``(3,)``.
 MeshData = Mapping[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -149,10 +154,14 @@ def _mesh_penetration(shape: Mesh, tri: np.ndarray, caps: ArmCapsules, i: int, j
         return np.where(inside_mesh(tri, p), -dist, dist), p, near
 
     k = int(sdf(t)[0].argmin())
-    # Polish inside the best sample's bracket (a local minimum of the signed distance).
+    # Polish inside the best sample's bracket (a local minimum of the signed distance):
+    # each round samples the bracket at once and keeps the best sample's neighbours.
     lo, hi = t[max(k - 1, 0)], t[min(k + 1, n - 1)]
-    t_best, _ = golden_min(lambda x: sdf(lo + x * (hi - lo))[0], 1, iterations=40)
-    sd, p, near = sdf(lo + t_best * (hi - lo))
+    for _ in range(_POLISH_ROUNDS):
+        grid = np.linspace(lo, hi, _POLISH_POINTS)
+        k = int(sdf(grid)[0].argmin())
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, _POLISH_POINTS - 1)]
+    sd, p, near = sdf(np.array([grid[k]]))
     u = near[0] - p[0]
     nu = float(np.linalg.norm(u))
     u = u / nu if nu > 0.0 else np.array([1.0, 0.0, 0.0])

@@ -110,18 +110,34 @@ def closest_points_on_triangles(triangles: np.ndarray,
     n_f = tri.shape[0]
     dist = np.empty(p.shape[0])
     closest = np.empty_like(p)
-    step = max(1, _CHUNK_PAIRS // max(n_f, 1))
+    # Each triangle lies in the ball about its centroid through its farthest vertex, so a
+    # triangle whose ball is farther from a point than the point's nearest vertex cannot
+    # hold the nearest point: only the others are measured.
+    centre = tri.mean(axis=1)
+    radius = np.sqrt(((tri - centre[:, None, :]) ** 2).sum(axis=-1)).max(axis=1)
+    verts = tri.reshape(-1, 3)
+    step = max(1, _CHUNK_PAIRS // max(3 * n_f, 1))
     for i in range(0, p.shape[0], step):
         chunk = p[i:i + step]
-        c = _closest_point(
-            np.broadcast_to(tri, (chunk.shape[0], *tri.shape)).reshape(-1, 3, 3),
-            np.repeat(chunk, n_f, axis=0)).reshape(chunk.shape[0], n_f, 3)
-        d = np.linalg.norm(c - chunk[:, None, :], axis=-1)
-        j = d.argmin(axis=1)
-        rows = np.arange(chunk.shape[0])
-        dist[i:i + step] = d[rows, j]
-        closest[i:i + step] = c[rows, j]
+        m = chunk.shape[0]
+        nearest_vertex = np.sqrt(_squared_distances(chunk, verts).min(axis=1))
+        to_ball = np.sqrt(_squared_distances(chunk, centre)) - radius
+        pt, face = np.nonzero(to_ball <= nearest_vertex[:, None] * (1 + 1e-9) + 1e-12)
+        c = _closest_point(tri[face], chunk[pt])
+        d = np.sqrt(((c - chunk[pt]) ** 2).sum(axis=1))
+        order = np.lexsort((d, pt))  # per point, its nearest triangle first
+        first = order[np.r_[True, pt[order][1:] != pt[order][:-1]]]
+        rows = pt[first]
+        assert rows.size == m  # every point keeps (at least) its nearest vertex's faces
+        dist[i + rows] = d[first]
+        closest[i + rows] = c[first]
     return dist, closest
+
+
+def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(len(a), len(b))`` squared distances between the rows of ``a`` and ``b``."""
+    diff = a[:, None, :] - b[None, :, :]
+    return np.einsum("ijk,ijk->ij", diff, diff)
 
 
 def winding_numbers(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
