@@ -28,7 +28,10 @@
    for clearance alone is solved again from itself keeping more clearance
    (``":clearance+<r>"``, :data:`CLEARANCE_RETRIES`), unless it passes through an
    obstacle between its samples (:func:`tunnels`): then, if its guess went round the
-   obstacle there, again from the guess with half the step bound (``":steps/2"``).
+   obstacle there, again from the guess with half the step bound (``":steps/2"``). A
+   wrap whose wrapping sections enter the object at the goal (an edge reaching between
+   two samples, :func:`contact_depth`) is solved again from itself with those samples
+   kept farther off (``":touch+<r>"``).
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
 
@@ -52,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from planner.context import JUDGE, Candidate, PlanContext
+from planner.geometry.capsules import arm_capsules
 from planner.guesses.arc import ArcGrowth
 from planner.guesses.base import Guess
 from planner.guesses.curl import CurlIn
@@ -59,6 +63,7 @@ from planner.guesses.leader import FollowTheLeader
 from planner.guesses.pushed import PushedLine
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
+from planner.nlp.context import WRAP_TOUCH
 from planner.nlp.ik import IKStatus, goal_search
 from planner.nlp.refine import refine, step_bound
 from planner.nlp.status import SolveStatus
@@ -71,6 +76,7 @@ from planner.verification import Verification, ViolationKind, Worlds, wrap_measu
 logger = logging.getLogger(__name__)
 
 __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_deficit",
+           "contact_depth",
            "path_cost", "plan", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
@@ -79,8 +85,13 @@ DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
-#: or, for a path through an obstacle, from the guess with half the step bound.
+#: or, for a path through an obstacle, from the guess with half the step bound, or, for a
+#: wrap whose wrapping sections enter the object at the goal, from the rejected path with
+#: their samples kept twice that depth farther off.
 CLEARANCE_RETRIES = 2
+#: The farthest a retry keeps a wrap goal's wrapping samples from the object at the goal,
+#: as a fraction of the goal's gap (:func:`contact_depth`; the band must stay open).
+TOUCH_CAP = 0.5
 #: Configurations probed along a segment rejected for clearance (see :func:`tunnels`); a
 #: retry follows only if none of them penetrates an obstacle.
 TUNNEL_PROBES = 9
@@ -162,6 +173,17 @@ def tunnels(scene: Scene, path: np.ndarray, v: Verification, worlds: Worlds
     return None
 
 
+def contact_depth(scene: Scene, q: np.ndarray, worlds: Worlds) -> float:
+    """How deep [m] a wrap goal's wrapping sections enter the wrapped object at the
+    configuration ``q`` ``(n_sections, 3)`` (0 when they do not, and for a reach goal)."""
+    goal = scene.goal
+    if not isinstance(goal, WrapGoal) or worlds.wrapped is None:
+        return 0.0
+    caps = arm_capsules(scene.robot, np.asarray(q, float), JUDGE.capsule_tolerance)
+    found = worlds.wrapped.section_clearances(caps, [k - 1 for k in goal.sections])
+    return max(0.0, max(-c.exact().distance for c in found))
+
+
 def clearance_deficit(scene: Scene, v: Verification) -> float | None:
     """How much [m] clearance ``v`` found missing when clearance (or contact) is all it
     rejected, else None: the required clearance minus the smallest distance checked."""
@@ -217,13 +239,13 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
     step = step_bound(scene, start_path)  # the guess's: clearance retries keep it
     label = won = f"nlp:{seed.source}"
     early = ctx.workspace.options.early_stop
-    attempt, first = 0, True
+    attempt, first, touch = 0, True, WRAP_TOUCH
     while attempt <= CLEARANCE_RETRIES:
         if not first and ctx.clock.expired():
             return
         first = False
         r = refine(scene, built, ctx.workspace, start_path, ctx.clock.solve_deadline(),
-                   ctx.wrap_sign, step, clearance, ctx.margin_scale, early)
+                   ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
         v = ctx.judge(r.path)
@@ -240,6 +262,14 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
             start_path, early, won = r.path, None, f"{won}:resumed"
             continue
         attempt += 1
+        depth = contact_depth(scene, r.path[-1], ctx.worlds)
+        if depth > 0.0 and touch < TOUCH_CAP * scene.goal.gap:
+            # A wrapping section enters the object at the goal: an edge reached between
+            # two of its samples. Again from this path, its samples kept farther off.
+            yield cand, v
+            touch = min(touch + 2.0 * depth, TOUCH_CAP * scene.goal.gap)
+            start_path, won = r.path, f"{label}:touch+{attempt}"
+            continue
         deficit = clearance_deficit(scene, v)
         through = None if deficit is None else tunnels(scene, r.path, v, ctx.worlds)
         if through:

@@ -339,13 +339,15 @@ def _wrapped_rows(ctx: Context, rows: Rows, d: Any, clearance: Any, *, final: bo
                   ctx.margins[sec_of[other]] * np.logical_not(_junctions(ctx, other)))
         rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]])
                  - ca.DM(margin) * margin_scale, clearance, ca.inf)
-    # Wrapping sections touch, never penetrate; at the goal they lie inside the band, whose
-    # upper edge is lowered by the smooth distance's largest underestimate over every kind
-    # (SMOOTH_SPREAD * DEFAULT_EPS), not by the wrapped kind's own smaller bound: goals
-    # that near the band's edge make verify's proof of the path to them need fine sampling.
+    # Wrapping sections touch, never penetrate; at the goal they lie inside the band: its
+    # lower edge is the goal's touch parameter (WRAP_TOUCH, more where an object's edge
+    # reached between two samples of a solution), its upper edge is lowered by the
+    # smooth distance's largest underestimate over every kind (SMOOTH_SPREAD *
+    # DEFAULT_EPS), not by the wrapped kind's own smaller bound: goals that near the band's
+    # edge make verify's proof of the path to them need fine sampling.
     r_w = ca.DM(ctx.radii[sec_of[mine]])
     if final:
-        rows.add(d[mine.tolist()] - r_w, WRAP_TOUCH,
+        rows.add(d[mine.tolist()] - r_w, goal_p[12],
                  goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
     else:
         margin = ca.DM(ctx.margins[sec_of[mine]]) * margin_scale

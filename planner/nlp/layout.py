@@ -23,8 +23,10 @@ from kinematics import Robot
 N_REACH_PARAMS = 8
 #: Parameters of a wrap goal: angle (1), gap (1), winding sign (1), then the axis: a point
 #: on it (3) and the orthonormal basis ``e1, e2`` of the plane normal to it (3 each,
-#: :func:`planner.geometry.wrap.plane_basis`).
-N_WRAP_PARAMS = 12
+#: :func:`planner.geometry.wrap.plane_basis`), then the least distance [m] the wrapping
+#: sections' samples keep from the object at the goal (1, ``touch`` of
+#: :func:`planner.nlp.params.goal_params`).
+N_WRAP_PARAMS = 13
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from kinematics import Statics
 from planner.geometry.convex import PieceStore
 from planner.geometry.shapes import Mesh
 from planner.geometry.wrap import plane_basis
+from planner.nlp.context import WRAP_TOUCH
 from planner.nlp.distance import shape_params
 from planner.nlp.keys import split_obstacles
 from planner.nlp.slots import Slots
@@ -32,6 +33,9 @@ GOAL_ROOM = 0.2
 GOAL_CAP = 0.95
 #: Extra winding [rad] asked of the optimiser beyond the goal's angle.
 WRAP_EXTRA = math.radians(3.0)
+#: Fraction of a wrap goal's gap that the wrapping sections keep off an object with edges
+#: at the goal (:func:`wrap_touch`).
+EDGE_TOUCH = 0.05
 #: Sample-margin scales ``mu`` tried in turn when a solve ends where verify rejects it:
 #: the full quarter spacing, then a sixteenth (a tight passage leaves no room for the full
 #: margin, while the samples alone let the tube between them dip too close).
@@ -48,15 +52,18 @@ def dedicated_params(scene: Scene, slots: int, store: PieceStore | None = None
     return np.concatenate(rows) if rows else np.zeros(0)
 
 
-def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None = None
-                ) -> np.ndarray:
+def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None = None,
+                touch: float = WRAP_TOUCH) -> np.ndarray:
     """The goal's parameters (:data:`planner.nlp.layout.N_REACH_PARAMS` or
     :data:`planner.nlp.layout.N_WRAP_PARAMS`). A reach goal's tolerances are
     :data:`GOAL_SAFETY` of the scene's; with ``goal_q`` ``(n_sections, 3)``, a configuration
     the final waypoint must be able to take (the IK's goal), they are widened to admit it
     with room (:data:`GOAL_ROOM`, :data:`GOAL_CAP`): a final waypoint with no feasible point
     nearby makes the NLP degenerate (its multipliers diverge), and the IK's goal may lie
-    outside the tolerances the safety factor asks."""
+    outside the tolerances the safety factor asks. ``touch`` [m]: the least distance a
+    wrap goal's wrapping sections' samples keep from the object at the goal, less their
+    radii (more than :data:`planner.nlp.context.WRAP_TOUCH` where an edge reached between
+    two samples of a solution, :func:`planner.pipeline.contact_depth`)."""
     goal = scene.goal
     if isinstance(goal, ReachGoal):
         direction = goal.direction if goal.direction is not None else np.array([0, 0, 1.0])
@@ -72,7 +79,7 @@ def goal_params(scene: Scene, wrap_sign: float = 1.0, goal_q: np.ndarray | None 
         return np.concatenate([goal.position, [tol], direction, [math.cos(angle)]])
     e1, e2 = plane_basis(goal.axis_direction)
     return np.concatenate([[goal.angle + WRAP_EXTRA, goal.gap, wrap_sign],
-                           goal.axis_point, e1, e2])
+                           goal.axis_point, e1, e2, [touch]])
 
 
 def slots_at(scene: Scene, built: BuiltProblem, qs: np.ndarray) -> Slots | None:
@@ -87,8 +94,8 @@ def slots_at(scene: Scene, built: BuiltProblem, qs: np.ndarray) -> Slots | None:
 def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
                wrap_sign: float = 1.0,
                step: float = 1.0, travel: float | None = None, margin_scale: float = 1.0,
-               clearance: float | None = None, goal_q: np.ndarray | None = None
-               ) -> np.ndarray:
+               clearance: float | None = None, goal_q: np.ndarray | None = None,
+               touch: float = WRAP_TOUCH) -> np.ndarray:
     """The parameter vector of ``built`` for ``scene`` (laid out by ``built.p_layout``,
     :class:`planner.nlp.layout.ParameterLayout`): ``slots`` of its configurations
     (``built.context.assign_slots(scene, slot_configs(path))`` of a trajectory,
@@ -97,8 +104,8 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
     every backbone sample's displacement between them (trajectory; None: twice the arm's
     length, which no step exceeds),
     ``margin_scale`` is ``mu`` of the sample margins,
-    ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q``:
-    see :func:`goal_params`.
+    ``clearance`` [m] replaces the scene's ``planner.clearance`` when given, ``goal_q`` and
+    ``touch``: see :func:`goal_params`.
 
     Raises:
         ValueError: ``slots`` of another number of configurations or slots."""
@@ -111,7 +118,7 @@ def parameters(scene: Scene, built: BuiltProblem, slots: Slots | None, *,
     return built.p_layout.pack(
         start=start_z, clearance=clearance, slots=given,
         obstacles=dedicated_params(scene, built.key.slots, built.context.pieces),
-        goal=goal_params(scene, wrap_sign, goal_q), step=step,
+        goal=goal_params(scene, wrap_sign, goal_q, touch), step=step,
         travel=2.0 * scene.robot.max_length if travel is None else travel,
         margin_scale=margin_scale)
 

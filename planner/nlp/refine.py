@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from planner.nlp.context import WRAP_TOUCH
 from planner.nlp.keys import points_per_section
 from planner.nlp.layout import Scaling, slot_configs
 from planner.nlp.options import EarlyStop
@@ -78,14 +79,16 @@ class Refined:
 def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
            guess: np.ndarray, deadline: float, wrap_sign: float, step: StepBound,
            clearance: float | None = None, margin_scale: float = 1.0,
-           early: EarlyStop | None = None) -> Refined:
+           early: EarlyStop | None = None, touch: float = WRAP_TOUCH) -> Refined:
     """The trajectory NLP ``built`` (:meth:`PlannerWorkspace.trajectory`) from ``guess``
     ``(K, n, 3)`` with steps bounded by ``step`` (:func:`step_bound`) keeping ``clearance``
     [m] (None: the scene's) with sample margins scaled by ``margin_scale``, the goal's
     winding sense ``wrap_sign`` (wrap goals), stopping once ``time.perf_counter()`` passes
     ``deadline`` [s]; ``early``: each solve may end at a feasible iterate whose cost has
     stalled (:class:`planner.nlp.options.EarlyStop`; the path's status is then
-    :attr:`SolveStatus.FEASIBLE`).
+    :attr:`SolveStatus.FEASIBLE`); ``touch`` [m]: a wrap goal's least distance of the
+    wrapping sections' samples from the object at the goal
+    (:func:`planner.nlp.params.goal_params`).
 
     The obstacle slots are the guess's (:mod:`planner.nlp.slots`); when the solution comes
     closer than its need to an obstacle outside its slots, it is solved again from there
@@ -104,7 +107,8 @@ def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     for attempt in range(1 + SLOT_RETRIES):
         slots = ctx.assign_slots(scene, slot_configs(path))
         p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step.z, travel=step.travel,
-                       clearance=clearance, margin_scale=margin_scale, goal_q=goal_q)
+                       clearance=clearance, margin_scale=margin_scale, goal_q=goal_q,
+                       touch=touch)
         x, stats, _ = solve(built, p, x, deadline, early=early)
         iterations += int(stats.get("iter_count", 0))
         if not np.all(np.isfinite(x)):  # whatever IPOPT says: this candidate ends here

@@ -383,12 +383,12 @@ def test_an_early_stop_verify_rejects_is_resumed_to_convergence(monkeypatch) -> 
     calls = []
 
     def refine(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
-               margin_scale, early):
+               margin_scale, early, touch):
         calls.append((guess.copy(), early))
         if len(calls) == 1:
             return Refined(jump, SolveStatus.FEASIBLE, SolveStatus.FEASIBLE.value, 4, 0.0)
         return real(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
-                    margin_scale, early)
+                    margin_scale, early, touch)
 
     monkeypatch.setattr(pp, "refine", refine)
     result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False)
@@ -544,3 +544,31 @@ def test_the_clock_counts_builds_inside_the_limit_and_keeps_the_reserve() -> Non
     share = clock.share(0.5)  # half the time left before the solve deadline
     assert now + 4.0 < share <= now + 4.5 + 1e-3
     assert not clock.expired() and Clock(now - 1.0).expired()
+
+
+@pytest.mark.parametrize("surface_gap", [-0.002, -0.0005, 0.001, 0.004])
+def test_the_contact_depth_is_how_deep_the_wrapping_sections_enter_the_object(
+        surface_gap: float) -> None:
+    """wrap-pole's arm held straight up and a pole of radius 5 cm beside its wrapping
+    sections 2 and 3 (z 0.35-0.55 m), ``surface_gap`` from the tip section's surface: by the
+    closed form of a straight tube beside a parallel cylinder, section ``k`` enters it by
+    ``R + r_k - x`` (``x`` the axes' distance), the thicker section 2 the deeper."""
+    import yaml
+    from plan_scenes import SCENES
+
+    from planner.pipeline import contact_depth
+    from planner.verification import Worlds
+
+    doc = yaml.safe_load(open(f"{SCENES}/wrap-pole.yaml").read())
+    radius = 0.018 / 2  # the tip section's
+    doc["obstacles"] = [{"name": "pole", "kind": "cylinder", "radius": 0.05, "length": 0.2,
+                         "position": [0.05 + radius + surface_gap, 0.0, 0.45]}]
+    doc["goal"]["gap"] = 0.05
+    scene = scene_from_dict(doc)
+    q = np.array([[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, 0.0]])
+    depth = contact_depth(scene, q, Worlds.of(scene))
+    x = 0.05 + radius + surface_gap
+    r2 = scene.robot.sections[1].diameter / 2
+    assert depth == pytest.approx(max(0.0, 0.05 + r2 - x, 0.05 + radius - x), abs=5e-6)
+    reach = load_scene("scenes/octarm.yaml")
+    assert contact_depth(reach, reach.start, Worlds.of(reach)) == 0.0

@@ -324,6 +324,31 @@ def test_wrapping_rows_keep_the_sample_margin_between_waypoints_not_at_the_goal(
         assert bool(np.all(g[wrap_rows] >= lb[wrap_rows])) is holds
 
 
+@pytest.mark.parametrize("touch, holds", [(5e-4, True), (5e-3, False)])
+def test_the_goal_keeps_the_wrapping_samples_the_touch_parameter_off_the_object(
+        touch: float, holds: bool) -> None:
+    """The tip section's surface 3 mm off the pole: the final rows' lower bound is the
+    goal's ``touch`` parameter (WRAP_TOUCH unless a retry raises it), so 0.5 mm holds and
+    5 mm does not."""
+    from planner.nlp.params import dedicated_params
+    from planner.nlp.trajectory import config_function
+
+    scene = _pole_beside_the_tip(0.003)
+    key = problem_key(scene, 12)
+    ctx = Context(scene, key)
+    m = points_per_section(scene.robot, scene.goal)
+    q = np.array([[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, 0.0]])
+    args = (np.zeros(ctx.slot_size), scene.planner.clearance,
+            dedicated_params(scene, key.slots), goal_params(scene, touch=touch))
+    rows, bounds = config_function(ctx, final=True)
+    g = np.asarray(rows(ctx.scaling.to_z(q), np.zeros(ctx.nx), *args, 1.0)).ravel()
+    lb = np.asarray(bounds(*args[1:])[0]).ravel()
+    wrap_rows = lb == touch
+    assert wrap_rows.sum() == 2 * m  # the samples of sections 2 and 3
+    tip_rows = np.flatnonzero(wrap_rows)[m:]  # section 3's, beside the pole
+    assert bool(np.all(g[tip_rows] >= lb[tip_rows])) is holds
+
+
 def _winding_by_hand(points: np.ndarray, point: np.ndarray, direction: np.ndarray) -> float:
     """The winding [rad] of ``points`` ``(M, 3)`` about the axis, summed from the turn
     between consecutive points' projections: the signed angle about the unit axis ``a``
