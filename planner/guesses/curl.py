@@ -10,7 +10,9 @@ crossing it (exactly so when they share one curvature vector). The guess goes fr
 start to the pre-wrap, then curls to the goal; the trajectory NLP refines it and
 ``verify`` judges it like any other. Less curvature needs different cable tensions, so
 ``c`` is the first of :data:`CURL_STEPS` whose guess statics hold all along (sampled),
-else the one with the fewest unheld samples.
+else the one with the fewest unheld samples. The OMPL guess of a wrap goal
+(:mod:`planner.guesses.ompl_guess`) plans to a pre-wrap (:func:`held_pre_wrap`), clear of
+the object, and curls from there (:func:`curled_onto`).
 
 Wrap goals only.
 """
@@ -24,10 +26,10 @@ import numpy as np
 
 from kinematics import Statics
 from planner.context import Candidate, PlanContext
-from planner.guesses.leader import through_held
+from planner.guesses.leader import resample, through_held
 from planner.scene.model import Scene, WrapGoal
 
-__all__ = ["CURL_STEPS", "CurlIn", "curl_in", "pre_wrap"]
+__all__ = ["CURL_STEPS", "CurlIn", "curl_in", "curled_onto", "held_pre_wrap", "pre_wrap"]
 
 #: Candidate scales of the wrapping sections' curvature at the pre-wrap, in the order
 #: tried (least curled first: farthest from the object).
@@ -57,6 +59,34 @@ def curl_in(scene: Scene, q_goal: np.ndarray, waypoints: int,
         return None
     pres = (pre_wrap(q_goal, goal.sections, c) for c in CURL_STEPS)
     return through_held(scene, pres, q_goal, waypoints, statics, STATICS_SAMPLES)
+
+
+def held_pre_wrap(scene: Scene, q_goal: np.ndarray, statics: Statics | None) -> np.ndarray:
+    """The pre-wrap ``(n_sections, 3)`` of the wrap goal configuration ``q_goal``: the first
+    of :data:`CURL_STEPS` whose curl to ``q_goal`` ``statics`` holds all along (sampled),
+    else the one held at the most samples; the first when ``statics`` is None. A planner
+    that reaches it reaches the goal by the curl (:func:`curled_onto`)."""
+    goal = scene.goal
+    assert isinstance(goal, WrapGoal)
+    best: tuple[int, np.ndarray] | None = None
+    for c in CURL_STEPS:
+        pre = pre_wrap(q_goal, goal.sections, c)
+        if statics is None:
+            return pre
+        unheld = len(statics.unheld(resample(scene, [pre, q_goal], STATICS_SAMPLES)))
+        if best is None or unheld < best[0]:
+            best = (unheld, pre)
+        if unheld == 0:
+            break
+    assert best is not None
+    return best[1]
+
+
+def curled_onto(scene: Scene, path: np.ndarray, q_goal: np.ndarray, waypoints: int
+                ) -> np.ndarray:
+    """``(waypoints, n_sections, 3)``: ``path`` ``(K, n_sections, 3)`` to a pre-wrap, then
+    the curl to ``q_goal``, resampled evenly in the NLP's normalised coordinates."""
+    return resample(scene, [*np.asarray(path, float), np.asarray(q_goal, float)], waypoints)
 
 
 @dataclass(frozen=True)

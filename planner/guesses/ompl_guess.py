@@ -90,10 +90,11 @@ import numpy as np
 
 from planner.context import Candidate, PlanContext
 from planner.geometry.motion import displacement_bound
+from planner.guesses.curl import curled_onto, held_pre_wrap
 from planner.guesses.ompl_space import Validity, edge_resolution
 from planner.guesses.ompl_worker import OmplWorkerError, run_worker
 from planner.options import ompl_planner_problem
-from planner.scene.model import Scene
+from planner.scene.model import Scene, WrapGoal
 
 logger = logging.getLogger(__name__)
 
@@ -278,6 +279,11 @@ class OmplGuesses:
         assert ctx.q_goal is not None
         planner_name = ctx.options.ompl_planner
         fn = ompl_path if self.path_fn is None else self.path_fn
+        # A wrap's goal configuration coils round its object, a narrow target for a
+        # sampler: plan to its pre-wrap, clear of the object, and curl from there.
+        wrap = isinstance(ctx.scene.goal, WrapGoal)
+        target = (held_pre_wrap(ctx.scene, ctx.q_goal, ctx.workspace.statics(ctx.scene))
+                  if wrap else ctx.q_goal)
         for i, seed in enumerate(seeds):
             if ctx.clock.expired():
                 return
@@ -289,7 +295,7 @@ class OmplGuesses:
             # the plan's deadline bounds the worker too (its grace must not overrun it)
             limit = {} if self.path_fn is not None else {"kill_after": ctx.clock.left()}
             try:
-                path = fn(ctx.scene, ctx.q_goal, seed=seed, time_limit=budget,
+                path = fn(ctx.scene, target, seed=seed, time_limit=budget,
                           planner_name=planner_name, waypoints=ctx.waypoints, **limit)
             except InvalidEndpointError as exc:
                 # OMPL's validity test (a clearance margin on the start too) refuses an
@@ -297,4 +303,7 @@ class OmplGuesses:
                 logger.warning("nlp:%s: no OMPL guess: %s", label, exc)
                 continue
             if path is not None:
-                yield Candidate(np.asarray(path, float), label)
+                path = np.asarray(path, float)
+                if wrap:
+                    path = curled_onto(ctx.scene, path, ctx.q_goal, ctx.waypoints)
+                yield Candidate(path, label)

@@ -183,3 +183,37 @@ def test_a_wrap_goal_may_touch_its_object_as_verify_allows() -> None:
     one = _wrap_pole(0.05, [3])
     assert any("section 2 is below the clearance from the wrapped pole" in r
                for r in Validity(one).reasons(q))
+
+
+def test_a_wrap_goal_is_planned_to_its_pre_wrap_and_curled_onto() -> None:
+    """For a wrap goal OMPL plans to the goal configuration's held pre-wrap (clear of the
+    object), and the candidate curls from there onto the goal configuration."""
+    from plan_scenes import SCENES
+
+    from planner import load_scene
+    from planner.context import PlanContext
+    from planner.guesses.curl import held_pre_wrap
+    from planner.guesses.ompl_guess import OmplGuesses
+    from planner.nlp import PlannerWorkspace, SolverOptions
+    from planner.options import PlanOptions
+
+    scene = load_scene(f"{SCENES}/wrap-pole.yaml")
+    q_goal = np.array([[0.2, 1.0, 0.0], [0.15, 20.0, 0.0], [0.15, 20.0, 0.0]])
+    workspace = PlannerWorkspace(SolverOptions())
+    options = PlanOptions().resolved(scene.planner.seed, 10.0, WAYPOINTS)
+    ctx = PlanContext.create(scene, options, workspace, time.perf_counter()).with_goal(
+        q_goal, 1.0, 1.0)
+    targets = []
+
+    def to_target(scene_, target, *, seed, time_limit, planner_name, waypoints):
+        targets.append(np.array(target))
+        return np.linspace(scene_.start, target, waypoints)
+
+    cands = list(itertools.islice(OmplGuesses(to_target).propose(ctx), 1))
+    expected = held_pre_wrap(scene, q_goal, workspace.statics(scene))
+    np.testing.assert_array_equal(targets[0], expected)
+    assert not np.allclose(expected, q_goal)
+    path = cands[0].path
+    assert path.shape == (WAYPOINTS, 3, 3)
+    np.testing.assert_array_equal(path[0], scene.start)
+    np.testing.assert_array_equal(path[-1], q_goal)
