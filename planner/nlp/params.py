@@ -33,9 +33,6 @@ GOAL_ROOM = 0.2
 GOAL_CAP = 0.95
 #: Extra winding [rad] asked of the optimiser beyond the goal's angle.
 WRAP_EXTRA = math.radians(3.0)
-#: Fraction of a wrap goal's gap that the wrapping sections keep off an object with edges
-#: at the goal (:func:`wrap_touch`).
-EDGE_TOUCH = 0.05
 #: Sample-margin scales ``mu`` tried in turn when a solve ends where verify rejects it:
 #: the full quarter spacing, then a sixteenth (a tight passage leaves no room for the full
 #: margin, while the samples alone let the tube between them dip too close).
