@@ -26,7 +26,7 @@ import numpy as np
 
 from kinematics import Statics
 from planner.context import Candidate, PlanContext
-from planner.guesses.leader import resample, through_held
+from planner.guesses.leader import most_held, resample, through_held
 from planner.scene.model import Scene, WrapGoal
 
 __all__ = ["CURL_STEPS", "CurlIn", "curl_in", "curled_onto", "held_pre_wrap", "pre_wrap"]
@@ -68,18 +68,9 @@ def held_pre_wrap(scene: Scene, q_goal: np.ndarray, statics: Statics | None) -> 
     that reaches it reaches the goal by the curl (:func:`curled_onto`)."""
     goal = scene.goal
     assert isinstance(goal, WrapGoal)
-    best: tuple[int, np.ndarray] | None = None
-    for c in CURL_STEPS:
-        pre = pre_wrap(q_goal, goal.sections, c)
-        if statics is None:
-            return pre
-        unheld = len(statics.unheld(resample(scene, [pre, q_goal], STATICS_SAMPLES)))
-        if best is None or unheld < best[0]:
-            best = (unheld, pre)
-        if unheld == 0:
-            break
-    assert best is not None
-    return best[1]
+    pres = (pre_wrap(q_goal, goal.sections, c) for c in CURL_STEPS)
+    return most_held(pres, lambda pre: resample(scene, [pre, q_goal], STATICS_SAMPLES),
+                     statics)
 
 
 def curled_onto(scene: Scene, path: np.ndarray, q_goal: np.ndarray, waypoints: int

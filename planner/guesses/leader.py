@@ -18,7 +18,7 @@ import dataclasses
 import logging
 import math
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,17 +77,26 @@ def through_held(scene: Scene, vias: Iterable[np.ndarray], q_goal: np.ndarray,
     for the one held at the most of them; the first via when ``statics`` is None (no
     stiffness: nothing to hold)."""
     start, q_goal = np.asarray(scene.start, float), np.asarray(q_goal, float)
+    via = most_held(vias, lambda v: resample(scene, [start, v, q_goal], samples), statics)
+    return resample(scene, [start, via, q_goal], waypoints)
+
+
+def most_held(candidates: Iterable[np.ndarray], samples_of: Callable[[np.ndarray], np.ndarray],
+              statics: Statics | None) -> np.ndarray:
+    """The first of ``candidates`` (at least one) whose configurations ``samples_of(c)``
+    ``(S, n_sections, 3)`` ``statics`` all holds, else the one with the fewest unheld; the
+    first when ``statics`` is None (no stiffness: nothing to hold)."""
     best: tuple[int, np.ndarray] | None = None
-    for via in vias:
+    for c in candidates:
         if statics is None:
-            return resample(scene, [start, via, q_goal], waypoints)
-        unheld = len(statics.unheld(resample(scene, [start, via, q_goal], samples)))
+            return c
+        unheld = len(statics.unheld(samples_of(c)))
         if best is None or unheld < best[0]:
-            best = (unheld, via)
+            best = (unheld, c)
         if unheld == 0:
             break
-    assert best is not None, "no via given"
-    return resample(scene, [start, best[1], q_goal], waypoints)
+    assert best is not None, "no candidate given"
+    return best[1]
 
 
 def leader_guess(scene: Scene, workspace: PlannerWorkspace, q_goal: np.ndarray,

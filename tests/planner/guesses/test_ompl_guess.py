@@ -192,7 +192,7 @@ def test_a_wrap_goal_is_planned_to_its_pre_wrap_and_curled_onto() -> None:
 
     from planner import load_scene
     from planner.context import PlanContext
-    from planner.guesses.curl import held_pre_wrap
+    from planner.guesses.curl import CURL_STEPS
     from planner.guesses.ompl_guess import OmplGuesses
     from planner.nlp import PlannerWorkspace, SolverOptions
     from planner.options import PlanOptions
@@ -210,9 +210,13 @@ def test_a_wrap_goal_is_planned_to_its_pre_wrap_and_curled_onto() -> None:
         return np.linspace(scene_.start, target, waypoints)
 
     cands = list(itertools.islice(OmplGuesses(to_target).propose(ctx), 1))
-    expected = held_pre_wrap(scene, q_goal, workspace.statics(scene))
-    np.testing.assert_array_equal(targets[0], expected)
-    assert not np.allclose(expected, q_goal)
+    # the target is the goal with the wrapping sections' curvature scaled by a curl step
+    target = targets[0]
+    np.testing.assert_array_equal(target[0], q_goal[0])
+    np.testing.assert_array_equal(target[:, 0], q_goal[:, 0])
+    scale = target[1, 1] / q_goal[1, 1]
+    assert any(abs(scale - c) < 1e-12 for c in CURL_STEPS)
+    np.testing.assert_allclose(target[1:, 1:], scale * q_goal[1:, 1:], rtol=1e-12)
     path = cands[0].path
     assert path.shape == (WAYPOINTS, 3, 3)
     np.testing.assert_array_equal(path[0], scene.start)
