@@ -9,6 +9,7 @@ import re
 
 import numpy as np
 import pytest
+import yaml
 from plan_scenes import one_section
 
 from planner.guesses.straight import straight_line
@@ -53,6 +54,40 @@ def test_wrap_pole_plan_is_verified_and_winds_far_enough() -> None:
     assert result.wrap_angle == pytest.approx(angle, abs=1e-12)
     assert abs(angle) >= scene.goal.angle and band <= scene.goal.gap
     assert np.array_equal(result.path[0], scene.start)
+
+
+def test_wrap_of_a_pole_as_thin_as_the_sections() -> None:
+    """wrap-thin-pole: a pole whose diameter is the wrapping sections' own (20 mm). The
+    winding and the band are measured again from the independent forward kinematics of
+    the benchmark's checker, about the pole's axis taken from its pose in the file."""
+    from planner.bench.certified.indep_fk import backbone_points
+
+    scene = load_scene(f"{SCENES}/wrap-thin-pole.yaml")
+    goal, pole = scene.goal, scene.obstacle(scene.goal.object)
+    assert all(2 * pole.radius == scene.robot.sections[k - 1].diameter
+               for k in goal.sections)
+    result = plan(scene, use_ompl=False)
+    assert result.success, result.message
+    v = verify(scene, result.path)
+    assert v.accepted, v.message
+    T = scene.robot.T_world_base
+    fr = [np.linspace(0.0, 1.0, 65)] * scene.robot.n_sections
+    pts = backbone_points(result.path[-1:], T[:3, :3], T[:3, 3], fr)
+    wound = np.concatenate([pts[k - 1][0] for k in goal.sections])  # (130, 3), base to tip
+    doc = yaml.safe_load(open(f"{SCENES}/wrap-thin-pole.yaml").read())
+    entry = next(o for o in doc["obstacles"] if o["name"] == goal.object)
+    _, pitch, yaw = np.radians(entry["rpy"])  # local z of Rz(yaw) Ry(pitch) Rx(roll)
+    axis = np.array([np.cos(yaw) * np.sin(pitch), np.sin(yaw) * np.sin(pitch), np.cos(pitch)])
+    rel = wound - np.asarray(entry["position"], float)
+    radial = rel - np.outer(rel @ axis, axis)
+    e1 = radial[0] / np.linalg.norm(radial[0])
+    e2 = np.cross(axis, e1)
+    turn = np.unwrap(np.arctan2(radial @ e2, radial @ e1))
+    assert abs(turn[-1] - turn[0]) >= goal.angle
+    surface = np.linalg.norm(radial, axis=1) - pole.radius
+    radii = np.concatenate([np.full(65, scene.robot.sections[k - 1].diameter / 2)
+                            for k in goal.sections])
+    assert np.all(surface - radii <= goal.gap) and np.all(surface - radii >= 0.0)
 
 
 def test_unreachable_goal_is_reported_without_a_trajectory_solve() -> None:
@@ -553,7 +588,6 @@ def test_the_contact_depth_is_how_deep_the_wrapping_sections_enter_the_object(
     sections 2 and 3 (z 0.35-0.55 m), ``surface_gap`` from the tip section's surface: by the
     closed form of a straight tube beside a parallel cylinder, section ``k`` enters it by
     ``R + r_k - x`` (``x`` the axes' distance), the thicker section 2 the deeper."""
-    import yaml
     from plan_scenes import SCENES
 
     from planner.pipeline import contact_depth

@@ -232,6 +232,7 @@ DOCUMENTED_GOALS = {
     "mesh-obstacles.yaml": [[0.2466, 3.166, 0.0], [0.2502, 3.696, 0.0]],
     "reach-through-gap.yaml": [[0.2224, 3.752, 0.0], [0.2390, 2.444, 0.0]],
     "wrap-pole.yaml": WRAP_POLE_GOAL,
+    "wrap-thin-pole.yaml": [[0.16, 2.5, 0.0], [0.06192, 46.51, 0.0], [0.06192, 46.51, 0.0]],
 }
 
 
