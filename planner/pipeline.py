@@ -31,7 +31,10 @@
    obstacle there, again from the guess with half the step bound (``":steps/2"``). A
    wrap whose wrapping sections enter the object at the goal (an edge reaching between
    two samples, :func:`contact_depth`) is solved again from itself with those samples
-   kept farther off (``":touch+<r>"``).
+   kept farther off (``":touch+<r>"``). A seed's solve may first take
+   :data:`SEED_SHARE` of the time left; one stopped there is paused and goes on from its
+   last iterate, with the time then left, once every seed has had its turn
+   (``":later"``).
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
 
@@ -83,6 +86,10 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_def
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
+#: A seed's NLP may first take this fraction of the time left before the solve deadline;
+#: a solve that its share stops is paused, and goes on from its last iterate once every
+#: seed has had its turn (one seed whose solve wanders does not starve the others).
+SEED_SHARE = 0.4
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
 #: or, for a path through an obstacle, from the guess with half the step bound, or, for a
@@ -100,6 +107,10 @@ TUNNEL_PROBES = 9
 #: at an iteration's end, and a check near obstacles takes longer than a rejection).
 VERIFY_RESERVE = 2.0
 VERIFY_RESERVE_FRACTION = 0.1
+
+
+#: One step of :func:`_refinements`: a judged candidate.
+_Refined = tuple[Candidate, Verification]
 
 
 def _guesses(options: PlanOptions, ompl_path: Callable[..., Any] | None
@@ -229,9 +240,14 @@ def _timed(ctx: PlanContext, it: Iterator[Candidate]) -> Iterator[Candidate]:
         yield cand
 
 
-def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate, Verification]]:
+def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
+                 ) -> Iterator[_Refined | None]:
     """The trajectory NLP from ``seed`` and its retries, each judged: yields every judged
-    candidate; ends after an accepted one or when a retry cannot help."""
+    candidate; ends after an accepted one or when a retry cannot help. With ``share``, the
+    first solves may take that fraction of the time left before the solve deadline; when
+    that stops one, its candidate is followed by None (a pause), and the solve goes on from
+    its last iterate, to the solve deadline, when the generator is next advanced
+    (``":later"``)."""
     scene = ctx.scene
     built = ctx.build(lambda: ctx.workspace.trajectory(scene, ctx.waypoints))
     guess = np.asarray(seed.path, float)
@@ -244,7 +260,10 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
         if not first and ctx.clock.expired():
             return
         first = False
-        r = refine(scene, built, ctx.workspace, start_path, ctx.clock.solve_deadline(),
+        deadline = ctx.clock.solve_deadline()
+        if share is not None:
+            deadline = min(deadline, ctx.clock.share(share))
+        r = refine(scene, built, ctx.workspace, start_path, deadline,
                    ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
@@ -260,6 +279,13 @@ def _refinements(ctx: PlanContext, seed: Candidate) -> Iterator[tuple[Candidate,
             # convergence (no retry used up).
             yield cand, v
             start_path, early, won = r.path, None, f"{won}:resumed"
+            continue
+        if (r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
+                and time.perf_counter() >= deadline):
+            # stopped by its share: the other seeds take their turns before it goes on
+            yield cand, v
+            yield None
+            share, start_path, won = None, r.path, f"{won}:later"
             continue
         attempt += 1
         depth = contact_depth(scene, r.path[-1], ctx.worlds)
@@ -381,17 +407,39 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
     # a guess judged in full above is refined from the same candidates, not proposed again
     seeds = [iter(judged[n]) if n in judged else guesses[n].propose(ctx)
              for n in SEEDS if n in guesses]  # draws in plan order
+    paused: list[Iterator[_Refined | None]] = []
     for proposals in seeds:
         for seed in _timed(ctx, _until_expired(ctx, proposals)):
-            for cand, v in _refinements(ctx, seed):
-                _count_solve(ctx, cand, v)
-                if not v.accepted:
-                    outcome.reject(cand, v)
-                elif outcome.accept(cand, v):
-                    return _result(ctx, PlanStatus.SOLVED, cand, v)
+            runs = _refinements(ctx, seed, SEED_SHARE)
+            if (solved := _follow(ctx, runs, outcome, paused)) is not None:
+                return solved
         if ctx.clock.expired():
             break
+    for runs in paused:  # every seed has had its turn: the paused solves go on, in order
+        if time.perf_counter() >= ctx.clock.solve_deadline():
+            break
+        if (solved := _follow(ctx, runs, outcome, None)) is not None:
+            return solved
     return _final(ctx, outcome)
+
+
+def _follow(ctx: PlanContext, runs: Iterator[_Refined | None], outcome: _Outcome,
+            paused: list[Iterator[_Refined | None]] | None) -> PlanResult | None:
+    """Take the judged candidates of ``runs`` (:func:`_refinements`) into ``outcome`` until
+    one ends the plan (its result), ``runs`` ends (None) or pauses (None; ``runs`` is
+    appended to ``paused``)."""
+    for step in runs:
+        if step is None:
+            assert paused is not None, "a resumed refinement pauses no more"
+            paused.append(runs)
+            return None
+        cand, v = step
+        _count_solve(ctx, cand, v)
+        if not v.accepted:
+            outcome.reject(cand, v)
+        elif outcome.accept(cand, v):
+            return _result(ctx, PlanStatus.SOLVED, cand, v)
+    return None
 
 
 def _count_solve(ctx: PlanContext, cand: Candidate, v: Verification) -> None:

@@ -334,6 +334,57 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
     assert result.solver_status == "User_Requested_Stop"
 
 
+def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypatch
+                                                                        ) -> None:
+    """The first seed's solve may take ``SEED_SHARE`` of the time left: stopped there, the
+    next seed is solved before it goes on, from its last iterate, with the whole time
+    (``":later"``)."""
+    import time
+
+    import planner.pipeline as pp
+    from planner.context import Candidate
+
+    scene, q0, qg = _detour_scene()
+    K = scene.planner.waypoints
+    wander = straight_line(q0, qg, K)  # through the ball: rejected
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, *args, **kwargs):
+        calls.append((guess.copy(), deadline, time.perf_counter()))
+        time.sleep(max(0.0, deadline - time.perf_counter()))  # runs to its deadline
+        return Refined(wander, SolveStatus.STOPPED, "User_Requested_Stop", 7, 0.0)
+
+    class Other:
+        name = "other"
+
+        def propose(self, ctx):
+            yield Candidate(straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints),
+                            self.name)
+
+    real = pp._guesses
+
+    def with_other(options, ompl_path):
+        return {"straight": real(options, ompl_path)["straight"], "other": Other()}
+
+    monkeypatch.setattr(pp, "refine", refine)
+    monkeypatch.setattr(pp, "_guesses", with_other)
+    monkeypatch.setattr(pp, "SEEDS", ("straight", "other"))
+    before = time.perf_counter()
+    result = plan(scene, use_ompl=False, time_limit=2.0)
+    assert not result.success and result.status is PlanStatus.TIME_LIMIT
+    # straight (its share), other (its share of what was left), straight again (the rest)
+    assert len(calls) == 3
+    (_, d0, t0), (_, d1, t1), (g2, d2, t2) = calls
+    # the solve deadline: the plan's, less the reserve (the quick first check's: 10 %)
+    solve_deadline = before + 2.0 * (1.0 - pp.VERIFY_RESERVE_FRACTION)
+    assert d0 - t0 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t0), abs=0.02)
+    assert d1 - t1 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t1), abs=0.02)
+    assert t1 >= d0 and t2 >= d1  # one after the other
+    np.testing.assert_array_equal(g2, wander)  # from its last iterate
+    assert d2 == pytest.approx(solve_deadline, abs=0.02)  # all the time left
+    assert result.seed == "nlp:straight:later"
+
+
 def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) -> None:
     """The plan's IK gets ``GOAL_STARTS`` starts and ``GOAL_SHARE`` of the time: a search
     that ran out of its share is a solver failure that says so; one that ran out of the
