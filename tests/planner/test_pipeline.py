@@ -160,6 +160,17 @@ def _detour_scene():
         "planner": {"waypoints": 12}}), q0, qg
 
 
+def _with_guess(monkeypatch, guess, seeds: tuple[str, ...]) -> None:
+    """Plans use the straight line (judged as it is) and ``guess`` alone, the NLP refining
+    ``seeds`` in that order."""
+    import planner.pipeline as pp
+
+    real = pp._guesses
+    monkeypatch.setattr(pp, "_guesses", lambda options, ompl_path: {
+        "straight": real(options, ompl_path)["straight"], guess.name: guess})
+    monkeypatch.setattr(pp, "SEEDS", seeds)
+
+
 def test_nlp_detours_where_the_straight_line_collides() -> None:
     scene, q0, qg = _detour_scene()
     # The straight line to the goal configuration is rejected by the judge ...
@@ -361,14 +372,8 @@ def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypa
             yield Candidate(straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints),
                             self.name)
 
-    real = pp._guesses
-
-    def with_other(options, ompl_path):
-        return {"straight": real(options, ompl_path)["straight"], "other": Other()}
-
     monkeypatch.setattr(pp, "refine", refine)
-    monkeypatch.setattr(pp, "_guesses", with_other)
-    monkeypatch.setattr(pp, "SEEDS", ("straight", "other"))
+    _with_guess(monkeypatch, Other(), ("straight", "other"))
     before = time.perf_counter()
     result = plan(scene, use_ompl=False, time_limit=2.0)
     assert not result.success and result.status is PlanStatus.TIME_LIMIT
@@ -573,7 +578,6 @@ def test_bad_options_are_refused_before_any_work() -> None:
 def test_a_guess_is_one_class_behind_the_protocol(monkeypatch) -> None:
     """A new seed of the NLP is a class with ``propose(ctx)``: put in the list of guesses,
     its candidate is refined and judged like the others and named in the result."""
-    import planner.pipeline as pp
     from planner.context import Candidate
 
     scene, _, _ = _detour_scene()
@@ -587,13 +591,7 @@ def test_a_guess_is_one_class_behind_the_protocol(monkeypatch) -> None:
             yield Candidate(straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints),
                             self.name)
 
-    real = pp._guesses
-
-    def with_detour(options, ompl_path):
-        return {"straight": real(options, ompl_path)["straight"], "detour": Detour()}
-
-    monkeypatch.setattr(pp, "_guesses", with_detour)
-    monkeypatch.setattr(pp, "SEEDS", ("detour",))
+    _with_guess(monkeypatch, Detour(), ("detour",))
     result = plan(scene, use_ompl=False, time_limit=60.0)
     assert seen and seen[0][1] == scene.planner.waypoints
     assert result.success, result.message
