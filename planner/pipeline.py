@@ -31,10 +31,10 @@
    obstacle there, again from the guess with half the step bound (``":steps/2"``). A
    wrap whose wrapping sections enter the object at the goal (an edge reaching between
    two samples, :func:`contact_depth`) is solved again from itself with those samples
-   kept farther off (``":touch+<r>"``). A seed's solve may first take
-   :data:`SEED_SHARE` of the time left; one stopped there is paused and goes on from its
-   last iterate, with the time then left, once every seed has had its turn
-   (``":later"``).
+   kept farther off (``":touch+<r>"``). A seed's solves may first take
+   :data:`SEED_SHARE` of the time left; one stopped there is paused and solved again from
+   its last path, with the time then left, once every seed has had its turn
+   (``":later"``); a plan whose time runs out with paused solves left is a time limit.
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
 
@@ -44,7 +44,7 @@ stop early enough to leave their check its time (:data:`VERIFY_RESERVE`). Solver
 count against the time limit (``timings["build"]`` says how much of it they took). Every
 random draw comes from one ``numpy.random.Generator`` seeded by the options' seed, in a
 fixed order, and IPOPT is deterministic: the same scene, options and seed give the same
-path when no solve is cut by the clock.
+path when no solve is cut by the clock (or by its seed's share of it).
 """
 
 from __future__ import annotations
@@ -86,9 +86,10 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_def
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
-#: A seed's NLP may first take this fraction of the time left before the solve deadline;
-#: a solve that its share stops is paused, and goes on from its last iterate once every
-#: seed has had its turn (one seed whose solve wanders does not starve the others).
+#: A seed's NLP solves may first take this fraction of the time left before the solve
+#: deadline (all together); a solve that its share stops is paused, and solved again from
+#: its last path once every seed has had its turn (one seed whose solve wanders does not
+#: starve the others).
 SEED_SHARE = 0.4
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
@@ -243,11 +244,11 @@ def _timed(ctx: PlanContext, it: Iterator[Candidate]) -> Iterator[Candidate]:
 def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
                  ) -> Iterator[_Refined | None]:
     """The trajectory NLP from ``seed`` and its retries, each judged: yields every judged
-    candidate; ends after an accepted one or when a retry cannot help. With ``share``, the
-    first solves may take that fraction of the time left before the solve deadline; when
-    that stops one, its candidate is followed by None (a pause), and the solve goes on from
-    its last iterate, to the solve deadline, when the generator is next advanced
-    (``":later"``)."""
+    candidate; ends after an accepted one or when a retry cannot help. With ``share``, its
+    solves may take that fraction of the time left before the solve deadline when the first
+    starts, all together; when that stops one, its candidate is followed by None (a pause),
+    and when the generator is next advanced it is solved again from its last path, to the
+    solve deadline (``":later"``)."""
     scene = ctx.scene
     built = ctx.build(lambda: ctx.workspace.trajectory(scene, ctx.waypoints))
     guess = np.asarray(seed.path, float)
@@ -256,13 +257,16 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
     label = won = f"nlp:{seed.source}"
     early = ctx.workspace.options.early_stop
     attempt, first, touch = 0, True, WRAP_TOUCH
+    share_deadline: float | None = None
     while attempt <= CLEARANCE_RETRIES:
         if not first and ctx.clock.expired():
             return
         first = False
         deadline = ctx.clock.solve_deadline()
         if share is not None:
-            deadline = min(deadline, ctx.clock.share(share))
+            if share_deadline is None:
+                share_deadline = ctx.clock.share(share)
+            deadline = min(deadline, share_deadline)
         r = refine(scene, built, ctx.workspace, start_path, deadline,
                    ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
         ctx.timings["solve"] += r.seconds
@@ -282,7 +286,8 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             continue
         if (r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
                 and time.perf_counter() >= deadline):
-            # stopped by its share: the other seeds take their turns before it goes on
+            # stopped by its share (its deadline reached, and that was the share's, not the
+            # plan's): the other seeds take their turns before it goes on
             yield cand, v
             yield None
             share, start_path, won = None, r.path, f"{won}:later"
@@ -415,12 +420,12 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
                 return solved
         if ctx.clock.expired():
             break
-    for runs in paused:  # every seed has had its turn: the paused solves go on, in order
+    while paused:  # every seed has had its turn: the paused solves go on, in order
         if time.perf_counter() >= ctx.clock.solve_deadline():
-            break
-        if (solved := _follow(ctx, runs, outcome, None)) is not None:
+            break  # out of time with solves left: a time limit (see _final)
+        if (solved := _follow(ctx, paused.pop(0), outcome, None)) is not None:
             return solved
-    return _final(ctx, outcome)
+    return _final(ctx, outcome, unfinished=bool(paused))
 
 
 def _follow(ctx: PlanContext, runs: Iterator[_Refined | None], outcome: _Outcome,
@@ -430,7 +435,8 @@ def _follow(ctx: PlanContext, runs: Iterator[_Refined | None], outcome: _Outcome
     appended to ``paused``)."""
     for step in runs:
         if step is None:
-            assert paused is not None, "a resumed refinement pauses no more"
+            if paused is None:
+                raise RuntimeError("a resumed refinement paused again")
             paused.append(runs)
             return None
         cand, v = step
@@ -491,8 +497,9 @@ def _until_expired(ctx: PlanContext, it: Iterator[Candidate]) -> Iterator[Candid
         yield cand
 
 
-def _final(ctx: PlanContext, outcome: _Outcome) -> PlanResult:
-    """The result once every candidate is tried: the best verified, or why none was."""
+def _final(ctx: PlanContext, outcome: _Outcome, unfinished: bool = False) -> PlanResult:
+    """The result once every candidate is tried, or the time is up (``unfinished``: paused
+    solves were left): the best verified, or why none was."""
     if outcome.best is not None:
         _, cand, v = outcome.best
         return _result(ctx, PlanStatus.SOLVED, cand, v)
@@ -500,7 +507,7 @@ def _final(ctx: PlanContext, outcome: _Outcome) -> PlanResult:
         expired = ctx.clock.expired()
         return _result(ctx, PlanStatus.TIME_LIMIT if expired else PlanStatus.NO_INITIAL_GUESS)
     cand, v = outcome.last
-    if ctx.clock.expired() or cand.status is SolveStatus.STOPPED:
+    if ctx.clock.expired() or unfinished or cand.status is SolveStatus.STOPPED:
         status = PlanStatus.TIME_LIMIT
     elif cand.status is not None and cand.status.converged:
         status = PlanStatus.VERIFICATION_FAILED

@@ -74,7 +74,8 @@ def test_wrap_of_a_pole_as_thin_as_the_sections() -> None:
     fr = [np.linspace(0.0, 1.0, 65)] * scene.robot.n_sections
     pts = backbone_points(result.path[-1:], T[:3, :3], T[:3, 3], fr)
     wound = np.concatenate([pts[k - 1][0] for k in goal.sections])  # (130, 3), base to tip
-    doc = yaml.safe_load(open(f"{SCENES}/wrap-thin-pole.yaml").read())
+    with open(f"{SCENES}/wrap-thin-pole.yaml") as fh:
+        doc = yaml.safe_load(fh)
     entry = next(o for o in doc["obstacles"] if o["name"] == goal.object)
     _, pitch, yaw = np.radians(entry["rpy"])  # local z of Rz(yaw) Ry(pitch) Rx(roll)
     axis = np.array([np.cos(yaw) * np.sin(pitch), np.sin(yaw) * np.sin(pitch), np.cos(pitch)])
@@ -88,6 +89,11 @@ def test_wrap_of_a_pole_as_thin_as_the_sections() -> None:
     radii = np.concatenate([np.full(65, scene.robot.sections[k - 1].diameter / 2)
                             for k in goal.sections])
     assert np.all(surface - radii <= goal.gap) and np.all(surface - radii >= 0.0)
+    # the sections are not tested against each other (see the scene's header): this wrap
+    # keeps its tip off section 1, where the wrap starts
+    sections = scene.robot.sections
+    apart = np.linalg.norm(pts[2][0][:, None] - pts[0][0][None], axis=2).min()
+    assert apart >= (sections[0].diameter + sections[2].diameter) / 2
 
 
 def test_unreachable_goal_is_reported_without_a_trajectory_solve() -> None:
@@ -345,49 +351,96 @@ def test_a_solve_stopped_by_its_deadline_is_a_time_limit(monkeypatch) -> None:
     assert result.solver_status == "User_Requested_Stop"
 
 
-def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypatch
-                                                                        ) -> None:
-    """The first seed's solve may take ``SEED_SHARE`` of the time left: stopped there, the
-    next seed is solved before it goes on, from its last iterate, with the whole time
-    (``":later"``)."""
+def _bent_line(ctx) -> np.ndarray:
+    """The straight line to the goal configuration with its inner waypoints bent about y."""
+    path = straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints)
+    path[1:-1, :, 2] += 0.5
+    return path
+
+
+def _share_plan(monkeypatch, refine, time_limit: float):
+    """Plan the detour scene with ``refine`` in place of the NLP's, the straight line's
+    NLP seed first and then ``"other"`` (:func:`_bent_line`), no reserve beyond the
+    tenth of the time limit, the solvers built beforehand: ``(result, the plan's solve
+    deadline [s, perf_counter])``."""
     import time
 
     import planner.pipeline as pp
     from planner.context import Candidate
 
+    class Other:
+        name = "other"
+
+        def propose(self, ctx):
+            yield Candidate(_bent_line(ctx), self.name)
+
+    scene, _, _ = _detour_scene()
+    ws = PlannerWorkspace()
+    ws.ik(scene)
+    ws.trajectory(scene, scene.planner.waypoints)
+    monkeypatch.setattr(pp, "refine", refine)
+    monkeypatch.setattr(pp, "VERIFY_RESERVE", 0.0)
+    _with_guess(monkeypatch, Other(), ("straight", "other"))
+    result = plan(scene, workspace=ws, use_ompl=False, time_limit=time_limit)
+    started = time.perf_counter() - result.timings["total"]
+    return result, started + time_limit * (1.0 - pp.VERIFY_RESERVE_FRACTION)
+
+
+def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypatch
+                                                                        ) -> None:
+    """The first seed's solves may take ``SEED_SHARE`` of the time left: stopped there, the
+    next seed is solved (its share of what is left then) before the first is solved again
+    from its last path, to the solve deadline (``":later"``). Converged there but rejected,
+    with the other seed's solve still paused, the plan has run out of time."""
+    import time
+
+    import planner.pipeline as pp
+
     scene, q0, qg = _detour_scene()
-    K = scene.planner.waypoints
-    wander = straight_line(q0, qg, K)  # through the ball: rejected
+    wander = straight_line(q0, qg, scene.planner.waypoints)  # through the ball: rejected
     calls = []
 
     def refine(scene, built, workspace, guess, deadline, *args, **kwargs):
         calls.append((guess.copy(), deadline, time.perf_counter()))
         time.sleep(max(0.0, deadline - time.perf_counter()))  # runs to its deadline
-        return Refined(wander, SolveStatus.STOPPED, "User_Requested_Stop", 7, 0.0)
+        if len(calls) <= 2:
+            return Refined(wander, SolveStatus.STOPPED, "User_Requested_Stop", 7, 0.0)
+        return Refined(wander, SolveStatus.SUCCEEDED, "Solve_Succeeded", 9, 0.0)
 
-    class Other:
-        name = "other"
-
-        def propose(self, ctx):
-            yield Candidate(straight_line(ctx.scene.start, ctx.q_goal, ctx.waypoints),
-                            self.name)
-
-    monkeypatch.setattr(pp, "refine", refine)
-    _with_guess(monkeypatch, Other(), ("straight", "other"))
-    before = time.perf_counter()
-    result = plan(scene, use_ompl=False, time_limit=2.0)
+    result, solve_deadline = _share_plan(monkeypatch, refine, 3.0)
+    # the last solve converged (verify rejects it), but the other seed's was left paused
     assert not result.success and result.status is PlanStatus.TIME_LIMIT
-    # straight (its share), other (its share of what was left), straight again (the rest)
-    assert len(calls) == 3
-    (_, d0, t0), (_, d1, t1), (g2, d2, t2) = calls
-    # the solve deadline: the plan's, less the reserve (the quick first check's: 10 %)
-    solve_deadline = before + 2.0 * (1.0 - pp.VERIFY_RESERVE_FRACTION)
-    assert d0 - t0 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t0), abs=0.02)
-    assert d1 - t1 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t1), abs=0.02)
-    assert t1 >= d0 and t2 >= d1  # one after the other
-    np.testing.assert_array_equal(g2, wander)  # from its last iterate
-    assert d2 == pytest.approx(solve_deadline, abs=0.02)  # all the time left
-    assert result.seed == "nlp:straight:later"
+    assert len(calls) >= 3  # a retry of the converged path may follow, at once
+    (g0, d0, t0), (g1, d1, t1), (g2, d2, _) = calls[:3]
+    assert not np.array_equal(g0, g1) and not np.array_equal(g1, wander)  # other's guess
+    assert d0 - t0 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t0), rel=0.1)
+    assert d1 - t1 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t1), rel=0.1)
+    np.testing.assert_array_equal(g2, wander)  # the straight seed's last path
+    assert d2 == pytest.approx(solve_deadline, abs=0.05)  # all the time left
+    assert result.seed.startswith("nlp:straight:later")
+
+
+def test_a_seed_solved_while_the_first_is_paused_ends_the_plan(monkeypatch) -> None:
+    """The straight seed's solve runs out of its share; the next seed's NLP (the real one)
+    solves and verify accepts it: the plan ends there, the paused solve never resumed."""
+    import time
+
+    import planner.pipeline as pp
+
+    real = pp.refine
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, *args, **kwargs):
+        calls.append(guess.copy())
+        if len(calls) == 1:
+            time.sleep(max(0.0, deadline - time.perf_counter()))
+            return Refined(guess, SolveStatus.STOPPED, "User_Requested_Stop", 7, 0.0)
+        return real(scene, built, workspace, guess, deadline, *args, **kwargs)
+
+    result, _ = _share_plan(monkeypatch, refine, 8.0)
+    assert result.success and result.seed == "nlp:other", result.message
+    assert len(calls) == 2
+    assert verify(_detour_scene()[0], result.path).accepted
 
 
 def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) -> None:

@@ -226,13 +226,13 @@ def test_ik_goal_is_verified_wrap_pole() -> None:
     assert abs(_winding(pts, goal.axis_point, goal.axis_direction)) >= goal.angle
 
 
-#: Goal configurations given in the header comments of the mesh scenes, as (s [m],
-#: kappa [1/m], phi [deg]); their IK needs mesh distance fields, checked elsewhere.
+#: Goal configurations given in the header comments of shipped scenes, as (s [m],
+#: kappa [1/m], phi [deg]): each is checked by verify as a one-waypoint path.
 DOCUMENTED_GOALS = {
     "mesh-obstacles.yaml": [[0.2466, 3.166, 0.0], [0.2502, 3.696, 0.0]],
     "reach-through-gap.yaml": [[0.2224, 3.752, 0.0], [0.2390, 2.444, 0.0]],
     "wrap-pole.yaml": WRAP_POLE_GOAL,
-    "wrap-thin-pole.yaml": [[0.16, 2.5, 0.0], [0.06192, 46.51, 0.0], [0.06192, 46.51, 0.0]],
+    "wrap-thin-pole.yaml": [[0.16, 2.5, 0.0], [0.04972, 46.51, 0.0], [0.04972, 46.51, 0.0]],
 }
 
 
