@@ -31,7 +31,7 @@
    obstacle there, again from the guess with half the step bound (``":steps/2"``). A
    wrap whose wrapping sections enter the object at the goal (an edge reaching between
    two samples, :func:`contact_depth`) is solved again from itself with those samples
-   kept farther off (``":touch+<r>"``). A seed's solves may first take
+   kept farther off (``":touch+<r>"``). A seed's first solve may take
    :data:`SEED_SHARE` of the time left; one stopped there is paused and solved again from
    its last path, with the time then left, once every seed has had its turn
    (``":later"``); a plan whose time runs out with paused solves left is a time limit.
@@ -86,10 +86,10 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_def
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
-#: A seed's NLP solves may first take this fraction of the time left before the solve
-#: deadline (all together); a solve that its share stops is paused, and solved again from
-#: its last path once every seed has had its turn (one seed whose solve wanders does not
-#: starve the others).
+#: A seed's first NLP solve may take this fraction of the time left before the solve
+#: deadline; a solve that its share stops is paused, and solved again from its last path
+#: once every seed has had its turn (one seed whose solve wanders does not starve the
+#: others).
 SEED_SHARE = 0.4
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
@@ -244,11 +244,13 @@ def _timed(ctx: PlanContext, it: Iterator[Candidate]) -> Iterator[Candidate]:
 def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
                  ) -> Iterator[_Refined | None]:
     """The trajectory NLP from ``seed`` and its retries, each judged: yields every judged
-    candidate; ends after an accepted one or when a retry cannot help. With ``share``, its
-    solves may take that fraction of the time left before the solve deadline when the first
-    starts, all together; when that stops one, its candidate is followed by None (a pause),
-    and when the generator is next advanced it is solved again from its last path, to the
-    solve deadline (``":later"``)."""
+    candidate; ends after an accepted one or when a retry cannot help. With ``share``, the
+    first solve (from the seed's guess) may take that fraction of the time left before the
+    solve deadline; when that stops it, its candidate is followed by None (a pause), and
+    when the generator is next advanced it is solved again from its last path, to the solve
+    deadline (``":later"``). The solves that go on from a solution's path (resumed after an
+    early stop, retried for clearance or touch) are not bounded: they refine a path the
+    NLP has already brought near feasibility."""
     scene = ctx.scene
     built = ctx.build(lambda: ctx.workspace.trajectory(scene, ctx.waypoints))
     guess = np.asarray(seed.path, float)
@@ -257,18 +259,16 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
     label = won = f"nlp:{seed.source}"
     early = ctx.workspace.options.early_stop
     attempt, first, touch = 0, True, WRAP_TOUCH
-    share_deadline: float | None = None
     while attempt <= CLEARANCE_RETRIES:
         if not first and ctx.clock.expired():
             return
         first = False
-        deadline = ctx.clock.solve_deadline()
+        bounded, deadline = share is not None, ctx.clock.solve_deadline()
         if share is not None:
-            if share_deadline is None:
-                share_deadline = ctx.clock.share(share)
-            deadline = min(deadline, share_deadline)
+            deadline = min(deadline, ctx.clock.share(share))
         r = refine(scene, built, ctx.workspace, start_path, deadline,
                    ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
+        share = None  # the solves from this one's paths make progress: not bounded
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
         v = ctx.judge(r.path)
@@ -284,13 +284,13 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             yield cand, v
             start_path, early, won = r.path, None, f"{won}:resumed"
             continue
-        if (r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
-                and time.perf_counter() >= deadline):
+        if (bounded and r.status is SolveStatus.STOPPED
+                and deadline < ctx.clock.solve_deadline() and time.perf_counter() >= deadline):
             # stopped by its share (its deadline reached, and that was the share's, not the
             # plan's): the other seeds take their turns before it goes on
             yield cand, v
             yield None
-            share, start_path, won = None, r.path, f"{won}:later"
+            start_path, won = r.path, f"{won}:later"
             continue
         attempt += 1
         depth = contact_depth(scene, r.path[-1], ctx.worlds)

@@ -388,10 +388,10 @@ def _share_plan(monkeypatch, refine, time_limit: float):
 
 def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypatch
                                                                         ) -> None:
-    """The first seed's solves may take ``SEED_SHARE`` of the time left: stopped there, the
-    next seed is solved (its share of what is left then) before the first is solved again
-    from its last path, to the solve deadline (``":later"``). Converged there but rejected,
-    with the other seed's solve still paused, the plan has run out of time."""
+    """The first seed's first solve may take ``SEED_SHARE`` of the time left: stopped
+    there, the next seed is solved (its share of what is left then) before the first is
+    solved again from its last path, to the solve deadline (``":later"``). Converged there
+    but rejected, with the other seed's solve still paused, the plan has run out of time."""
     import time
 
     import planner.pipeline as pp
@@ -418,6 +418,30 @@ def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypa
     np.testing.assert_array_equal(g2, wander)  # the straight seed's last path
     assert d2 == pytest.approx(solve_deadline, abs=0.05)  # all the time left
     assert result.seed.startswith("nlp:straight:later")
+
+
+def test_the_solves_from_a_solution_s_path_are_not_bounded_by_the_share(monkeypatch
+                                                                       ) -> None:
+    """Only a seed's first solve has the share: its early stop, rejected, goes on from its
+    path (``":resumed"``) with the time up to the solve deadline."""
+    import time
+
+    import planner.pipeline as pp
+
+    scene, q0, qg = _detour_scene()
+    wander = straight_line(q0, qg, scene.planner.waypoints)  # through the ball: rejected
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, *args, **kwargs):
+        calls.append((deadline, time.perf_counter()))
+        status = SolveStatus.FEASIBLE if len(calls) == 1 else SolveStatus.SUCCEEDED
+        return Refined(wander, status, status.value, 5, 0.0)
+
+    result, solve_deadline = _share_plan(monkeypatch, refine, 3.0)
+    assert not result.success
+    (d0, t0), (d1, _) = calls[:2]
+    assert d0 - t0 == pytest.approx(pp.SEED_SHARE * (solve_deadline - t0), rel=0.1)
+    assert d1 == pytest.approx(solve_deadline, abs=0.05)
 
 
 def test_a_seed_solved_while_the_first_is_paused_ends_the_plan(monkeypatch) -> None:
