@@ -263,12 +263,11 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
         if not first and ctx.clock.expired():
             return
         first = False
-        bounded, deadline = share is not None, ctx.clock.solve_deadline()
-        if share is not None:
-            deadline = min(deadline, ctx.clock.share(share))
+        deadline = ctx.clock.solve_deadline()
+        if share is not None:  # the first solve only: those from its paths make progress
+            deadline, share = min(deadline, ctx.clock.share(share)), None
         r = refine(scene, built, ctx.workspace, start_path, deadline,
                    ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
-        share = None  # the solves from this one's paths make progress: not bounded
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
         v = ctx.judge(r.path)
@@ -284,8 +283,8 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             yield cand, v
             start_path, early, won = r.path, None, f"{won}:resumed"
             continue
-        if (bounded and r.status is SolveStatus.STOPPED
-                and deadline < ctx.clock.solve_deadline() and time.perf_counter() >= deadline):
+        if (r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
+                and time.perf_counter() >= deadline):
             # stopped by its share (its deadline reached, and that was the share's, not the
             # plan's): the other seeds take their turns before it goes on
             yield cand, v
