@@ -69,6 +69,14 @@ class PlanOptions:
             :data:`OMPL_PLANNERS`.
         compile: compile the NLPs' derivatives with the C compiler (cached on disk); used
             when :func:`planner.plan` makes its own solver workspace.
+        obstacle_slots: obstacle slots per backbone sample of the trajectory NLP (the
+            primitives nearest each sample, :mod:`planner.nlp.slots`; >= 0, 0: every
+            obstacle its own rows); None: the solver options' default
+            (:attr:`planner.nlp.options.SolverOptions.obstacle_slots`, 3). More slots keep
+            a sample clear of more pieces at once, as inside a mesh ring that is many
+            convex pieces round the hole, at a dearer iteration and a structure of its own.
+            Used when :func:`planner.plan` makes its own solver workspace; a workspace
+            given must have been built with the same count.
     """
 
     seed: int | None = None
@@ -82,6 +90,7 @@ class PlanOptions:
     use_ompl: bool = True
     ompl_planner: str = "RRTConnect"
     compile: bool = False
+    obstacle_slots: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("keep_best", "use_pushed", "use_leader", "use_arc", "use_curl",
@@ -101,13 +110,9 @@ class PlanOptions:
                 raise ValueError(f"PlanOptions.time_limit: expected a finite number of "
                                  f"seconds > 0, got {self.time_limit!r}")
             object.__setattr__(self, "time_limit", t)
-        if self.waypoints is not None:
-            if (isinstance(self.waypoints, bool)
-                    or not isinstance(self.waypoints, int | np.integer)
-                    or self.waypoints < 2):
-                raise ValueError(f"PlanOptions.waypoints: expected an integer >= 2, got "
-                                 f"{self.waypoints!r}")
-            object.__setattr__(self, "waypoints", int(self.waypoints))
+        for name, minimum in (("waypoints", 2), ("obstacle_slots", 0)):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _integer(name, getattr(self, name), minimum))
         if not isinstance(self.ompl_planner, str):
             raise ValueError(f"PlanOptions.ompl_planner: expected a name, got "
                              f"{self.ompl_planner!r}")
@@ -124,6 +129,15 @@ class PlanOptions:
             self, seed=seed if self.seed is None else self.seed,
             time_limit=time_limit if self.time_limit is None else self.time_limit,
             waypoints=waypoints if self.waypoints is None else self.waypoints)
+
+
+def _integer(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int, or a ``ValueError`` naming ``PlanOptions.<name>`` when it is
+    not an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"PlanOptions.{name}: expected an integer >= {minimum}, got "
+                         f"{value!r}")
+    return int(value)
 
 
 def _number(name: str, value: Any) -> float:

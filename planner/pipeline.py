@@ -80,7 +80,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_deficit",
            "contact_depth",
-           "path_cost", "plan", "tunnels"]
+           "path_cost", "plan", "solver_options", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
@@ -358,6 +358,13 @@ def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
     return ctx.with_goal(q_goal, ik.margin_scales[0], wrap_sign)
 
 
+def solver_options(options: PlanOptions) -> SolverOptions:
+    """The solver options of the workspace :func:`plan` makes for ``options``: derivatives
+    compiled with ``compile``, and ``obstacle_slots`` slots when set (else the default)."""
+    slots = {} if options.obstacle_slots is None else {"obstacle_slots": options.obstacle_slots}
+    return SolverOptions(compile_derivatives=options.compile, **slots)
+
+
 def plan(scene: Scene, options: PlanOptions | None = None, *,
          workspace: PlannerWorkspace | None = None,
          ompl_path: Callable[..., Any] | None = None, **overrides: Any) -> PlanResult:
@@ -387,10 +394,15 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
     options = options.resolved(scene.planner.seed, scene.planner.time_limit,
                                scene.planner.waypoints)
     if workspace is None:
-        workspace = PlannerWorkspace(SolverOptions(compile_derivatives=options.compile))
+        workspace = PlannerWorkspace(solver_options(options))
     elif options.compile and not workspace.options.compile_derivatives:
         raise ValueError("PlanOptions.compile: the workspace given was built without "
                          "compiled derivatives")
+    elif (options.obstacle_slots is not None
+          and options.obstacle_slots != workspace.options.obstacle_slots):
+        raise ValueError(f"PlanOptions.obstacle_slots: {options.obstacle_slots}, but the "
+                         f"workspace given was built with "
+                         f"{workspace.options.obstacle_slots}")
     guesses = _guesses(options, ompl_path)
     ctx = PlanContext.create(scene, options, workspace, t_start)
     # ---- start ----

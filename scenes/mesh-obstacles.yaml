@@ -19,10 +19,15 @@
 # cuts through the ring's rim: a plan has to thread it; statics and limits hold along it).
 # Its straight start (0.25 + 0.25 m, 1 cm below rest) is inside the limits and 11 cm or
 # more from every mesh.
-# Time limit: 60 s, not the default 10 s. On a 2-core machine a plan takes ~25-35 s
-# (builds aside): the NLP from the straight line jumps the ring's rim between its samples,
-# and it is the follow-the-leader guess, solved again with half the step bound, that
-# threads the ring (33 s in all on 449c492, 18 s of it in three trajectory solves).
+# Plan it with more obstacle slots: `tentacle plan scenes/mesh-obstacles.yaml --slots 8`
+# (about 4 s on a 2-core machine once `tentacle warmup --slots 8` has compiled its
+# solvers, about 8 s on CasADi's virtual machine before). The optimiser sees each mesh as
+# boxes round its convex pieces, eight of them round the ring's hole, and with the default
+# 3 slots a backbone sample in the hole is kept clear of only the 3 nearest: the NLPs
+# leave it to the others and end infeasible, and no plan is found within the limit. The
+# boxes also narrow the hole: the configuration above is 18.7 mm from the ring's mesh but
+# overlaps its boxes by 1.1 mm, so the planner finds goals of its own. Time limit 20 s,
+# not the default 10 s, for the first plan on the virtual machine.
 version: 1
 name: mesh-obstacles
 robot:
@@ -49,4 +54,4 @@ goal:
   direction: [1, 0, 0]
   direction_tolerance: 15
 planner:
-  time_limit: 60
+  time_limit: 20

@@ -228,6 +228,11 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    "default a structure compiles in the background while plans use "
                    "CasADi's virtual machine; TENTACLE_BACKGROUND_COMPILE=0 turns that "
                    "off); later plans load it")
+    p.add_argument("--slots", type=int_at_least(0), metavar="N",
+                   help="obstacle slots per backbone sample of the trajectory NLP: the N "
+                   "primitives (or convex pieces of meshes) nearest each sample (default 3; "
+                   "more for a path through a mesh ring, whose hole many pieces surround; "
+                   "each count is a structure of its own, compiled once)")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -317,18 +322,18 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             print(f"tentacle plan: -o {problem}", file=err)
             return EXIT_INVALID_INPUT
 
-    from planner.nlp import PlannerWorkspace, SolverOptions
+    from planner.nlp import PlannerWorkspace
     from planner.nlp.compiled import CompileError
     from planner.options import PlanOptions
-    from planner.pipeline import plan
+    from planner.pipeline import plan, solver_options
 
     began = time.perf_counter()
     options = PlanOptions(seed=args.seed, time_limit=args.time_limit, keep_best=args.keep_best,
                           use_pushed=not args.no_pushed, use_leader=not args.no_leader,
                           use_arc=not args.no_arc, use_curl=not args.no_curl,
                           use_ompl=not args.no_ompl, ompl_planner=args.ompl_planner,
-                          compile=args.compile)
-    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=options.compile))
+                          compile=args.compile, obstacle_slots=args.slots)
+    workspace = PlannerWorkspace(solver_options(options))
     try:
         with _stdout_to_stderr():
             result = plan(scene, options, workspace=workspace)

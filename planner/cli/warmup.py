@@ -6,7 +6,8 @@ libraries land in the cache directory (``$TENTACLE_CACHE``, else the user's cach
 directory): a later plan of a scene with the same robot, waypoints and goal kind, in any
 process, loads them instead of building anything. One line per scene on stdout: what
 was built and how long it took. Exit 0 when every scene was warmed, 3 for an invalid
-scene, 4 when the C compiler is missing or fails.
+scene, 4 when the C compiler is missing or fails. ``--slots N`` warms the structures of
+plans made with ``tentacle plan --slots N``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 import time
 from typing import TextIO
 
-from planner.cli.args import EXIT_INTERNAL, EXIT_INVALID_INPUT, EXIT_OK
+from planner.cli.args import EXIT_INTERNAL, EXIT_INVALID_INPUT, EXIT_OK, int_at_least
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -28,6 +29,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "them. Exit 0 when done, 3 for an invalid scene, 4 when the C "
         "compiler is missing or fails.")
     p.add_argument("scenes", nargs="+", metavar="SCENE", help="scene YAML file")
+    p.add_argument("--slots", type=int_at_least(0), metavar="N",
+                   help="obstacle slots per backbone sample of the trajectory NLP, as "
+                   "tentacle plan --slots (default 3)")
     p.set_defaults(func=_cmd_warmup)
 
 
@@ -37,7 +41,8 @@ def _cmd_warmup(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from planner.nlp.compiled import CompileError, cache_dir
     from planner.scene.model import SceneError, load_scene
 
-    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=True))
+    slots = {} if args.slots is None else {"obstacle_slots": args.slots}
+    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=True, **slots))
     status = EXIT_OK
     for path in args.scenes:
         try:

@@ -3,15 +3,20 @@ is judged against the mesh itself."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import trimesh
+import yaml
 
 from kinematics import Robot
 from planner.guesses.straight import straight_line
-from planner.nlp import PlannerWorkspace
+from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.pipeline import plan
-from planner.scene.model import scene_from_dict
+from planner.scene.model import load_scene, scene_from_dict
 from planner.verification import verify
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 SECTION = {"length": {"min": 0.1, "max": 0.3}, "diameter": 0.03,
            "actuation": {"kind": "cables", "count": 3, "offset": 0.01,
@@ -49,3 +54,38 @@ def test_a_mesh_on_the_straight_line_is_planned_around(tmp_path, monkeypatch) ->
     assert check.accepted and check.min_clearance >= 0.9 * scene.planner.clearance
     assert not workspace._fields  # the optimiser saw boxes, no distance field
     assert list((tmp_path / "convex").glob("*.json"))
+
+
+def test_the_example_ring_is_threaded_with_eight_slots() -> None:
+    """scenes/mesh-obstacles.yaml planned as its header says, with 8 obstacle slots: verify
+    accepts the path, and the tip (the benchmark checker's independent forward kinematics,
+    configurations interpolated linearly between waypoints) crosses the ring's plane
+    inside its hole, a distal section's radius clear of the rim (hole radius 52 mm, by
+    scenes/make_meshes.py; the ring's pose read from the file). The time limit is raised
+    from the scene's 20 s: this checks the slots, not the speed."""
+    from planner.bench.certified.indep_fk import tip_poses
+
+    scene = load_scene(SCENES / "mesh-obstacles.yaml")
+    workspace = PlannerWorkspace(SolverOptions(obstacle_slots=8))
+    result = plan(scene, workspace=workspace, obstacle_slots=8, time_limit=60.0)
+    assert result.success, result.message
+    check = verify(scene, result.path)
+    assert check.accepted, check.message
+    t = np.linspace(0.0, 1.0, 41)[:-1, None, None]
+    qs = np.concatenate([(1 - t) * a + t * b for a, b in zip(result.path[:-1],
+                                                             result.path[1:], strict=True)]
+                        + [result.path[-1:]])
+    T = scene.robot.T_world_base
+    _, tips = tip_poses(qs, T[:3, :3], T[:3, 3])
+    doc = yaml.safe_load((SCENES / "mesh-obstacles.yaml").read_text())
+    ring = next(o for o in doc["obstacles"] if o["name"] == "ring")
+    _, pitch, yaw = np.radians(ring["rpy"])  # local z of Rz(yaw) Ry(pitch) Rx(roll)
+    axis = np.array([np.cos(yaw) * np.sin(pitch), np.sin(yaw) * np.sin(pitch), np.cos(pitch)])
+    rel = tips - np.asarray(ring["position"], float)
+    side = rel @ axis
+    crossings = np.nonzero(np.sign(side[:-1]) != np.sign(side[1:]))[0]
+    assert len(crossings) >= 1
+    for i in crossings:
+        w = side[i] / (side[i] - side[i + 1])
+        p = (1 - w) * rel[i] + w * rel[i + 1]
+        assert np.linalg.norm(p - (p @ axis) * axis) <= 0.052 - scene.robot.sections[1].diameter / 2

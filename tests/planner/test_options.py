@@ -15,7 +15,8 @@ from planner.options import OMPL_PLANNERS, PlanOptions, ompl_planner_problem
     ("time_limit", -2.0), ("time_limit", math.inf), ("time_limit", math.nan),
     ("time_limit", "10"), ("waypoints", 1), ("waypoints", 2.0), ("keep_best", 1),
     ("use_ompl", "yes"), ("compile", None), ("ompl_planner", "PRM"),
-    ("ompl_planner", "NoSuchPlanner"), ("ompl_planner", 3)])
+    ("ompl_planner", "NoSuchPlanner"), ("ompl_planner", 3), ("obstacle_slots", -1),
+    ("obstacle_slots", 2.5), ("obstacle_slots", True), ("obstacle_slots", "3")])
 def test_a_bad_value_is_refused_naming_its_field(field, value) -> None:
     with pytest.raises(ValueError, match=rf"^PlanOptions\.{field}: "):
         PlanOptions(**{field: value})

@@ -13,7 +13,7 @@ import yaml
 from plan_scenes import one_section
 
 from planner.guesses.straight import straight_line
-from planner.nlp import PlannerWorkspace
+from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.refine import Refined
 from planner.nlp.status import SolveStatus
 from planner.pipeline import clearance_deficit, path_cost, plan, tunnels
@@ -649,7 +649,31 @@ def test_bad_options_are_refused_before_any_work() -> None:
         plan(scene, workspace=ws, no_such_knob=True)
     with pytest.raises(ValueError, match="compile"):
         plan(scene, workspace=ws, compile=True)  # a workspace built without it
+    with pytest.raises(ValueError, match="obstacle_slots: 5, but the workspace given was "
+                       "built with 3"):
+        plan(scene, workspace=ws, obstacle_slots=5)
     assert len(ws) == 0
+
+
+def test_the_slots_option_reaches_the_workspace_plan_makes(monkeypatch) -> None:
+    """``obstacle_slots`` sets the slots of the workspace that ``plan`` makes; left open,
+    the solver options' default stands; a workspace built with the same count is taken."""
+    import planner.pipeline as pipeline
+
+    made: list[SolverOptions] = []
+
+    class Recording(PlannerWorkspace):
+        def __init__(self, options: SolverOptions | None = None) -> None:
+            made.append(options)
+            super().__init__(options)
+
+    monkeypatch.setattr(pipeline, "PlannerWorkspace", Recording)
+    scene = load_scene(f"{SCENES}/octarm.yaml")
+    assert plan(scene, use_ompl=False, obstacle_slots=5).success
+    assert plan(scene, use_ompl=False).success
+    assert [o.obstacle_slots for o in made] == [5, SolverOptions().obstacle_slots]
+    ws = PlannerWorkspace(SolverOptions(obstacle_slots=5))
+    assert plan(scene, workspace=ws, use_ompl=False, obstacle_slots=5).success
 
 
 def test_a_guess_is_one_class_behind_the_protocol(monkeypatch) -> None:

@@ -85,9 +85,13 @@ def scene_file(tmp_path: Path) -> Path:
 
 
 def install(monkeypatch: pytest.MonkeyPatch, planner: Any) -> Any:
-    """Make ``from planner.pipeline import plan`` return ``planner``."""
+    """Make ``from planner.pipeline import plan`` return ``planner`` (and
+    ``solver_options`` the real one)."""
+    from planner.pipeline import solver_options
+
     module = types.ModuleType("planner.pipeline")
     module.plan = planner  # type: ignore[attr-defined]
+    module.solver_options = solver_options  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "planner.pipeline", module)
     return planner
 
@@ -163,6 +167,13 @@ def test_compile_asks_for_compiled_derivatives(monkeypatch, capfd, scene_file):
     assert [w.options.compile_derivatives for w in fake.workspaces] == [False, True]
 
 
+def test_slots_set_the_obstacle_slots_of_the_workspace(monkeypatch, capfd, scene_file):
+    fake = install(monkeypatch, FakePlanner())
+    assert run(capfd, "plan", str(scene_file), "-q")[0] == 0
+    assert run(capfd, "plan", str(scene_file), "--slots", "6", "-q")[0] == 0
+    assert [w.options.obstacle_slots for w in fake.workspaces] == [3, 6]
+
+
 def test_a_missing_compiler_exits_4_with_the_reason(monkeypatch, capfd, scene_file):
     from planner.nlp.compiled import CompileError
 
@@ -195,6 +206,8 @@ def test_no_plan_found_exits_1(monkeypatch, capfd, scene_file):
     ["plan", "SCENE", "--seed", "one"],
     ["plan", "SCENE", "--time-limit", "0"],
     ["plan", "SCENE", "--time-limit", "nan"],
+    ["plan", "SCENE", "--slots", "-1"],
+    ["plan", "SCENE", "--slots", "two"],
     ["plan", "SCENE", "--no-such-option"],
     ["plan", "SCENE", "--ompl-planner", "NoSuchPlanner"],
     ["plan", "SCENE", "--ompl-planner", "PRM"],
@@ -269,8 +282,10 @@ class Noisy(FakePlanner):
     def __call__(self, scene, *args, **kw):
         libc.printf(b"C stdio noise, buffered on a pipe\\n")  # as IPOPT does
         return super().__call__(scene, *args, **kw)
+from planner.pipeline import solver_options
 module = types.ModuleType("planner.pipeline")
 module.plan = Noisy()
+module.solver_options = solver_options
 sys.modules["planner.pipeline"] = module
 from planner.cli.main import main
 raise SystemExit(main(["plan", {scene!r}, "--json"]))

@@ -34,3 +34,21 @@ def test_warmup_names_an_invalid_scene(tmp_path):
     bad.write_text("version: 1\nname: x\n")
     code, _, err = run_cli("warmup", str(bad))
     assert code == EXIT_INVALID_INPUT and "bad.yaml" in err
+
+
+def test_warmup_slots_set_the_slots_of_the_solvers_it_builds(tmp_path, monkeypatch, capsys):
+    """``--slots N`` warms the structures that ``tentacle plan --slots N`` loads; without
+    it, those of the default slots."""
+    import planner.bench.baselines as baselines
+    from planner.nlp import SolverOptions
+
+    seen: list[tuple[int, bool]] = []
+    monkeypatch.setattr(baselines, "warm", lambda scene, ws, kinds: seen.append(
+        (ws.options.obstacle_slots, ws.options.compile_derivatives)))
+    scene = tmp_path / "s.yaml"
+    scene.write_text(yaml.safe_dump(one_section([0.012, 0.006, 0.138])))
+    assert run_cli("warmup", str(scene))[0] == EXIT_OK
+    assert run_cli("warmup", "--slots", "7", str(scene))[0] == EXIT_OK
+    assert seen == [(SolverOptions().obstacle_slots, True), (7, True)]
+    code, _, _ = run_cli("warmup", "--slots", "-2", str(scene))
+    assert code == 2 and "--slots" in capsys.readouterr().err
