@@ -383,7 +383,7 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
 
     Raises:
         ValueError: an invalid option (an unknown or refused ``ompl_planner``, ...);
-            ``compile`` with a ``workspace`` built otherwise.
+            ``compile`` or ``obstacle_slots`` with a ``workspace`` built otherwise.
         TypeError: an unknown option name.
 
     Returns:

@@ -20,8 +20,8 @@
 # Its straight start (0.25 + 0.25 m, 1 cm below rest) is inside the limits and 11 cm or
 # more from every mesh.
 # Plan it with more obstacle slots: `tentacle plan scenes/mesh-obstacles.yaml --slots 8`
-# (about 4 s on a 2-core machine once `tentacle warmup --slots 8` has compiled its
-# solvers, about 8 s on CasADi's virtual machine before). The optimiser sees each mesh as
+# (about 4 s on a 2-core machine once `tentacle warmup --slots 8 scenes/mesh-obstacles.yaml`
+# has compiled its solvers, about 8 s on CasADi's virtual machine before). The optimiser sees each mesh as
 # boxes round its convex pieces, eight of them round the ring's hole, and with the default
 # 3 slots a backbone sample in the hole is kept clear of only the 3 nearest: the NLPs
 # leave it to the others and end infeasible, and no plan is found within the limit. The

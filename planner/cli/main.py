@@ -231,8 +231,9 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--slots", type=int_at_least(0), metavar="N",
                    help="obstacle slots per backbone sample of the trajectory NLP: the N "
                    "primitives (or convex pieces of meshes) nearest each sample (default 3; "
-                   "more for a path through a mesh ring, whose hole many pieces surround; "
-                   "each count is a structure of its own, compiled once)")
+                   "more for a path through a mesh ring, whose hole many pieces surround; 0: "
+                   "every obstacle its own rows; each count is a structure of its own, "
+                   "compiled once)")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON document on stdout")
     p.add_argument("-q", "--quiet", action="store_true",

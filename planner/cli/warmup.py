@@ -5,9 +5,9 @@ waypoint IK) are compiled now (``--compile``, :mod:`planner.nlp.structure`), so 
 libraries land in the cache directory (``$TENTACLE_CACHE``, else the user's cache
 directory): a later plan of a scene with the same robot, waypoints and goal kind, in any
 process, loads them instead of building anything. One line per scene on stdout: what
-was built and how long it took. Exit 0 when every scene was warmed, 3 for an invalid
-scene, 4 when the C compiler is missing or fails. ``--slots N`` warms the structures of
-plans made with ``tentacle plan --slots N``.
+was built and how long it took. Exit 0 when every scene was warmed, 2 for bad
+arguments, 3 for an invalid scene, 4 when the C compiler is missing or fails.
+``--slots N`` warms the structures of plans made with ``tentacle plan --slots N``.
 """
 
 from __future__ import annotations
@@ -26,23 +26,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Build the solvers that plans of these scenes use, with compiled "
         "derivatives, so that their C libraries are in the cache directory "
         "($TENTACLE_CACHE, else the user's cache directory) before later plans load "
-        "them. Exit 0 when done, 3 for an invalid scene, 4 when the C "
+        "them. Exit 0 when done, 2 for bad arguments, 3 for an invalid scene, 4 when the C "
         "compiler is missing or fails.")
     p.add_argument("scenes", nargs="+", metavar="SCENE", help="scene YAML file")
     p.add_argument("--slots", type=int_at_least(0), metavar="N",
                    help="obstacle slots per backbone sample of the trajectory NLP, as "
-                   "tentacle plan --slots (default 3)")
+                   "tentacle plan --slots (default 3; 0: every obstacle its own rows)")
     p.set_defaults(func=_cmd_warmup)
 
 
 def _cmd_warmup(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from planner.bench.baselines import warm
-    from planner.nlp import PlannerWorkspace, SolverOptions
+    from planner.nlp import PlannerWorkspace
     from planner.nlp.compiled import CompileError, cache_dir
+    from planner.options import PlanOptions
+    from planner.pipeline import solver_options
     from planner.scene.model import SceneError, load_scene
 
-    slots = {} if args.slots is None else {"obstacle_slots": args.slots}
-    workspace = PlannerWorkspace(SolverOptions(compile_derivatives=True, **slots))
+    workspace = PlannerWorkspace(solver_options(PlanOptions(compile=True,
+                                                            obstacle_slots=args.slots)))
     status = EXIT_OK
     for path in args.scenes:
         try:

@@ -56,15 +56,18 @@ def test_a_mesh_on_the_straight_line_is_planned_around(tmp_path, monkeypatch) ->
     assert list((tmp_path / "convex").glob("*.json"))
 
 
-def test_the_example_ring_is_threaded_with_eight_slots() -> None:
+def test_the_example_ring_is_threaded_with_eight_slots(tmp_path, monkeypatch) -> None:
     """scenes/mesh-obstacles.yaml planned as its header says, with 8 obstacle slots: verify
     accepts the path, and the tip (the benchmark checker's independent forward kinematics,
     configurations interpolated linearly between waypoints) crosses the ring's plane
-    inside its hole, a distal section's radius clear of the rim (hole radius 52 mm, by
-    scenes/make_meshes.py; the ring's pose read from the file). The time limit is raised
-    from the scene's 20 s: this checks the slots, not the speed."""
+    inside its hole, a distal section's radius clear of the rim (the torus of
+    scenes/make_meshes.py: major radius 70 mm, tube 18 mm; the ring's pose read from the
+    file by the checker's reader). The time limit is raised from the scene's 20 s: this
+    checks the slots, not the speed."""
     from planner.bench.certified.indep_fk import tip_poses
+    from planner.bench.certified.indep_scene import rotation_rpy
 
+    monkeypatch.setenv("TENTACLE_CACHE", str(tmp_path))
     scene = load_scene(SCENES / "mesh-obstacles.yaml")
     workspace = PlannerWorkspace(SolverOptions(obstacle_slots=8))
     result = plan(scene, workspace=workspace, obstacle_slots=8, time_limit=60.0)
@@ -79,8 +82,7 @@ def test_the_example_ring_is_threaded_with_eight_slots() -> None:
     _, tips = tip_poses(qs, T[:3, :3], T[:3, 3])
     doc = yaml.safe_load((SCENES / "mesh-obstacles.yaml").read_text())
     ring = next(o for o in doc["obstacles"] if o["name"] == "ring")
-    _, pitch, yaw = np.radians(ring["rpy"])  # local z of Rz(yaw) Ry(pitch) Rx(roll)
-    axis = np.array([np.cos(yaw) * np.sin(pitch), np.sin(yaw) * np.sin(pitch), np.cos(pitch)])
+    axis = rotation_rpy(ring["rpy"])[:, 2]  # the ring's axis: its local z
     rel = tips - np.asarray(ring["position"], float)
     side = rel @ axis
     crossings = np.nonzero(np.sign(side[:-1]) != np.sign(side[1:]))[0]
@@ -88,4 +90,5 @@ def test_the_example_ring_is_threaded_with_eight_slots() -> None:
     for i in crossings:
         w = side[i] / (side[i] - side[i + 1])
         p = (1 - w) * rel[i] + w * rel[i + 1]
-        assert np.linalg.norm(p - (p @ axis) * axis) <= 0.052 - scene.robot.sections[1].diameter / 2
+        off_axis = np.linalg.norm(p - (p @ axis) * axis)
+        assert off_axis <= (0.070 - 0.018) - scene.robot.sections[1].diameter / 2

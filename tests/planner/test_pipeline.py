@@ -668,12 +668,14 @@ def test_the_slots_option_reaches_the_workspace_plan_makes(monkeypatch) -> None:
             super().__init__(options)
 
     monkeypatch.setattr(pipeline, "PlannerWorkspace", Recording)
-    scene = load_scene(f"{SCENES}/octarm.yaml")
-    assert plan(scene, use_ompl=False, obstacle_slots=5).success
-    assert plan(scene, use_ompl=False).success
+    # a start inside an obstacle: the plan ends at its first check, after the workspace
+    scene = scene_from_dict(_one_section([0.05, 0.0, 0.25], obstacles=[
+        {"name": "ball", "kind": "sphere", "radius": 0.03, "position": [0.0, 0.0, 0.1]}]))
+    assert plan(scene, obstacle_slots=5).status is PlanStatus.INVALID_START
+    assert plan(scene).status is PlanStatus.INVALID_START
     assert [o.obstacle_slots for o in made] == [5, SolverOptions().obstacle_slots]
     ws = PlannerWorkspace(SolverOptions(obstacle_slots=5))
-    assert plan(scene, workspace=ws, use_ompl=False, obstacle_slots=5).success
+    assert plan(scene, workspace=ws, obstacle_slots=5).status is PlanStatus.INVALID_START
 
 
 def test_a_guess_is_one_class_behind_the_protocol(monkeypatch) -> None:

@@ -51,4 +51,4 @@ def test_warmup_slots_set_the_slots_of_the_solvers_it_builds(tmp_path, monkeypat
     assert run_cli("warmup", "--slots", "7", str(scene))[0] == EXIT_OK
     assert seen == [(SolverOptions().obstacle_slots, True), (7, True)]
     code, _, _ = run_cli("warmup", "--slots", "-2", str(scene))
-    assert code == 2 and "--slots" in capsys.readouterr().err
+    assert code == 2 and "argument --slots: must be >= 0" in capsys.readouterr().err
