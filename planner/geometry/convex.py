@@ -138,13 +138,15 @@ class PieceStore:
     decomposed and stored there (None: nothing is read or written, every mesh is
     decomposed), and kept in memory per mesh digest: each mesh is read or decomposed once
     per store. ``coacd``: CoACD's version (None: looked up at the first mesh, once per
-    store: a metadata lookup costs more than reading an entry). Not thread-safe."""
+    store: a metadata lookup costs more than reading an entry). The boxes of each posed
+    mesh are kept too. Not thread-safe."""
 
     def __init__(self, directory: str | os.PathLike[str] | None,
                  coacd: str | None = None) -> None:
         self.directory = None if directory is None else Path(directory)
         self._coacd = coacd
         self._pieces: dict[str, Pieces] = {}
+        self._boxes: dict[tuple[str, str, tuple[float, ...]], tuple[Box, ...]] = {}
 
     @property
     def coacd(self) -> str:
@@ -183,8 +185,13 @@ class PieceStore:
         return pieces
 
     def boxes(self, mesh: Mesh) -> tuple[Box, ...]:
-        """``mesh``'s pieces as boxes in the world (:meth:`Pieces.boxes`)."""
-        return self.pieces(mesh).boxes(mesh)
+        """``mesh``'s pieces as boxes in the world (:meth:`Pieces.boxes`), kept per mesh
+        name, pose and data: the NLPs ask for a scene's obstacles many times a plan."""
+        key = (mesh.name, mesh.digest, mesh.pose)
+        boxes = self._boxes.get(key)
+        if boxes is None:
+            boxes = self._boxes[key] = self.pieces(mesh).boxes(mesh)
+        return boxes
 
 
 def convex_pieces(mesh: Mesh, cache_dir: str | os.PathLike[str] | None = None

@@ -77,15 +77,28 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
+#: The fields of :class:`~planner.nlp.options.SolverOptions` that no compiled Function
+#: depends on, left out of :func:`structure_digest`: where the files live and whether to
+#: compile; the settings that ``nlpsol`` and ``sqpmethod`` take when a structure is loaded
+#: (tolerances, iteration and line-search limits, the barrier strategy, the largest
+#: Hessian perturbation, the early stop); and the slot counts, which the problem key
+#: holds as the count a structure uses.
+RUNTIME_OPTIONS = frozenset({
+    "cache_dir", "compile_derivatives", "background_compile", "load_compiled", "early_stop",
+    "tol", "constr_viol_tol", "max_iter", "mu_strategy", "max_hessian_perturbation",
+    "gauss_newton_iter", "gauss_newton_tol", "gauss_newton_line_search",
+    "gauss_newton_beta", "obstacle_slots", "ik_slots"})
+
+
 def structure_digest(kind: str, key: ProblemKey, options: SolverOptions,
                      weights: CostWeights) -> str:
     """The name of a structure's compiled Functions: a digest of ``kind``, the problem key,
-    the cost weights, the solver options, the sources (:func:`source_digest`), CasADi's
-    version and the compiler command."""
+    the cost weights, the solver options the Functions are built from (all but
+    :data:`RUNTIME_OPTIONS`), the sources (:func:`source_digest`), CasADi's version and the
+    compiler command."""
     digest = hashlib.sha256()
     baked = {f.name: getattr(options, f.name) for f in fields(options)
-             if f.name not in ("cache_dir", "compile_derivatives", "background_compile",
-                               "load_compiled", "early_stop")}
+             if f.name not in RUNTIME_OPTIONS}
     for part in (kind, repr(key), repr(weights), repr(sorted(baked.items())),
                  source_digest(), ca.__version__, " ".join(compiled.COMPILER)):
         digest.update(part.encode())

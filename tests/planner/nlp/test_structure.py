@@ -43,18 +43,26 @@ def test_the_digest_names_what_the_functions_are_built_from():
     key = problem_key(scene, 4, 1)
     weights = CostWeights()
     base = structure_digest("trajectory", key, options, weights)
-    # where the compiled files live and whether to compile do not change the Functions
+    # where the compiled files live, whether to compile, the settings the solvers take
+    # when loaded and the slot counts (the key holds the one used) do not change the
+    # Functions
     for same in (dataclasses.replace(options, cache_dir="/elsewhere"),
                  dataclasses.replace(options, compile_derivatives=True),
                  dataclasses.replace(options, background_compile=False),
-                 dataclasses.replace(options, load_compiled=False)):
+                 dataclasses.replace(options, load_compiled=False),
+                 dataclasses.replace(options, tol=1e-4, max_iter=50, mu_strategy="monotone"),
+                 dataclasses.replace(options, gauss_newton_tol=1e-3, gauss_newton_iter=9),
+                 dataclasses.replace(options, obstacle_slots=8, ik_slots=2)):
         assert structure_digest("trajectory", key, same, weights) == base
-    # the structure, the weights and the options baked in do
+    # the structure, the weights and the options the Functions are built from do
     assert structure_digest("trajectory", problem_key(scene, 5, 1), options, weights) != base
+    assert structure_digest("trajectory", problem_key(scene, 4, 2), options, weights) != base
     assert structure_digest("trajectory", key, options,
                             CostWeights(smooth=0.7)) != base
-    assert structure_digest("trajectory", key, dataclasses.replace(options, tol=1e-4),
-                            weights) != base
+    for other in (dataclasses.replace(options, assembled_derivatives=False),
+                  dataclasses.replace(options, hessian_approximation="limited-memory"),
+                  dataclasses.replace(options, gauss_newton_ik=False)):
+        assert structure_digest("trajectory", key, other, weights) != base
     assert structure_digest("ik", key, options, weights) != base
 
 
