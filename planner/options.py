@@ -71,10 +71,11 @@ class PlanOptions:
             when :func:`planner.plan` makes its own solver workspace.
         obstacle_slots: obstacle slots per backbone sample of the trajectory NLP (the
             primitives nearest each sample, :mod:`planner.nlp.slots`; >= 0, 0: every
-            obstacle its own rows); None: the workspace's (a workspace ``plan`` makes has the
-            default of :attr:`planner.nlp.options.SolverOptions.obstacle_slots`, 3). More slots keep
-            a sample clear of more pieces at once, as inside a mesh ring that is many
-            convex pieces round the hole, at a dearer iteration and a structure of its own.
+            obstacle its own rows); None: the workspace's (a workspace ``plan`` makes has
+            the default of :attr:`planner.nlp.options.SolverOptions.obstacle_slots`, 3).
+            More slots keep a sample clear of more pieces at once, as inside a mesh ring
+            that is many convex pieces round the hole, at a dearer iteration and a
+            trajectory structure of its own.
             Used when :func:`planner.plan` makes its own solver workspace; a workspace
             given must have been built with the same count.
     """

@@ -21,13 +21,13 @@
 # more from every mesh.
 # Plan it with more obstacle slots: `tentacle plan scenes/mesh-obstacles.yaml --slots 8`
 # (about 4 s on a 2-core machine once `tentacle warmup --slots 8 scenes/mesh-obstacles.yaml`
-# has compiled its solvers, about 8 s on CasADi's virtual machine before). The optimiser sees each mesh as
-# boxes round its convex pieces, eight of them round the ring's hole, and with the default
-# 3 slots a backbone sample in the hole is kept clear of only the 3 nearest: the NLPs
-# leave it to the others and end infeasible, and no plan is found within the limit. The
-# boxes also narrow the hole: the configuration above is 18.7 mm from the ring's mesh but
-# overlaps its boxes by 1.1 mm, so the planner finds goals of its own. Time limit 20 s,
-# not the default 10 s, for the first plan on the virtual machine.
+# has compiled its solvers, about 8 s on CasADi's virtual machine before). The optimiser
+# sees each mesh as boxes round its convex pieces, eight of them round the ring's hole, and
+# with the default 3 slots a backbone sample in the hole is kept clear of only the 3
+# nearest: the NLPs leave it to the others and end infeasible, and no plan is found within
+# the limit. The boxes also narrow the hole: the configuration above is 18.7 mm from the
+# ring's mesh but overlaps its boxes by 1.1 mm, so the planner finds goals of its own.
+# Time limit 20 s, not the default 10 s, for the first plan on the virtual machine.
 version: 1
 name: mesh-obstacles
 robot:
