@@ -18,7 +18,7 @@ from planner.nlp.refine import Refined
 from planner.nlp.status import SolveStatus
 from planner.pipeline import clearance_deficit, path_cost, plan, tunnels
 from planner.result import PlanStatus
-from planner.scene.model import load_scene, scene_from_dict
+from planner.scene.model import Scene, load_scene, scene_from_dict
 from planner.verification import VerifyOptions, Violation, ViolationKind, verify
 
 SCENES = "scenes"
@@ -106,11 +106,14 @@ def test_unreachable_goal_is_reported_without_a_trajectory_solve() -> None:
     assert result.path.shape == (0, 1, 3)
 
 
+def _start_in_a_ball() -> Scene:
+    """One section whose straight start passes through a ball (``"ball"``)."""
+    return scene_from_dict(_one_section([0.05, 0.0, 0.25], obstacles=[
+        {"name": "ball", "kind": "sphere", "radius": 0.03, "position": [0.0, 0.0, 0.1]}]))
+
+
 def test_invalid_start_inside_an_obstacle() -> None:
-    data = _one_section([0.05, 0.0, 0.25],
-                        obstacles=[{"name": "ball", "kind": "sphere", "radius": 0.03,
-                                    "position": [0.0, 0.0, 0.1]}])
-    result = plan(scene_from_dict(data), use_ompl=False)
+    result = plan(_start_in_a_ball(), use_ompl=False)
     assert result.status is PlanStatus.INVALID_START
     assert "ball" in result.message
     assert not result.success
@@ -668,9 +671,7 @@ def test_the_slots_option_reaches_the_workspace_plan_makes(monkeypatch) -> None:
             super().__init__(options)
 
     monkeypatch.setattr(pipeline, "PlannerWorkspace", Recording)
-    # a start inside an obstacle: the plan ends at its first check, after the workspace
-    scene = scene_from_dict(_one_section([0.05, 0.0, 0.25], obstacles=[
-        {"name": "ball", "kind": "sphere", "radius": 0.03, "position": [0.0, 0.0, 0.1]}]))
+    scene = _start_in_a_ball()  # the plan ends at its first check, after the workspace
     assert plan(scene, obstacle_slots=5).status is PlanStatus.INVALID_START
     assert plan(scene).status is PlanStatus.INVALID_START
     assert [o.obstacle_slots for o in made] == [5, SolverOptions().obstacle_slots]
