@@ -6,13 +6,19 @@
 2. **Goal configurations**: first the certificates of :mod:`planner.nlp.unreachable` (a
    reach goal beyond the reach bound, a wrap object out of reach or a winding longer than
    the wrapping sections: ``UNREACHABLE_GOAL`` with the reason, before anything is built),
-   then the goal-only IK (:mod:`planner.nlp.ik`); ``UNREACHABLE_GOAL`` only when the goal
+   then, for a reach goal whose single circular arc from the base meets it
+   (:func:`~planner.nlp.ik_starts.single_arc`) and whose tip's straight segment from the
+   start is blocked, the growth along that arc judged as it stands (:data:`GOAL_FREE`: it
+   needs no goal configuration, and an accepted one ends the plan without the IK, which
+   in a narrow passage costs ten times the check), then the
+   goal-only IK (:mod:`planner.nlp.ik`); ``UNREACHABLE_GOAL`` only when the goal
    is provably out of reach, ``SOLVER_FAILED`` when no start led to a goal configuration.
 3. **Direct candidates** (:data:`DIRECT`), judged as they are: the straight line in
    configuration space to the goal configuration (``"straight"``), then, for a reach goal,
    the growth along the one circular arc to the goal (``"arc"``,
    :mod:`planner.guesses.arc`: threads holes; one check, where the pushed line costs ten
-   IK solves and a check) and the straight line pushed clear of the obstacles
+   IK solves and a check; not again when judged before the goal search with the same
+   arc) and the straight line pushed clear of the obstacles
    (``"pushed"``), or, for a wrap goal, the curl onto the object through the goal's
    uncurled shape (``"curl"``, :mod:`planner.guesses.curl`). The first accepted ends this
    stage.
@@ -58,8 +64,9 @@ from typing import Any
 import numpy as np
 
 from planner.context import JUDGE, Candidate, PlanContext
+from planner.geometry.batch import capsule_distances
 from planner.geometry.capsules import arm_capsules
-from planner.guesses.arc import ArcGrowth
+from planner.guesses.arc import ArcGrowth, is_single_arc
 from planner.guesses.base import Guess
 from planner.guesses.curl import CurlIn
 from planner.guesses.leader import FollowTheLeader
@@ -67,23 +74,28 @@ from planner.guesses.pushed import PushedLine
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.context import WRAP_TOUCH
-from planner.nlp.ik import IKStatus, goal_search
+from planner.nlp.ik import IKStatus, goal_miss, goal_search
+from planner.nlp.ik_starts import single_arc
 from planner.nlp.refine import refine, step_bound
 from planner.nlp.status import SolveStatus
 from planner.nlp.unreachable import unreachable
 from planner.options import PlanOptions
 from planner.result import PlanResult, PlanStatus
-from planner.scene.model import Scene, WrapGoal
+from planner.scene.model import ReachGoal, Scene, WrapGoal
 from planner.verification import Verification, ViolationKind, Worlds, wrap_measures
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CLEARANCE_RETRIES", "DIRECT", "SEEDS", "check_start", "clearance_deficit",
+__all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "check_start", "clearance_deficit",
            "contact_depth",
            "path_cost", "plan", "solver_options", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
+#: Direct guesses judged before the goal search too, for a reach goal that the single
+#: circular arc from the base meets (:func:`~planner.nlp.ik_starts.single_arc`): they need
+#: no goal configuration (:class:`~planner.guesses.arc.ArcGrowth` grows along that arc).
+GOAL_FREE: tuple[str, ...] = ("arc",)
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
 #: A seed's first NLP solve may take this fraction of the time left before the solve
@@ -324,13 +336,35 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
         start_path, won = r.path, f"{label}:clearance+{attempt}"
 
 
+def _goal_free(ctx: PlanContext) -> bool:
+    """Whether the :data:`GOAL_FREE` guesses are judged before the goal search: for a
+    reach goal that the single circular arc from the base meets as it stands (its tip
+    position and direction; the judge decides the rest), when the straight segment from
+    the start's tip to the goal, swept by the distal section's radius plus the scene's
+    clearance, meets a primitive obstacle. Where that segment is clear, the IK's goal near
+    the start usually leaves the straight line clear, which is cheaper than the arc and
+    moves the arm less; meshes do not count (their scenes keep the IK first)."""
+    scene = ctx.scene
+    goal = scene.goal
+    if not isinstance(goal, ReachGoal):
+        return False
+    prims = ctx.worlds.batched()[0].primitives
+    if not len(prims):
+        return False
+    robot = scene.robot
+    tip = robot.tip_transform(np.asarray(scene.start, float))[:3, 3]
+    radius = robot.sections[-1].diameter / 2.0 + scene.planner.clearance
+    _, lower = capsule_distances(prims, tip[None], np.asarray(goal.position, float)[None],
+                                 np.array([radius]))
+    if not float(lower.min()) < 0.0:
+        return False
+    q_arc = single_arc(scene)
+    return q_arc is not None and goal_miss(scene, q_arc) is None
+
+
 def _goal(ctx: PlanContext) -> PlanContext | PlanResult:
     """The context with the IK's goal configuration, or the failed plan's result."""
     scene = ctx.scene
-    why = unreachable(scene)  # a certificate from bounds: nothing built or solved
-    if why is not None:
-        return _result(ctx, PlanStatus.UNREACHABLE_GOAL,
-                       message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
     ctx.build(lambda: ctx.workspace.ik(scene))
     t0 = time.perf_counter()
     ik = goal_search(scene, ctx.workspace, ctx.rng, ctx.clock.solve_deadline(), ctx.worlds)
@@ -411,12 +445,22 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         return _result(ctx, PlanStatus.INVALID_START,
                        message=f"{PlanStatus.INVALID_START.message}: {why}")
     # ---- goal configurations ----
+    why = unreachable(scene)  # a certificate from bounds: nothing built or solved
+    if why is not None:
+        return _result(ctx, PlanStatus.UNREACHABLE_GOAL,
+                       message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
+    outcome = _Outcome(ctx)
+    judged: dict[str, list[Candidate]] = {}
+    if _goal_free(ctx) and (solved := _judge_direct(ctx, guesses, outcome, judged,
+                                                      GOAL_FREE)) is not None:
+        return solved
     goal = _goal(ctx)
     if isinstance(goal, PlanResult):
         return goal
-    ctx, outcome = goal, _Outcome(goal)
+    ctx = goal
+    if "arc" in judged and is_single_arc(ctx.q_goal):
+        del judged["arc"]  # the growth along the goal's own arc, not the one judged
     # ---- candidates judged as they are ----
-    judged: dict[str, list[Candidate]] = {}
     if (solved := _judge_direct(ctx, guesses, outcome, judged)) is not None:
         return solved
     # ---- candidates refined by the NLP, then judged ----
@@ -474,14 +518,15 @@ def _count_solve(ctx: PlanContext, cand: Candidate, v: Verification) -> None:
 
 
 def _judge_direct(ctx: PlanContext, guesses: dict[str, Guess], outcome: _Outcome,
-                  judged: dict[str, list[Candidate]]) -> PlanResult | None:
-    """Judge the candidates of the :data:`DIRECT` guesses as they are, until one is
+                  judged: dict[str, list[Candidate]], names: tuple[str, ...] = DIRECT
+                  ) -> PlanResult | None:
+    """Judge the candidates of the guesses ``names`` as they are, until one is
     accepted: the plan when that ends it (first path wins), else None. ``judged`` gets the
     candidates of every guess whose candidates were all judged, by name (the NLP refines
-    them without proposing them again). The first check's time sets the clock's reserve:
-    an NLP solve stops that much before the deadline, so that its path can still be
-    judged."""
-    for name in (n for n in DIRECT if n in guesses):
+    them without proposing them again; a guess already in it is not judged again). The
+    first check's time sets the clock's reserve: an NLP solve stops that much before the
+    deadline, so that its path can still be judged."""
+    for name in (n for n in names if n in guesses and n not in judged):
         made: list[Candidate] = []
         for cand in _timed(ctx, guesses[name].propose(ctx)):
             made.append(cand)

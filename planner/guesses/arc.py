@@ -100,16 +100,15 @@ def _via(q_goal: np.ndarray, short: np.ndarray, t: float) -> np.ndarray:
 @dataclass(frozen=True)
 class ArcGrowth:
     """The growth along the goal's arc (:func:`arc_growth`): to the goal configuration when
-    it is one arc, else, for a reach goal, to the single arc to the goal
-    (:func:`planner.nlp.ik_starts.single_arc`, when there is one; the judge decides
-    whether it meets the goal, and the trajectory NLP takes a seed's last configuration as
-    its goal's)."""
+    it is one arc, else (and before the goal search, ``ctx.q_goal`` None), for a reach
+    goal, to the single arc to the goal (:func:`planner.nlp.ik_starts.single_arc`, when
+    there is one; the judge decides whether it meets the goal, and the trajectory NLP
+    takes a seed's last configuration as its goal's)."""
 
     name: str = "arc"
 
     def propose(self, ctx: PlanContext) -> Iterator[Candidate]:
-        assert ctx.q_goal is not None
-        q_arc = ctx.q_goal if is_single_arc(ctx.q_goal) else None
+        q_arc = ctx.q_goal if ctx.q_goal is not None and is_single_arc(ctx.q_goal) else None
         if q_arc is None and isinstance(ctx.scene.goal, ReachGoal):
             q_arc = single_arc(ctx.scene)
         if q_arc is None:

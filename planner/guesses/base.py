@@ -26,7 +26,9 @@ class Guess(Protocol):
     name: str
 
     def propose(self, ctx: PlanContext) -> Iterator[Candidate]:
-        """Candidates for ``ctx`` (whose ``q_goal`` is set), best first. Work that must
+        """Candidates for ``ctx`` (whose ``q_goal`` is set; the guesses of
+        :data:`planner.pipeline.GOAL_FREE` are also asked before the goal search, with
+        ``q_goal`` None), best first. Work that must
         happen in plan order (random draws) may happen when called, the rest lazily as the
         iterator is advanced."""
         ...

@@ -490,7 +490,9 @@ def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) ->
     monkeypatch.setattr(ik_module, "solve_ik", no_goal)
     limit = 60.0
     t0 = time.perf_counter()
-    result = plan(scene, use_ompl=False, time_limit=limit)
+    # without the arc: its growth through the ball's side would be judged (and accepted)
+    # before the goal search
+    result = plan(scene, use_ompl=False, use_arc=False, time_limit=limit)
     now, starts, deadline = calls[0]
     assert starts == GOAL_STARTS
     # a share of what is left before the solve deadline (the limit less a reserve)
@@ -499,7 +501,7 @@ def test_the_goal_search_takes_its_share_of_the_time_and_says_so(monkeypatch) ->
     assert "used its share of the time" in result.message
     monkeypatch.setattr(ik_module, "solve_ik",
                         lambda *a, **kw: no_goal(*a, **kw, wait=0.6))
-    result = plan(scene, use_ompl=False, time_limit=0.5)
+    result = plan(scene, use_ompl=False, use_arc=False, time_limit=0.5)
     assert result.status is PlanStatus.TIME_LIMIT
 
 
@@ -759,3 +761,66 @@ def test_the_contact_depth_is_how_deep_the_wrapping_sections_enter_the_object(
     assert depth == pytest.approx(max(0.0, 0.05 + r2 - x, 0.05 + radius - x), abs=5e-6)
     reach = load_scene("scenes/octarm.yaml")
     assert contact_depth(reach, reach.start, Worlds.of(reach)) == 0.0
+
+
+def _narrow_passage(tmp_path) -> Scene:
+    """A certified narrow-passage problem (planner.bench.certified.gen_narrow: the goal
+    behind a square hole in a wall, which the single arc to it threads)."""
+    from planner.bench.certified.families import generate_family
+
+    return load_scene(generate_family("narrow-passage", 1, 5, tmp_path)[0]["file"])
+
+
+def _context(scene: Scene):
+    import time
+
+    from planner.context import PlanContext
+    from planner.options import PlanOptions
+
+    options = PlanOptions().resolved(scene.planner.seed, scene.planner.time_limit,
+                                     scene.planner.waypoints)
+    return PlanContext.create(scene, options, PlannerWorkspace(), time.perf_counter())
+
+
+def test_a_blocked_tip_line_judges_the_arc_before_the_goal_search(monkeypatch,
+                                                                   tmp_path) -> None:
+    """Where the tip's straight segment to the goal runs into the wall, the growth along
+    the single arc is judged before the IK, and, accepted, ends the plan with no goal
+    search: the path ends at the single arc itself."""
+    import planner.pipeline as pipeline
+    from planner.nlp.ik_starts import single_arc
+
+    scene = _narrow_passage(tmp_path)
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the goal search ran")
+
+    monkeypatch.setattr(pipeline, "goal_search", no_search)
+    result = plan(scene, use_ompl=False, time_limit=20.0)
+    assert result.success, result.message
+    assert result.seed == "arc"
+    assert result.timings.get("ik", 0.0) == 0.0
+    assert verify(scene, result.path).accepted
+    np.testing.assert_allclose(result.path[-1], single_arc(scene), atol=1e-12)
+
+
+def test_the_arc_goes_first_only_where_the_tip_line_is_blocked_and_it_meets_the_goal(
+        tmp_path) -> None:
+    """The gate of the stage before the goal search: the tip's segment blocked by a
+    primitive, and the single arc meeting the goal (position and tip direction)."""
+    from planner.nlp.ik_starts import single_arc
+    from planner.pipeline import _goal_free
+
+    scene = _narrow_passage(tmp_path)
+    assert _goal_free(_context(scene))
+    # no obstacle: the tip's segment is clear, the IK goes first
+    assert not _goal_free(_context(dataclasses.replace(scene, obstacles=())))
+    # a tip direction: the single arc's own tangent passes, one 90 deg off it does not
+    tangent = scene.robot.tip_transform(single_arc(scene))[:3, 2]
+    across = np.cross(tangent, [1.0, 0.0, 0.0] if abs(tangent[0]) < 0.9 else [0.0, 1.0, 0.0])
+    for direction, expected in ((tangent, True), (across / np.linalg.norm(across), False)):
+        goal = dataclasses.replace(scene.goal, direction=direction)
+        assert _goal_free(_context(dataclasses.replace(scene, goal=goal))) is expected
+    # the IK goes first for every other scene of the suite whose tip segment is clear
+    for name in ("octarm", "cluttered-reach"):
+        assert not _goal_free(_context(load_scene(f"{SCENES}/{name}.yaml")))
