@@ -10,7 +10,7 @@
    (:func:`~planner.nlp.ik_starts.single_arc`) and whose tip's straight segment from the
    start is blocked, the growth along that arc judged as it stands (:data:`GOAL_FREE`: it
    needs no goal configuration, and an accepted one ends the plan without the IK, which
-   in a narrow passage costs ten times the check), then the
+   in a narrow passage takes about ten times as long as judging the arc), then the
    goal-only IK (:mod:`planner.nlp.ik`); ``UNREACHABLE_GOAL`` only when the goal
    is provably out of reach, ``SOLVER_FAILED`` when no start led to a goal configuration.
 3. **Direct candidates** (:data:`DIRECT`), judged as they are: the straight line in
@@ -93,8 +93,9 @@ __all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "check_start", "
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
 #: Direct guesses judged before the goal search too, for a reach goal that the single
-#: circular arc from the base meets (:func:`~planner.nlp.ik_starts.single_arc`): they need
-#: no goal configuration (:class:`~planner.guesses.arc.ArcGrowth` grows along that arc).
+#: circular arc from the base meets (:func:`~planner.nlp.ik_starts.single_arc`) and whose
+#: tip's straight segment from the start is blocked (:func:`_goal_free`): they need no goal
+#: configuration (:class:`~planner.guesses.arc.ArcGrowth` grows along that arc).
 GOAL_FREE: tuple[str, ...] = ("arc",)
 #: Guesses the trajectory NLP refines, in order.
 SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
@@ -116,7 +117,7 @@ TOUCH_CAP = 0.5
 #: retry follows only if none of them penetrates an obstacle.
 TUNNEL_PROBES = 9
 #: An NLP solve stops early enough to leave its path's check this many times the time the
-#: straight line's check took, and at least this fraction of the time limit (a solve stops
+#: first direct candidate's check took, and at least this fraction of the time limit (a solve stops
 #: at an iteration's end, and a check near obstacles takes longer than a rejection).
 VERIFY_RESERVE = 2.0
 VERIFY_RESERVE_FRACTION = 0.1
@@ -456,9 +457,11 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         return solved
     goal = _goal(ctx)
     if isinstance(goal, PlanResult):
-        return goal
+        # keep_best: an arc accepted before a goal search that failed is still the plan
+        return goal if outcome.best is None else _final(ctx, outcome)
     ctx = goal
-    if "arc" in judged and is_single_arc(ctx.q_goal):
+    if ("arc" in judged and is_single_arc(ctx.q_goal)
+            and not np.array_equal(ctx.q_goal, single_arc(scene))):
         del judged["arc"]  # the growth along the goal's own arc, not the one judged
     # ---- candidates judged as they are ----
     if (solved := _judge_direct(ctx, guesses, outcome, judged)) is not None:

@@ -804,10 +804,27 @@ def test_a_blocked_tip_line_judges_the_arc_before_the_goal_search(monkeypatch,
     np.testing.assert_allclose(result.path[-1], single_arc(scene), atol=1e-12)
 
 
+def test_keep_best_keeps_an_arc_accepted_before_a_goal_search_that_fails(monkeypatch,
+                                                                         tmp_path) -> None:
+    """With ``keep_best`` an accepted arc does not end the plan; when the goal search that
+    follows finds no goal, the arc is still the plan."""
+    import planner.pipeline as pipeline
+    from planner.nlp.ik import IKResult, IKStatus
+
+    scene = _narrow_passage(tmp_path)
+    monkeypatch.setattr(pipeline, "goal_search",
+                        lambda *args, **kwargs: IKResult(IKStatus.ALL_STARTS_FAILED))
+    result = plan(scene, use_ompl=False, keep_best=True, time_limit=20.0)
+    assert result.success, result.message
+    assert result.seed == "arc"
+    assert verify(scene, result.path).accepted
+
+
 def test_the_arc_goes_first_only_where_the_tip_line_is_blocked_and_it_meets_the_goal(
         tmp_path) -> None:
     """The gate of the stage before the goal search: the tip's segment blocked by a
     primitive, and the single arc meeting the goal (position and tip direction)."""
+    from planner.nlp.ik import goal_miss
     from planner.nlp.ik_starts import single_arc
     from planner.pipeline import _goal_free
 
@@ -821,6 +838,8 @@ def test_the_arc_goes_first_only_where_the_tip_line_is_blocked_and_it_meets_the_
     for direction, expected in ((tangent, True), (across / np.linalg.norm(across), False)):
         goal = dataclasses.replace(scene.goal, direction=direction)
         assert _goal_free(_context(dataclasses.replace(scene, goal=goal))) is expected
-    # the IK goes first for every other scene of the suite whose tip segment is clear
-    for name in ("octarm", "cluttered-reach"):
-        assert not _goal_free(_context(load_scene(f"{SCENES}/{name}.yaml")))
+    # cluttered-reach: primitives, and a single arc that meets the goal, but a clear tip
+    # segment, so the IK goes first
+    clutter = load_scene(f"{SCENES}/cluttered-reach.yaml")
+    assert clutter.obstacles and goal_miss(clutter, single_arc(clutter)) is None
+    assert not _goal_free(_context(clutter))
