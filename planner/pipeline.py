@@ -86,9 +86,9 @@ from planner.verification import Verification, ViolationKind, Worlds, wrap_measu
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "check_start", "clearance_deficit",
-           "contact_depth",
-           "path_cost", "plan", "solver_options", "tunnels"]
+__all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "check_start",
+           "clearance_deficit", "contact_depth", "path_cost", "plan", "solver_options",
+           "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
@@ -117,8 +117,9 @@ TOUCH_CAP = 0.5
 #: retry follows only if none of them penetrates an obstacle.
 TUNNEL_PROBES = 9
 #: An NLP solve stops early enough to leave its path's check this many times the time the
-#: first direct candidate's check took, and at least this fraction of the time limit (a solve stops
-#: at an iteration's end, and a check near obstacles takes longer than a rejection).
+#: first direct candidate's check took, and at least this fraction of the time limit (a
+#: solve stops at an iteration's end, and a check near obstacles takes longer than a
+#: rejection).
 VERIFY_RESERVE = 2.0
 VERIFY_RESERVE_FRACTION = 0.1
 
