@@ -62,3 +62,13 @@ def write_scene(folder: Path, text: str, name: str = "scene.yaml") -> Path:
     path = Path(folder) / name
     path.write_text(text)
     return path
+
+
+def narrow_passage(tmp_path: Path):
+    """A certified narrow-passage problem, written into ``tmp_path`` and loaded
+    (planner.bench.certified.gen_narrow: the goal behind a square hole in a wall, its
+    straight line blocked, which the single arc to the goal threads)."""
+    from planner import load_scene
+    from planner.bench.certified.families import generate_family
+
+    return load_scene(generate_family("narrow-passage", 1, 5, tmp_path)[0]["file"])

@@ -10,7 +10,7 @@ import re
 import numpy as np
 import pytest
 import yaml
-from plan_scenes import one_section
+from plan_scenes import narrow_passage, one_section
 
 from planner.guesses.straight import straight_line
 from planner.nlp import PlannerWorkspace, SolverOptions
@@ -763,14 +763,6 @@ def test_the_contact_depth_is_how_deep_the_wrapping_sections_enter_the_object(
     assert contact_depth(reach, reach.start, Worlds.of(reach)) == 0.0
 
 
-def _narrow_passage(tmp_path) -> Scene:
-    """A certified narrow-passage problem (planner.bench.certified.gen_narrow: the goal
-    behind a square hole in a wall, which the single arc to it threads)."""
-    from planner.bench.certified.families import generate_family
-
-    return load_scene(generate_family("narrow-passage", 1, 5, tmp_path)[0]["file"])
-
-
 def _context(scene: Scene):
     import time
 
@@ -790,7 +782,7 @@ def test_a_blocked_tip_line_judges_the_arc_before_the_goal_search(monkeypatch,
     import planner.pipeline as pipeline
     from planner.nlp.ik_starts import single_arc
 
-    scene = _narrow_passage(tmp_path)
+    scene = narrow_passage(tmp_path)
 
     def no_search(*args, **kwargs):
         raise AssertionError("the goal search ran")
@@ -811,7 +803,7 @@ def test_keep_best_keeps_an_arc_accepted_before_a_goal_search_that_fails(monkeyp
     import planner.pipeline as pipeline
     from planner.nlp.ik import IKResult, IKStatus
 
-    scene = _narrow_passage(tmp_path)
+    scene = narrow_passage(tmp_path)
     monkeypatch.setattr(pipeline, "goal_search",
                         lambda *args, **kwargs: IKResult(IKStatus.ALL_STARTS_FAILED))
     result = plan(scene, use_ompl=False, keep_best=True, time_limit=20.0)
@@ -828,7 +820,7 @@ def test_the_arc_goes_first_only_where_the_tip_line_is_blocked_and_it_meets_the_
     from planner.nlp.ik_starts import single_arc
     from planner.pipeline import _goal_free
 
-    scene = _narrow_passage(tmp_path)
+    scene = narrow_passage(tmp_path)
     assert _goal_free(_context(scene))
     # no obstacle: the tip's segment is clear, the IK goes first
     assert not _goal_free(_context(dataclasses.replace(scene, obstacles=())))

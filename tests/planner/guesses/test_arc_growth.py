@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plan_scenes import narrow_passage
 
 from kinematics import Statics
-from planner import load_scene, plan, scene_from_dict
-from planner.bench.certified.families import generate_family
+from planner import plan, scene_from_dict
 from planner.bench.certified.gen_robots import ROBOT
 from planner.guesses.arc import arc_growth, is_single_arc
 from planner.nlp import PlannerWorkspace
@@ -119,8 +119,7 @@ def test_a_narrow_passage_is_threaded_by_the_growth(tmp_path: Path) -> None:
     """A certified narrow-passage problem (planner.bench.certified.gen_narrow: the goal
     through a square hole in a wall, its straight line blocked): planned by the growth
     along the goal's arc, which verify accepts as it stands."""
-    row = generate_family("narrow-passage", 1, 5, tmp_path)[0]
-    scene = load_scene(row["file"])
+    scene = narrow_passage(tmp_path)
     result = plan(scene, use_ompl=False, time_limit=20.0)
     assert result.success, result.message
     assert result.seed == "arc"
