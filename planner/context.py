@@ -29,8 +29,10 @@ if TYPE_CHECKING:
 __all__ = ["JUDGE", "Candidate", "Clock", "PlanContext"]
 
 #: How candidates are judged: the same verdict as a full verify, stopping at the first
-#: violation (a rejected candidate costs a fraction of a full check).
-JUDGE = VerifyOptions(first_violation=True)
+#: violation (a rejected candidate costs a fraction of a full check), with the depth of an
+#: overlap with a mesh searched at 1 mm (the plan needs it only for its messages and the
+#: clearance retries' step; at the capsule tolerance the search is most of a rejection).
+JUDGE = VerifyOptions(first_violation=True, mesh_depth_spacing=1e-3)
 
 
 @dataclass

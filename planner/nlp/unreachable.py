@@ -41,7 +41,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import ndimage
 
 from planner.geometry.sdf import signed_distance
 from planner.geometry.shapes import Box, Capsule, Cylinder, Mesh, Shape, pose_matrix
@@ -155,6 +154,8 @@ def enclosed(scene: Scene, grids: tuple[tuple[float, float], ...] = ENCLOSURE_GR
         # the cells the tolerance ball around the goal touches
         reach = goal.tolerance + 0.5 * math.sqrt(3.0) * cell
         seeds = (np.linalg.norm(centres - goal.position, axis=1) <= reach).reshape(n, n, n)
+        from scipy import ndimage  # lazy: a third of a second to import, rarely needed
+
         labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3, 3), bool))
         filled = np.isin(labels, labels[seeds & ~blocked])  # unblocked cells: labels > 0
         border = filled[[0, -1]].any() or filled[:, [0, -1]].any() or \

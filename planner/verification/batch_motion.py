@@ -89,11 +89,14 @@ class BatchQueries:
 
     ``required`` [m]: the distance the motion must keep; for a wrap goal the wrapping
     sections may touch the wrapped object (margin ``distance - 0``, not counted in the
-    reported distance), the others keep ``required`` from it too.
+    reported distance), the others keep ``required`` from it too; ``mesh_depth_spacing``
+    [m]: see :attr:`planner.verification.result.VerifyOptions.mesh_depth_spacing`.
     """
 
-    def __init__(self, scene: Scene, required: float, worlds: Worlds) -> None:
+    def __init__(self, scene: Scene, required: float, worlds: Worlds,
+                 mesh_depth_spacing: float | None = None) -> None:
         goal = scene.goal
+        self.mesh_depth_spacing = mesh_depth_spacing
         n = self.n_sections = scene.robot.n_sections
         self.required = required
         self._arms = worlds.arms
@@ -181,7 +184,7 @@ class BatchQueries:
                                 caps.section[rows], caps.sagittas[s],
                                 chords=tuple(int(c) for c in caps.chords[s]),
                                 tolerance=tolerance)
-            sample = _MeshSample(part.meshes, chain, sections, arm)
+            sample = _MeshSample(part.meshes, chain, sections, arm, self.mesh_depth_spacing)
             for k in sections:
                 lazies[s, k] = sample
         return v, names, lazies
@@ -192,16 +195,18 @@ class _MeshSample:
     :meth:`~planner.geometry.world.CollisionWorld.section_clearances` query for all its
     sections) the first time one is asked for."""
 
-    __slots__ = ("_found", "arm", "chain", "sections", "world")
+    __slots__ = ("_found", "arm", "chain", "sections", "spacing", "world")
 
     def __init__(self, world: CollisionWorld, chain: ArmCapsules, sections: tuple[int, ...],
-                 arm: ArmObjects) -> None:
+                 arm: ArmObjects, spacing: float | None = None) -> None:
         self.world, self.chain, self.sections, self.arm = world, chain, sections, arm
+        self.spacing = spacing
         self._found: dict[int, LazyClearance] | None = None
 
     def _lazy(self, k: int) -> LazyClearance:
         if self._found is None:
-            found = self.world.section_clearances(self.chain, self.sections, arm=self.arm)
+            found = self.world.section_clearances(self.chain, self.sections, arm=self.arm,
+                                                  mesh_depth_spacing=self.spacing)
             self._found = dict(zip(self.sections, found, strict=True))
         return self._found[k]
 

@@ -78,11 +78,12 @@ def verify(scene: Scene, path: np.ndarray, options: VerifyOptions | None = None,
     if options.first_violation and keyed:
         return _finish(keyed, goal, NOT_SAMPLED)
     if options.engine == "fcl":
-        motion = prove_motion(SectionQueries(scene, required, worlds), robot, path, bounds,
-                              spacing, options, deadline)
+        queries = SectionQueries(scene, required, worlds, options.mesh_depth_spacing)
+        motion = prove_motion(queries, robot, path, bounds, spacing, options, deadline)
     else:
-        motion = prove_motion_batched(BatchQueries(scene, required, worlds), robot, path,
-                                      bounds, spacing, options, deadline)
+        batched = BatchQueries(scene, required, worlds, options.mesh_depth_spacing)
+        motion = prove_motion_batched(batched, robot, path, bounds, spacing, options,
+                                      deadline)
     return _finish(keyed + list(motion.violations), goal, motion)
 
 

@@ -66,11 +66,14 @@ class SectionQueries:
     ``required`` [m]: the distance the motion must keep
     (:meth:`planner.verification.result.VerifyOptions.required`); ``wrap_sections``: the
     0-based wrapping sections of a wrap goal (which may touch the wrapped object, not
-    penetrate it), ``others`` the rest.
+    penetrate it), ``others`` the rest; ``mesh_depth_spacing`` [m]: see
+    :attr:`planner.verification.result.VerifyOptions.mesh_depth_spacing`.
     """
 
-    def __init__(self, scene: Scene, required: float, worlds: Worlds) -> None:
+    def __init__(self, scene: Scene, required: float, worlds: Worlds,
+                 mesh_depth_spacing: float | None = None) -> None:
         goal = scene.goal
+        self.mesh_depth_spacing = mesh_depth_spacing
         self.n_sections = scene.robot.n_sections
         self.required = required
         self.main, self.wrapped = worlds.main, worlds.wrapped
@@ -97,7 +100,8 @@ class SectionQueries:
         if not sections:
             return []
         arm = self._arms.setdefault(query, ArmObjects())
-        found = world.section_clearances(caps, sections, arm=arm)
+        found = world.section_clearances(caps, sections, arm=arm,
+                                         mesh_depth_spacing=self.mesh_depth_spacing)
         return [_Part(c, k, counts, offset) for c, k in zip(found, sections, strict=True)]
 
 

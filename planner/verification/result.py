@@ -67,6 +67,12 @@ class VerifyOptions:
             violations and statistics cover only what was checked until then: the goal,
             then limits and statics on the grid, then the motion in path order). The
             planner judges its candidates so; a rejected path then costs a fraction.
+        mesh_depth_spacing: the axis sample spacing [m] of the search for the deepest point
+            of an arm section that overlaps a mesh (the depth a collision with a mesh
+            reports, :func:`planner.geometry.penetration.penetration`); None uses
+            ``capsule_tolerance``. The verdict never depends on it: only the reported
+            depth, exact when the deepest point's basin is wider than the spacing, else a
+            lower bound within half of it.
         engine: how the motion is measured: ``"batch"`` (the default) measures the
             primitive obstacles in NumPy, many samples per call
             (:mod:`planner.verification.batch_motion`), meshes with FCL; ``"fcl"``
@@ -83,11 +89,15 @@ class VerifyOptions:
     limit_tolerance: float = 1e-7
     sample_spacing: float | None = None
     first_violation: bool = False
+    mesh_depth_spacing: float | None = None
     engine: str = "batch"
 
     def __post_init__(self) -> None:
         if not self.step_factor > 0.0:
             raise ValueError(f"step_factor must be positive, got {self.step_factor}")
+        if self.mesh_depth_spacing is not None and not self.mesh_depth_spacing > 0.0:
+            raise ValueError(f"mesh_depth_spacing must be positive or None, got "
+                             f"{self.mesh_depth_spacing}")
         if self.engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {self.engine!r}")
 

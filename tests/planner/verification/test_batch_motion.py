@@ -383,3 +383,52 @@ def test_a_path_that_grazes_a_mesh(gap: float, accepted: bool) -> None:
             assert REQUIRED <= v.proven_clearance <= true + 1e-9, engine
         elif gap < 0.0:
             assert ViolationKind.COLLISION in {x.kind for x in v.violations}, engine
+
+
+@pytest.mark.parametrize("spacing", [None, 1e-3, 5e-3])
+def test_an_overlap_with_a_mesh_reports_its_depth_at_any_search_spacing(spacing) -> None:
+    """The arm at the middle configuration overlaps the polyhedral ball by 2 mm (the dense
+    sweep's value); both engines reject it and report that depth, within the capsules'
+    slack, whatever the axis spacing of the depth search: the signed distance along a
+    capsule's axis to a convex mesh has one wide basin, which the search finds exactly."""
+    import dataclasses
+
+    mesh, true = _ball_mesh_at_gap(-2e-3)
+    path = (0.5 * (A + B))[None]
+    base = scene([], path)
+    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    for engine in ENGINES:
+        v = verify(sc, path, VerifyOptions(engine=engine, mesh_depth_spacing=spacing))
+        assert not v.accepted, engine
+        assert {x.kind for x in v.violations} == {ViolationKind.COLLISION}, engine
+        assert v.min_clearance == pytest.approx(true, abs=2 * SLACK), (engine, v.min_clearance)
+
+
+def test_the_depth_search_gets_the_spacing_asked_for(monkeypatch) -> None:
+    import dataclasses
+
+    import planner.geometry.penetration as penetration
+
+    asked: list[float] = []
+    search = penetration._mesh_penetration
+
+    def spy(shape, tri, caps, i, j, spacing):
+        asked.append(spacing)
+        return search(shape, tri, caps, i, j, spacing)
+
+    monkeypatch.setattr(penetration, "_mesh_penetration", spy)
+    mesh, _ = _ball_mesh_at_gap(-2e-3)
+    path = (0.5 * (A + B))[None]
+    base = scene([], path)
+    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    for engine in ENGINES:
+        for spacing, expected in ((None, VerifyOptions().capsule_tolerance), (4e-3, 4e-3)):
+            asked.clear()
+            verify(sc, path, VerifyOptions(engine=engine, mesh_depth_spacing=spacing))
+            assert asked and set(asked) == {expected}, (engine, spacing, asked)
+
+
+@pytest.mark.parametrize("spacing", [0.0, -1e-3, math.nan])
+def test_a_depth_spacing_that_is_not_positive_is_refused(spacing) -> None:
+    with pytest.raises(ValueError, match="mesh_depth_spacing"):
+        VerifyOptions(mesh_depth_spacing=spacing)
