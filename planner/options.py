@@ -67,8 +67,10 @@ class PlanOptions:
         use_ompl: refine OMPL guesses (:mod:`planner.guesses.ompl_guess`).
         ompl_planner: the OMPL geometric planner of those guesses, one of
             :data:`OMPL_PLANNERS`.
-        compile: compile the NLPs' derivatives with the C compiler (cached on disk); used
-            when :func:`planner.plan` makes its own solver workspace.
+        compile: compile the NLPs' derivatives with the C compiler (cached on disk), before
+            the time limit starts (a minute or two once per structure, then loaded;
+            ``PlanResult.timings["compile"]``); used when :func:`planner.plan` makes its
+            own solver workspace.
         obstacle_slots: obstacle slots per backbone sample of the trajectory NLP (the
             primitives nearest each sample, :mod:`planner.nlp.slots`; >= 0, 0: every
             obstacle its own rows); None: the workspace's (a workspace ``plan`` makes has

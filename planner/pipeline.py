@@ -47,7 +47,9 @@
 Candidates are judged with ``verify(first_violation=True)`` (the same verdict) inside the
 time limit; a check cut by the deadline rejects its candidate (``TIME_LIMIT``). NLP solves
 stop early enough to leave their check its time (:data:`VERIFY_RESERVE`). Solver builds
-count against the time limit (``timings["build"]`` says how much of it they took). Every
+count against the time limit (``timings["build"]`` says how much of it they took), but
+for ``compile``: the solvers are then compiled once the start and the goal's certificates
+have been checked, and the time limit starts after (``timings["compile"]``). Every
 random draw comes from one ``numpy.random.Generator`` seeded by the options' seed, in a
 fixed order, and IPOPT is deterministic: the same scene, options and seed give the same
 path when no solve is cut by the clock (or by its seed's share of it).
@@ -70,7 +72,7 @@ from planner.guesses.arc import ArcGrowth, is_single_arc
 from planner.guesses.base import Guess
 from planner.guesses.curl import CurlIn
 from planner.guesses.leader import FollowTheLeader
-from planner.guesses.pushed import PushedLine
+from planner.guesses.pushed import PushedLine, waypoint_problem
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.context import WRAP_TOUCH
@@ -451,6 +453,8 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
     if why is not None:
         return _result(ctx, PlanStatus.UNREACHABLE_GOAL,
                        message=f"{PlanStatus.UNREACHABLE_GOAL.message}: {why}")
+    if options.compile:
+        ctx = _compiled_first(ctx)
     outcome = _Outcome(ctx)
     judged: dict[str, list[Candidate]] = {}
     if _goal_free(ctx) and (solved := _judge_direct(ctx, guesses, outcome, judged,
@@ -485,6 +489,24 @@ def plan(scene: Scene, options: PlanOptions | None = None, *,
         if (solved := _follow(ctx, paused.pop(0), outcome, None)) is not None:
             return solved
     return _final(ctx, outcome, unfinished=bool(paused))
+
+
+def _compiled_first(ctx: PlanContext) -> PlanContext:
+    """``ctx`` started again once the solvers its plan builds are compiled
+    (:attr:`PlanOptions.compile`): the IK, the pushed line's waypoint IK and the trajectory
+    NLP, each loaded where compiled before. A compile takes a minute or two per structure
+    and no build can be stopped, so it is not charged to the time limit, which it would
+    outlast, leaving the plan no time; ``timings["compile"]`` says how long it took."""
+    began = time.perf_counter()
+    scene, workspace = ctx.scene, ctx.workspace
+    workspace.ik(scene)
+    if ctx.options.use_pushed and (waypoints := waypoint_problem(scene)) is not None:
+        workspace.ik(waypoints)
+    workspace.trajectory(scene, ctx.waypoints)
+    now = time.perf_counter()
+    fresh = PlanContext.create(scene, ctx.options, workspace, now)
+    fresh.timings["compile"] = now - began
+    return fresh
 
 
 def _follow(ctx: PlanContext, runs: Iterator[_Refined | None], outcome: _Outcome,

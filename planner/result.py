@@ -70,11 +70,12 @@ class PlanResult:
         tip_error: final tip distance from a reach goal [m], else None.
         seed: the winning initial guess, e.g. ``"straight"`` or ``"ompl:RRTConnect:3"``.
         timings: seconds per stage (``build``, ``ik``, ``guess``, ``solve``, ``verify``,
-            ``total``), and counts: ``trajectory_solves``, ``ik_iterations``,
-            ``nlp_converged`` (trajectory solves IPOPT called converged, or that stopped
-            early at a feasible iterate whose cost had stalled), ``nlp_rejected`` (of
-            those, the ones verify rejected), ``nlp_early`` and ``nlp_early_rejected``
-            (the same of the early stops alone).
+            ``total``; with :attr:`planner.options.PlanOptions.compile` also ``compile``,
+            the compile before the time limit began, not in ``total``), and counts:
+            ``trajectory_solves``, ``ik_iterations``, ``nlp_converged`` (trajectory solves
+            IPOPT called converged, or that stopped early at a feasible iterate whose cost
+            had stalled), ``nlp_rejected`` (of those, the ones verify rejected),
+            ``nlp_early`` and ``nlp_early_rejected`` (the same of the early stops alone).
         iterations: IPOPT iterations of the winning solve; solver_status: IPOPT's return
             status string.
         verification: the verdict on ``path`` (None when there is no path).

@@ -223,8 +223,8 @@ def _add_plan(subparsers: argparse._SubParsersAction) -> None:
                    "path for a reach goal")
     p.add_argument("--compile", action="store_true",
                    help="compile the IK and the trajectory NLP now, with the C compiler "
-                   "(gcc), into $TENTACLE_CACHE or ~/.cache/tentacle-planner: a minute or "
-                   "two once per problem structure, counted against the time limit (by "
+                   "(gcc), into $TENTACLE_CACHE or ~/.cache/tentacle-planner, before the "
+                   "time limit starts: a minute or two once per problem structure (by "
                    "default a structure compiles in the background while plans use "
                    "CasADi's virtual machine; TENTACLE_BACKGROUND_COMPILE=0 turns that "
                    "off); later plans load it")
@@ -295,6 +295,9 @@ def plan_summary(scene: Scene, result: PlanResult, seconds: float,
         message = f"{status}: {message}"
     lines = [f"{scene.name}: {message}",
              f"  time            {seconds:.2f} s"]
+    if "compile" in result.timings:
+        lines.append(f"  compile         {result.timings['compile']:.2f} s, "
+                     "before the time limit began")
     if k:
         lines.append(f"  path            {k} waypoints, tip travels "
                      f"{num(_tip_path_length(result), 'm')}"

@@ -835,3 +835,58 @@ def test_the_arc_goes_first_only_where_the_tip_line_is_blocked_and_it_meets_the_
     clutter = load_scene(f"{SCENES}/cluttered-reach.yaml")
     assert clutter.obstacles and goal_miss(clutter, single_arc(clutter)) is None
     assert not _goal_free(_context(clutter))
+
+
+class _SlowCompile(PlannerWorkspace):
+    """A workspace asked to compile whose builds each take ``seconds`` more (a compile
+    stands in), built by the virtual machine of a second workspace (no C compiler runs)."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__(SolverOptions(compile_derivatives=True))
+        self.vm = PlannerWorkspace()
+        self.seconds, self.built = seconds, []
+
+    def _slow(self, kind: str, key: object, get):
+        if (kind, key) not in self.built:
+            self.built.append((kind, key))
+            import time
+
+            time.sleep(self.seconds)
+        return get()
+
+    def ik(self, scene):
+        return self._slow("ik", self.vm.ik(scene).key, lambda: self.vm.ik(scene))
+
+    def trajectory(self, scene, waypoints):
+        built = self.vm.trajectory(scene, waypoints)
+        return self._slow("trajectory", built.key, lambda: built)
+
+    def statics(self, scene):
+        return self.vm.statics(scene)
+
+
+def test_a_compile_comes_before_the_time_limit_and_says_how_long() -> None:
+    """Builds that take longer than the time limit, as a compile does: with ``compile`` the
+    plan still has its whole limit after them, and reports them as ``compile``, none as a
+    build inside the limit. Without the compile coming first the first build would outlast
+    the limit and the plan would end there."""
+    scene, _, _ = _detour_scene()
+    ws = _SlowCompile(seconds=2.5)
+    result = plan(scene, workspace=ws, compile=True, time_limit=2.0, use_ompl=False,
+                  use_pushed=False, use_arc=False)
+    assert result.success, result.message
+    assert result.seed.startswith("nlp:")  # the trajectory NLP ran within the limit
+    kinds = [kind for kind, _ in ws.built]
+    assert kinds.count("ik") == 1 and kinds.count("trajectory") == 1
+    assert result.timings["compile"] >= 2 * 2.5
+    assert result.timings["build"] == 0.0
+    # a plan without compile charges the same builds to its limit
+    assert "compile" not in plan(scene, use_ompl=False, use_pushed=False,
+                                 use_arc=False).timings
+
+
+def test_a_compile_waits_for_the_start_and_the_goal_certificates() -> None:
+    ws = _SlowCompile(seconds=0.0)
+    assert plan(_start_in_a_ball(), workspace=ws, compile=True).status \
+        is PlanStatus.INVALID_START
+    assert ws.built == []

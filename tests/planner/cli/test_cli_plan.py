@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -165,6 +166,18 @@ def test_compile_asks_for_compiled_derivatives(monkeypatch, capfd, scene_file):
     assert run(capfd, "plan", str(scene_file), "-q")[0] == 0
     assert run(capfd, "plan", str(scene_file), "--compile", "-q")[0] == 0
     assert [w.options.compile_derivatives for w in fake.workspaces] == [False, True]
+
+
+def test_the_summary_says_how_long_a_compile_before_the_limit_took(scene_file):
+    from planner.scene.model import load_scene
+
+    scene = load_scene(scene_file)
+    result = fake_result(scene)
+    assert not any("compile" in line for line in cli.plan_summary(scene, result, 1.5))
+    compiled = dataclasses.replace(result, timings={"total": 1.5, "compile": 61.25})
+    lines = cli.plan_summary(scene, compiled, 1.5)
+    assert "  compile         61.25 s, before the time limit began" in lines
+    assert "  time            1.50 s" in lines
 
 
 def test_slots_set_the_obstacle_slots_of_the_workspace(monkeypatch, capfd, scene_file):
