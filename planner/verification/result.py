@@ -67,12 +67,6 @@ class VerifyOptions:
             violations and statistics cover only what was checked until then: the goal,
             then limits and statics on the grid, then the motion in path order). The
             planner judges its candidates so; a rejected path then costs a fraction.
-        mesh_depth_spacing: the axis sample spacing [m] of the search for the deepest point
-            of an arm section that overlaps a mesh (the depth a collision with a mesh
-            reports, :func:`planner.geometry.penetration.penetration`); None uses
-            ``capsule_tolerance``. The verdict never depends on it: only the reported
-            depth, exact when the deepest point's basin is wider than the spacing, else a
-            lower bound within half of it.
         engine: how the motion is measured: ``"batch"`` (the default) measures the
             primitive obstacles in NumPy, many samples per call
             (:mod:`planner.verification.batch_motion`), meshes with FCL; ``"fcl"``
@@ -80,6 +74,13 @@ class VerifyOptions:
             (:mod:`planner.verification.motion`). Both prove the same bound; their samples
             differ, their verdicts agree but where a margin is within rounding of zero or
             a proof needs more bisections than ``max_bisections`` allows in one of them.
+        mesh_depth_spacing: the axis sample spacing [m] of the search for the deepest point
+            of an arm section that overlaps a mesh (the depth a collision with a mesh
+            reports, :func:`planner.geometry.penetration.penetration`); None uses
+            ``capsule_tolerance``. The verdict never depends on it (an overlap rejects
+            the path at any depth): only the reported depth, exact when the deepest
+            point's basin is wider than the spacing, else a lower bound within half of it,
+            and, past an overlap, where the check samples next.
     """
 
     capsule_tolerance: float = 2e-4
@@ -89,8 +90,8 @@ class VerifyOptions:
     limit_tolerance: float = 1e-7
     sample_spacing: float | None = None
     first_violation: bool = False
-    mesh_depth_spacing: float | None = None
     engine: str = "batch"
+    mesh_depth_spacing: float | None = None
 
     def __post_init__(self) -> None:
         if not self.step_factor > 0.0:
