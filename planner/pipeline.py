@@ -88,9 +88,9 @@ from planner.verification import Verification, ViolationKind, Worlds, wrap_measu
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "check_start",
-           "clearance_deficit", "contact_depth", "path_cost", "plan", "solver_options",
-           "tunnels"]
+__all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "build_solvers",
+           "check_start", "clearance_deficit", "contact_depth", "path_cost", "plan",
+           "solver_options", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
@@ -499,14 +499,24 @@ def _compiled_first(ctx: PlanContext) -> PlanContext:
     outlast, leaving the plan no time; ``timings["compile"]`` says how long it took."""
     began = time.perf_counter()
     scene, workspace = ctx.scene, ctx.workspace
-    workspace.ik(scene)
-    if ctx.options.use_pushed and (waypoints := waypoint_problem(scene)) is not None:
-        workspace.ik(waypoints)
-    workspace.trajectory(scene, ctx.waypoints)
+    build_solvers(scene, workspace, ctx.waypoints, pushed=ctx.options.use_pushed)
     now = time.perf_counter()
     fresh = PlanContext.create(scene, ctx.options, workspace, now)
     fresh.timings["compile"] = now - began
     return fresh
+
+
+def build_solvers(scene: Scene, workspace: PlannerWorkspace, waypoints: int, *,
+                  ik: bool = True, trajectory: bool = True, pushed: bool = True) -> None:
+    """Build in ``workspace`` (or load, where compiled) the solvers a plan of ``scene``
+    over ``waypoints`` waypoints builds: with ``ik`` the goal's IK, with ``trajectory`` the
+    trajectory NLP, with ``pushed`` the IK of the pushed line's waypoints (reach goals)."""
+    if ik:
+        workspace.ik(scene)
+    if trajectory:
+        workspace.trajectory(scene, waypoints)
+    if pushed and (problem := waypoint_problem(scene)) is not None:
+        workspace.ik(problem)
 
 
 def _follow(ctx: PlanContext, runs: Iterator[_Refined | None], outcome: _Outcome,

@@ -329,18 +329,13 @@ def warm(scene: Scene, workspace: Any, solvers: tuple[str, ...] = ("ik", "trajec
          ) -> float:
     """Build (or find cached) ``solvers`` and the statics of ``scene``'s structure:
     seconds spent building (0 when all were cached)."""
+    from planner.pipeline import build_solvers
+
     t0 = time.perf_counter()
     n = len(workspace)
     workspace.statics(scene)
-    if "ik" in solvers:
-        workspace.ik(scene)
-    if "trajectory" in solvers:
-        workspace.trajectory(scene, scene.planner.waypoints)
-    if "pushed" in solvers:
-        from planner.guesses.pushed import waypoint_problem
-
-        if (waypoints := waypoint_problem(scene)) is not None:
-            workspace.ik(waypoints)
+    build_solvers(scene, workspace, scene.planner.waypoints, ik="ik" in solvers,
+                  trajectory="trajectory" in solvers, pushed="pushed" in solvers)
     return time.perf_counter() - t0 if len(workspace) > n else 0.0
 
 

@@ -385,18 +385,23 @@ def test_a_path_that_grazes_a_mesh(gap: float, accepted: bool) -> None:
             assert ViolationKind.COLLISION in {x.kind for x in v.violations}, engine
 
 
-@pytest.mark.parametrize("spacing", [None, 1e-3, 5e-3])
-def test_an_overlap_with_a_mesh_reports_its_depth_at_any_search_spacing(spacing) -> None:
-    """The arm at the middle configuration overlaps the polyhedral ball by 2 mm (the dense
-    sweep's value); both engines reject it and report that depth, within the capsules'
-    slack, whatever the axis spacing of the depth search: the signed distance along a
-    capsule's axis to a convex mesh has one wide basin, which the search finds exactly."""
+def _overlapping_ball():
+    """``(scene, path, true gap)``: the one-waypoint path at the middle configuration, which
+    overlaps the polyhedral ball by 2 mm (the dense sweep's value)."""
     import dataclasses
 
     mesh, true = _ball_mesh_at_gap(-2e-3)
     path = (0.5 * (A + B))[None]
     base = scene([], path)
-    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    return dataclasses.replace(base, obstacles=(*base.obstacles, mesh)), path, true
+
+
+@pytest.mark.parametrize("spacing", [None, 1e-3, 5e-3])
+def test_an_overlap_with_a_mesh_reports_its_depth_at_any_search_spacing(spacing) -> None:
+    """Both engines reject the overlapping path and report its depth, within the capsules'
+    slack, whatever the axis spacing of the depth search: the signed distance along a
+    capsule's axis to a convex mesh has one wide basin, which the search finds exactly."""
+    sc, path, true = _overlapping_ball()
     for engine in ENGINES:
         v = verify(sc, path, VerifyOptions(engine=engine, mesh_depth_spacing=spacing))
         assert not v.accepted, engine
@@ -405,8 +410,6 @@ def test_an_overlap_with_a_mesh_reports_its_depth_at_any_search_spacing(spacing)
 
 
 def test_the_depth_search_gets_the_spacing_asked_for(monkeypatch) -> None:
-    import dataclasses
-
     import planner.geometry.penetration as penetration
 
     asked: list[float] = []
@@ -417,10 +420,7 @@ def test_the_depth_search_gets_the_spacing_asked_for(monkeypatch) -> None:
         return search(shape, tri, caps, i, j, spacing)
 
     monkeypatch.setattr(penetration, "_mesh_penetration", spy)
-    mesh, _ = _ball_mesh_at_gap(-2e-3)
-    path = (0.5 * (A + B))[None]
-    base = scene([], path)
-    sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+    sc, path, _ = _overlapping_ball()
     for engine in ENGINES:
         for spacing, expected in ((None, VerifyOptions().capsule_tolerance), (4e-3, 4e-3)):
             asked.clear()
