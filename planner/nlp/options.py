@@ -49,6 +49,11 @@ class SolverOptions:
     #: such iteration of a wrap NLP took 9 s)
     max_hessian_perturbation: float = 1e8
     hessian_approximation: str = "exact"
+    #: MUMPS's column permutation and scaling of the KKT matrix before factorising
+    #: (IPOPT's ``mumps_permuting_scaling``; IPOPT's default 7 chooses automatically, 0
+    #: turns it off): the NLPs' KKT matrices are well scaled already, and without it each
+    #: factorisation costs about a third less (``benchmarks/results/HISTORY.md``)
+    mumps_permuting_scaling: int = 0
     #: when a trajectory solve ends before IPOPT converges (None: never); the pipeline
     #: judges that path and resumes the solve from it when verify rejects it
     #: (:mod:`planner.pipeline`)
@@ -116,5 +121,6 @@ class SolverOptions:
                 "ipopt.mu_strategy": self.mu_strategy,
                 "ipopt.max_hessian_perturbation": self.max_hessian_perturbation,
                 "ipopt.hessian_approximation": self.hessian_approximation,
+                "ipopt.mumps_permuting_scaling": self.mumps_permuting_scaling,
                 "error_on_fail": False, "verbose_init": False, "calc_lam_p": False,
                 "no_nlp_grad": True}

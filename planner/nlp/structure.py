@@ -81,11 +81,12 @@ def source_digest() -> str:
 #: depends on, left out of :func:`structure_digest`: where the files live and whether to
 #: compile; the settings that ``nlpsol`` and ``sqpmethod`` take when a structure is loaded
 #: (tolerances, iteration and line-search limits, the barrier strategy, the largest
-#: Hessian perturbation, the early stop); and the slot counts, which the problem key
-#: holds as the count a structure uses.
+#: Hessian perturbation, MUMPS's scaling, the early stop); and the slot counts, which the
+#: problem key holds as the count a structure uses.
 RUNTIME_OPTIONS = frozenset({
     "cache_dir", "compile_derivatives", "background_compile", "load_compiled", "early_stop",
     "tol", "constr_viol_tol", "max_iter", "mu_strategy", "max_hessian_perturbation",
+    "mumps_permuting_scaling",
     "gauss_newton_iter", "gauss_newton_tol", "gauss_newton_line_search",
     "gauss_newton_beta", "obstacle_slots", "ik_slots"})
 

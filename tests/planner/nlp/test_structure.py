@@ -51,6 +51,7 @@ def test_the_digest_names_what_the_functions_are_built_from():
                  dataclasses.replace(options, background_compile=False),
                  dataclasses.replace(options, load_compiled=False),
                  dataclasses.replace(options, tol=1e-4, max_iter=50, mu_strategy="monotone"),
+                 dataclasses.replace(options, mumps_permuting_scaling=7),
                  dataclasses.replace(options, gauss_newton_tol=1e-3, gauss_newton_iter=9),
                  dataclasses.replace(options, obstacle_slots=8, ik_slots=2)):
         assert structure_digest("trajectory", key, same, weights) == base
