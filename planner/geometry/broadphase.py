@@ -4,13 +4,16 @@ Every obstacle sits inside a posed box (:func:`bounding_box` in its local frame,
 the shape's ``pose``); a capsule's distance to that box bounds its distance to the
 obstacle from below, so FCL's narrow phase runs only on the pairs these bounds cannot rule
 out, nearest bound first. (FCL's own AABB tree costs one Python callback per pair visited.)
+A mesh also lies inside its vertices' convex hull, whose facet planes give a second bound
+(:func:`hull_planes`): far tighter than a box for a rounded mesh, so that fewer capsule-mesh
+pairs, FCL's dearest, reach the narrow phase.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import singledispatch
+from functools import lru_cache, singledispatch
 
 import numpy as np
 
@@ -23,6 +26,9 @@ __all__ = ["ObstacleBoxes", "bounding_box"]
 _BOUND_GUARD = 1e-9
 #: Points per capsule axis of the broad phase's bound (:meth:`ObstacleBoxes.bounds`).
 _BOUND_POINTS = 4
+#: A mesh's hull bound is computed for the capsules whose box bound is below this [m]:
+#: farther pairs never come near deciding a clearance, and most pairs are far.
+_HULL_REACH = 0.03
 
 
 @singledispatch
@@ -59,26 +65,55 @@ def _(shape: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (lo + hi), 0.5 * (hi - lo)
 
 
+@lru_cache(maxsize=1024)
+def hull_planes(mesh: Mesh) -> np.ndarray | None:
+    """``(K, 4)`` (read-only): the facet planes ``(n, c)`` of the convex hull of ``mesh``'s
+    vertices, in its local frame, with unit outward normals ``n`` and ``n . x + c <= 0``
+    inside (coplanar facets' planes once); None where the vertices span no volume. Kept
+    per mesh: every judge of a path builds its bounds again."""
+    # lazy: scipy.spatial takes ~0.15 s to import, and only meshes need it (trimesh, which
+    # loads them, imports it too)
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        eq = ConvexHull(np.asarray(mesh.vertices, float)).equations
+    except (QhullError, ValueError):
+        return None
+    planes = np.unique(np.round(eq, 12), axis=0)
+    planes.flags.writeable = False
+    return planes
+
+
 @dataclass(frozen=True, eq=False)
 class ObstacleBoxes:
     """The obstacles' posed bounding boxes: world rotations ``rot`` ``(J, 3, 3)``, centres
-    ``centre`` ``(J, 3)`` [m] and half sizes ``half`` ``(J, 3)`` [m]."""
+    ``centre`` ``(J, 3)`` [m] and half sizes ``half`` ``(J, 3)`` [m]; ``hulls``: of each
+    mesh, its index among the obstacles and its hull's planes in world coordinates
+    (:func:`hull_planes` posed)."""
 
     rot: np.ndarray
     centre: np.ndarray
     half: np.ndarray
+    hulls: tuple[tuple[int, np.ndarray], ...] = ()
 
     @classmethod
     def of(cls, shapes: Sequence[Shape]) -> ObstacleBoxes:
-        """The posed bounding box of each of ``shapes``, in order."""
+        """The posed bounding box of each of ``shapes``, in order, and the posed hull planes
+        of its meshes."""
         rot, centre, half = [np.zeros((0, 3, 3))], [np.zeros((0, 3))], [np.zeros((0, 3))]
-        for shape in shapes:
+        hulls = []
+        for j, shape in enumerate(shapes):
             T = pose_matrix(shape.pose)
             c, h = bounding_box(shape)
             rot.append(T[None, :3, :3])
             centre.append((T[:3, :3] @ c + T[:3, 3])[None])
             half.append(h[None])
-        return cls(np.concatenate(rot), np.concatenate(centre), np.concatenate(half))
+            planes = hull_planes(shape) if isinstance(shape, Mesh) else None
+            if planes is not None:
+                n = planes[:, :3] @ T[:3, :3].T  # the normals, rotated
+                hulls.append((j, np.column_stack([n, planes[:, 3] - n @ T[:3, 3]])))
+        return cls(np.concatenate(rot), np.concatenate(centre), np.concatenate(half),
+                   tuple(hulls))
 
     def bounds(self, caps: ArmCapsules) -> np.ndarray:
         """``(n_capsules, n_obstacles)`` lower bounds [m] on each pair's distance, from
@@ -97,4 +132,23 @@ class ObstacleBoxes:
         outside = np.maximum(np.abs(local) - self.half[:, None, :], 0.0)
         to_box = np.sqrt((outside * outside).sum(axis=-1)).reshape(n_obs, n_caps, m).min(axis=2)
         slack = np.sqrt((d * d).sum(axis=1)) / (2.0 * m) + caps.radii + _BOUND_GUARD
-        return to_box.T - slack[:, None]
+        out = to_box.T - slack[:, None]
+        for j, planes in self.hulls:
+            near = out[:, j] < _HULL_REACH
+            if near.any():
+                out[near, j] = np.maximum(out[near, j], _hull_bound(
+                    planes, caps.starts[near], caps.ends[near], caps.radii[near]))
+        return out
+
+
+def _hull_bound(planes: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                radii: np.ndarray) -> np.ndarray:
+    """``(I,)`` lower bounds [m] on the distance of each capsule (axis ``starts`` to
+    ``ends`` ``(I, 3)`` [m], ``radii`` ``(I,)`` [m]) to a set inside the convex polytope
+    ``{x : n . x + c <= 0}`` of ``planes`` ``(K, 4)`` (unit ``n``). A point's distance to
+    the polytope is at least its height ``n . x + c`` above any facet plane; along the
+    capsule's axis that height is linear, so at least the lower of its two ends'. The
+    bound: the largest such height over the planes, less the radius."""
+    n, c = planes[:, :3], planes[:, 3]
+    height = np.minimum(starts @ n.T, ends @ n.T) + c  # (I, K)
+    return height.max(axis=1) - radii - _BOUND_GUARD
