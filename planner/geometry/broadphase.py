@@ -27,7 +27,7 @@ _BOUND_GUARD = 1e-9
 #: Points per capsule axis of the broad phase's bound (:meth:`ObstacleBoxes.bounds`).
 _BOUND_POINTS = 4
 #: A mesh's hull bound is computed for the capsules whose box bound is below this [m]:
-#: farther pairs never come near deciding a clearance, and most pairs are far.
+#: most pairs are farther, and seldom decide a clearance (the box's bound stays theirs).
 _HULL_REACH = 0.03
 
 

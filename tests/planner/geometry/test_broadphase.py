@@ -42,8 +42,9 @@ def _capsules_near(rng: np.random.Generator, count: int) -> ArmCapsules:
 
 def test_the_hull_bound_is_below_the_exact_distance_and_near_it():
     """Against the exact capsule-mesh distance (NumPy segment-triangle distances, less the
-    radius): never above it; within 1 mm of it for nine in ten capsules, where the posed
-    box's bound alone is centimetres off (the ball fills its box's corners least)."""
+    radius): never above it, and within 1 mm of it for nine in ten capsules (0.45 mm
+    measured), where the posed box's bound alone is off by 15 mm at the median (a ball
+    leaves its box's corners empty)."""
     mesh = _ball()
     caps = _capsules_near(np.random.default_rng(3), 400)
     exact = segment_distance(mesh, caps.starts, caps.ends)[0] - caps.radii
@@ -54,7 +55,7 @@ def test_the_hull_bound_is_below_the_exact_distance_and_near_it():
     assert (box_only <= with_hull).all()
     gap = exact - with_hull
     assert np.quantile(gap, 0.9) < 1e-3
-    assert np.quantile(exact - box_only, 0.5) > 5e-3
+    assert np.quantile(exact - box_only, 0.5) > 1e-2
 
 
 def test_hull_planes_hold_the_mesh_and_touch_it():
