@@ -17,8 +17,10 @@ are measured:
   with FCL (:meth:`planner.geometry.world.CollisionWorld.section_clearances`), whose
   distance less :func:`planner.geometry.separation.refine_window` is a second, tighter
   lower bound, and only where that does not settle it either (or a statistic needs it) is
-  the exact value computed. As in the FCL engine, a decision a bound settles is the one
-  the exact value takes.
+  the exact value computed. Only an entry whose smallest value rests on a mesh's bound is
+  measured closer: where a primitive's exact value is the smallest, a closer mesh value
+  (which only rises) changes nothing. As in the FCL engine, a decision a bound settles is
+  the one the exact value takes.
 - The first round samples the waypoints; every later round splits, all at once, the
   intervals the bound does not prove yet (and whose ends have no violation of their own).
   An interval is cut into as many equal pieces as its least margin suggests
@@ -340,6 +342,23 @@ class _Store:
         self.exact[r_all[resolved], k_all[resolved]] = True
         self._combine(np.unique(r_all))
 
+    def bounded(self, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), n)``: whether each entry's smallest margin is a mesh part's value
+        that is still a bound (not exact), the only kind that measuring closer can raise."""
+        mesh = np.array([lz is not None for lz in self.lazies])
+        return mesh[self.which[rows]] & ~self.exact[rows]
+
+    def final(self, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), n)``: whether each entry's distance ``d`` is exact: measured
+        exactly, or smaller than every mesh bound of the entry (a bound only rises when
+        measured closer, so the minimum stays the primitive's exact value)."""
+        low = np.full((rows.size, self.q.n_sections), math.inf)
+        for p, lz in enumerate(self.lazies):
+            if lz is not None:
+                low = np.minimum(low, np.where(self.counts[p][None], self.values[p][rows],
+                                               math.inf))
+        return self.exact[rows] | (low > self.d[rows])
+
     def nearest(self, r: int, k: int) -> str:
         """The obstacle of sample ``r``'s smallest margin of section ``k``."""
         return str(self.names[int(self.which[r, k])][r, k])
@@ -447,17 +466,17 @@ class BatchProof:
         if self.options.first_violation:
             for r in maybe[np.lexsort((maybe, st.t[maybe], st.seg[maybe]))].tolist():
                 one = np.array([r])
-                st.tighten(one)
+                st.tighten(one, self._open(one))
                 if not self._doubtful(one)[0]:
                     continue
-                st.refine(one)
+                st.refine(one, self._open(one))
                 if self._report(r):
                     self.stop_u = float(st.u[r])
                     raise _Stop
             return
-        st.tighten(maybe)
+        st.tighten(maybe, self._open(maybe))
         maybe = maybe[self._doubtful(maybe)]
-        st.refine(maybe)
+        st.refine(maybe, self._open(maybe))
         for r in maybe.tolist():
             self._report(r)
 
@@ -465,6 +484,14 @@ class BatchProof:
         """Which of ``rows`` their bounds do not clear of a violation."""
         st = self.store
         return (st.d[rows].min(axis=1) < 0.0) | (st.m[rows].min(axis=1) < 0.0)
+
+    def _open(self, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), n)``: the entries of ``rows`` whose distance or margin is below
+        zero and still rests on a mesh's bound (the only ones that measuring closer can
+        change: a violation an exact value shows stands, and is reported as it is)."""
+        st = self.store
+        return (((st.d[rows] < 0.0) & ~st.final(rows))
+                | ((st.m[rows] < 0.0) & st.bounded(rows)))
 
     def _report(self, r: int) -> bool:
         """Report the violation of the exact sample ``r``, if it has one; whether it has."""
@@ -521,12 +548,14 @@ class BatchProof:
         lower = st.m[a] + st.m[b] - delta
         unsettled = lower < 0.0
         for make in (st.tighten, st.refine) if st.q.has_meshes else ():
-            open_ = unsettled & ~(st.exact[a] & st.exact[b])
-            if not open_.any():
+            # only an end whose smallest margin is a mesh's bound can rise: a primitive's
+            # margin is exact, and raising another part's bound leaves the minimum
+            open_a, open_b = unsettled & st.bounded(a), unsettled & st.bounded(b)
+            if not (open_a.any() or open_b.any()):
                 break
-            pick = open_.any(axis=1)
-            make(a[pick], open_[pick])
-            make(b[pick], open_[pick])
+            for ends, open_ in ((a, open_a), (b, open_b)):
+                pick = open_.any(axis=1)
+                make(ends[pick], open_[pick])
             lower = st.m[a] + st.m[b] - delta
             unsettled = lower < 0.0
         proven = ~unsettled.any(axis=1)
@@ -598,7 +627,7 @@ class BatchProof:
         rows = np.flatnonzero(self._checked(np.arange(st.size)))
         if not rows.size:
             return math.inf
-        return _refined_min(st.d[rows], st.exact[rows], lambda n, k: st.refine(
+        return _refined_min(st.d[rows], st.final(rows), lambda n, k: st.refine(
             rows[n:n + 1], _one(st.q.n_sections, k)), lambda: st.d[rows])
 
     def _min_proven(self) -> float:
@@ -622,7 +651,7 @@ class BatchProof:
             st.refine(a[n:n + 1], mask)
             st.refine(b[n:n + 1], mask)
 
-        return _refined_min(values(), st.exact[a] & st.exact[b], refine, values)
+        return _refined_min(values(), st.final(a) & st.final(b), refine, values)
 
 
 def _one(n: int, k: int) -> np.ndarray:

@@ -327,6 +327,43 @@ def test_stopping_at_the_first_violation_measures_no_mesh_sample_past_it(monkeyp
     assert quick.min_clearance >= full.min_clearance
 
 
+def test_a_mesh_that_never_holds_the_least_margin_is_not_measured(monkeypatch) -> None:
+    """A path that grazes a sphere (the proof splits the intervals near it many times)
+    and a 30 mm cube 4 cm above the body's sweep: the cube's bounding-box bound is never
+    the smallest margin, so the batched engine decides every interval without asking FCL
+    about the cube, and keeps the FCL engine's verdict on the graze and on an overlap."""
+    import dataclasses
+
+    import trimesh
+
+    import planner.geometry.world as world
+    from planner.geometry.shapes import IDENTITY, Mesh
+
+    cube = trimesh.creation.box(extents=[0.03] * 3)
+    pose = list(IDENTITY)
+    pose[3], pose[7], pose[11] = (float(x) for x in _MID + np.array([0.0, 0.0, 0.08]))
+    mesh = Mesh.from_arrays("cube", cube.vertices, cube.faces, tuple(pose))
+    path = np.stack([A, B])
+    queries: list[int] = []
+    original = world.CollisionWorld.section_clearances
+
+    def counting(self, *args, **kw):
+        queries.append(1)
+        return original(self, *args, **kw)
+
+    monkeypatch.setattr(world.CollisionWorld, "section_clearances", counting)
+    for gap, accepted in ((REQUIRED + SLACK + 3e-4, True), (-2e-4, False)):
+        ball, _ = _sphere_at_gap(gap)
+        base = scene([ball], path)
+        sc = dataclasses.replace(base, obstacles=(*base.obstacles, mesh))
+        queries.clear()
+        batched = verify(sc, path, VerifyOptions(engine="batch"))
+        assert batched.accepted is accepted, batched.message
+        assert batched.samples > 2 * len(path)  # the graze was split, not decided at once
+        assert not queries
+        assert verify(sc, path, VerifyOptions(engine="fcl")).accepted is accepted
+
+
 def _ball_mesh_at_gap(gap: float, radius: float = 0.03):
     """A convex polyhedral ball (icosphere mesh) beside the tip's sweep whose true gap to
     the body is ``gap`` [m]: the dense sweep's signed distance to the polyhedron, from
