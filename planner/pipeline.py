@@ -36,11 +36,12 @@
    obstacle between its samples (:func:`tunnels`): then, if its guess went round the
    obstacle there, again from the guess with half the step bound (``":steps/2"``). A
    wrap whose wrapping sections enter the object at the goal (an edge reaching between
-   two samples, :func:`contact_depth`) is solved again from itself with those samples
-   kept farther off (``":touch+<r>"``). A seed's first solve may take
-   :data:`SEED_SHARE` of the time left; one stopped there is paused and solved again from
-   its last path, with the time then left, once every seed has had its turn
-   (``":later"``); a plan whose time runs out with paused solves left is a time limit.
+   two samples, :func:`contact_depth`) or between two waypoints (:func:`entry_depth`) is
+   solved again from itself with those samples kept farther off (``":touch+<r>"``). A
+   seed's first solve may take :data:`SEED_SHARE` of the time left; one stopped there is
+   paused and solved again from its last path, with the time then left, once every seed
+   has had its turn (``":later"``); a plan whose time runs out with paused solves left is
+   a time limit.
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
 
@@ -89,8 +90,8 @@ from planner.verification import Verification, ViolationKind, Worlds, wrap_measu
 logger = logging.getLogger(__name__)
 
 __all__ = ["CLEARANCE_RETRIES", "DIRECT", "GOAL_FREE", "SEEDS", "build_solvers",
-           "check_start", "clearance_deficit", "contact_depth", "path_cost", "plan",
-           "solver_options", "tunnels"]
+           "check_start", "clearance_deficit", "contact_depth", "entry_depth", "path_cost",
+           "plan", "solver_options", "tunnels"]
 
 #: Guesses judged as they are, in order; the first accepted ends the stage.
 DIRECT: tuple[str, ...] = ("straight", "arc", "pushed", "curl")
@@ -212,6 +213,22 @@ def contact_depth(scene: Scene, q: np.ndarray, worlds: Worlds) -> float:
     return max(0.0, max(-c.exact().distance for c in found))
 
 
+def entry_depth(scene: Scene, path: np.ndarray, v: Verification, worlds: Worlds) -> float:
+    """How deep [m] a wrap goal's wrapping sections enter the wrapped object on the segment
+    of ``v``'s first clearance or collision violation (the deepest of
+    :data:`TUNNEL_PROBES` configurations along it, :func:`contact_depth`); 0 when they do
+    not, and for a reach goal."""
+    if not isinstance(scene.goal, WrapGoal):
+        return 0.0
+    where = next((x for x in v.violations if x.waypoint is not None
+                  and x.kind in (ViolationKind.CLEARANCE, ViolationKind.COLLISION)), None)
+    if where is None or len(path) < 2:
+        return 0.0
+    i = min(where.waypoint, len(path) - 2)
+    return max(contact_depth(scene, (1.0 - t) * path[i] + t * path[i + 1], worlds)
+               for t in np.linspace(0.0, 1.0, TUNNEL_PROBES))
+
+
 def clearance_deficit(scene: Scene, v: Verification) -> float | None:
     """How much [m] clearance ``v`` found missing when clearance (or contact) is all it
     rejected, else None: the required clearance minus the smallest distance checked."""
@@ -308,10 +325,12 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             start_path, won = r.path, f"{won}:later"
             continue
         attempt += 1
-        depth = contact_depth(scene, r.path[-1], ctx.worlds)
+        depth = max(contact_depth(scene, r.path[-1], ctx.worlds),
+                    entry_depth(scene, r.path, v, ctx.worlds))
         if depth > 0.0 and touch < TOUCH_CAP * scene.goal.gap:
-            # A wrapping section enters the object at the goal: an edge reached between
-            # two of its samples. Again from this path, its samples kept farther off.
+            # A wrapping section enters the object at the goal (an edge reached between two
+            # of its samples) or on the way there (between two waypoints). Again from this
+            # path, its samples kept farther off.
             yield cand, v
             touch = min(touch + 2.0 * depth, TOUCH_CAP * scene.goal.gap)
             start_path, won = r.path, f"{label}:touch+{attempt}"

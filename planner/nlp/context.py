@@ -339,9 +339,10 @@ def _wrapped_rows(ctx: Context, rows: Rows, d: Any, clearance: Any, *, final: bo
                   ctx.margins[sec_of[other]] * np.logical_not(_junctions(ctx, other)))
         rows.add(d[other.tolist()] - ca.DM(ctx.radii[sec_of[other]])
                  - ca.DM(margin) * margin_scale, clearance, ca.inf)
-    # Wrapping sections touch, never penetrate; at the goal they lie inside the band: its
-    # lower edge is the goal's touch parameter (WRAP_TOUCH, more where an object's edge
-    # reached between two samples of a solution), its upper edge is lowered by the
+    # Wrapping sections touch, never penetrate: on the way their samples keep the touch
+    # parameter (WRAP_TOUCH, more where a solution's section entered the object between two
+    # samples or two waypoints); at the goal they lie inside the band, whose lower edge is
+    # the same parameter and whose upper edge is lowered by the
     # smooth distance's largest underestimate over every kind (SMOOTH_SPREAD *
     # DEFAULT_EPS), not by the wrapped kind's own smaller bound: goals that near the band's
     # edge make verify's proof of the path to them need fine sampling.
@@ -351,7 +352,7 @@ def _wrapped_rows(ctx: Context, rows: Rows, d: Any, clearance: Any, *, final: bo
                  goal_p[1] - WRAP_TOUCH - SMOOTH_SPREAD * DEFAULT_EPS)
     else:
         margin = ca.DM(ctx.margins[sec_of[mine]]) * margin_scale
-        rows.add(d[mine.tolist()] - r_w - margin, WRAP_TOUCH, ca.inf)
+        rows.add(d[mine.tolist()] - r_w - margin, goal_p[12], ca.inf)
 
 
 def _junctions(ctx: Context, samples: np.ndarray) -> np.ndarray:

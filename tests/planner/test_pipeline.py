@@ -763,6 +763,37 @@ def test_the_contact_depth_is_how_deep_the_wrapping_sections_enter_the_object(
     assert contact_depth(reach, reach.start, Worlds.of(reach)) == 0.0
 
 
+def test_the_entry_depth_is_how_deep_a_wrapping_section_enters_between_waypoints() -> None:
+    """wrap-pole's arm with its tip section swung from bending 6 /m toward +y to 6 /m
+    toward -y (straight halfway) beside a pole of radius 5 cm along its upper part (z
+    0.47-0.67 m) whose surface is 1 mm inside the straight tip section's: both waypoints
+    keep the section out of the pole, the motion between them does not, and by the closed
+    form of a straight tube beside a parallel cylinder it enters by ``R + r_3 - x``."""
+    from plan_scenes import SCENES
+
+    from planner.pipeline import contact_depth, entry_depth
+    from planner.verification import Worlds
+
+    doc = yaml.safe_load(open(f"{SCENES}/wrap-pole.yaml").read())
+    radius = 0.018 / 2  # the tip section's
+    x = 0.05 + radius - 0.001
+    doc["obstacles"] = [{"name": "pole", "kind": "cylinder", "radius": 0.05, "length": 0.2,
+                         "position": [x, 0.0, 0.57]}]
+    doc["goal"]["gap"] = 0.05
+    scene = scene_from_dict(doc)
+    worlds = Worlds.of(scene)
+    path = np.array([[[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, 6.0]],
+                     [[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, -6.0]]])
+    assert contact_depth(scene, path[0], worlds) == contact_depth(scene, path[1], worlds) == 0
+    v = verify(scene, path)  # the motion is judged though the path misses start and goal
+    assert any(w.kind is ViolationKind.COLLISION and w.waypoint == 0 and 0.0 < w.t < 1.0
+               for w in v.violations)
+    assert entry_depth(scene, path, v, worlds) == pytest.approx(0.05 + radius - x, abs=5e-6)
+    reach = load_scene("scenes/octarm.yaml")
+    jump = np.stack([reach.start, reach.start])
+    assert entry_depth(reach, jump, v, Worlds.of(reach)) == 0.0
+
+
 def _context(scene: Scene):
     import time
 

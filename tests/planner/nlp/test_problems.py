@@ -324,23 +324,28 @@ def test_wrapping_rows_keep_the_sample_margin_between_waypoints_not_at_the_goal(
         assert bool(np.all(g[wrap_rows] >= lb[wrap_rows])) is holds
 
 
+@pytest.mark.parametrize("final", [True, False])
 @pytest.mark.parametrize("touch, holds", [(5e-4, True), (5e-3, False)])
-def test_the_goal_keeps_the_wrapping_samples_the_touch_parameter_off_the_object(
-        touch: float, holds: bool) -> None:
-    """The tip section's surface 3 mm off the pole: the final rows' lower bound is the
-    goal's ``touch`` parameter (WRAP_TOUCH unless a retry raises it), so 0.5 mm holds and
-    5 mm does not."""
+def test_the_wrapping_samples_keep_the_touch_parameter_off_the_object(
+        final: bool, touch: float, holds: bool) -> None:
+    """The tip section's surface 3 mm off the pole (and its sample margin more for the
+    inner rows, which take the margin off): the lower bound of the final rows, and of the
+    inner rows (waypoints and midpoints) too, is the goal's ``touch`` parameter (WRAP_TOUCH
+    unless a retry raises it, where a section entered the object at the goal or between
+    two waypoints), so 0.5 mm holds and 5 mm does not."""
     from planner.nlp.params import dedicated_params
     from planner.nlp.trajectory import config_function
 
-    scene = _pole_beside_the_tip(0.003)
+    probe = _pole_beside_the_tip(0.0)
+    m = points_per_section(probe.robot, probe.goal)
+    margin = 0.0 if final else float(sample_margins(probe.robot, m)[2])
+    scene = _pole_beside_the_tip(margin + 0.003)
     key = problem_key(scene, 12)
     ctx = Context(scene, key)
-    m = points_per_section(scene.robot, scene.goal)
     q = np.array([[0.225, 0.0, 0.0], [0.17, 0.0, 0.0], [0.17, 0.0, 0.0]])
     args = (np.zeros(ctx.slot_size), scene.planner.clearance,
             dedicated_params(scene, key.slots), goal_params(scene, touch=touch))
-    rows, bounds = config_function(ctx, final=True)
+    rows, bounds = config_function(ctx, final=final)
     g = np.asarray(rows(ctx.scaling.to_z(q), np.zeros(ctx.nx), *args, 1.0)).ravel()
     lb = np.asarray(bounds(*args[1:])[0]).ravel()
     wrap_rows = lb == touch
