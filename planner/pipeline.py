@@ -187,13 +187,10 @@ def tunnels(scene: Scene, path: np.ndarray, v: Verification, worlds: Worlds
     obstacle between the NLP's samples keeps the clearance at all of them, so more
     clearance cannot cure it; a judge that stops at the first violation sees only the
     edge of the obstacle."""
-    where = next((x for x in v.violations if x.waypoint is not None
-                  and x.kind in (ViolationKind.CLEARANCE, ViolationKind.COLLISION)), None)
-    if where is None:
+    i = _violated_segment(path, v)
+    if i is None:
         return None
-    i = min(where.waypoint, len(path) - 2)
-    for t in np.linspace(0.0, 1.0, TUNNEL_PROBES):
-        q = (1.0 - t) * path[i] + t * path[i + 1]
+    for q in _probes(path, i):
         for world in (worlds.main, worlds.wrapped):
             c = None if world is None else world.min_distance(scene.robot, q)
             if c is not None and c.distance < -2.0 * c.max_inflation:  # the tube overlaps
@@ -218,15 +215,27 @@ def entry_depth(scene: Scene, path: np.ndarray, v: Verification, worlds: Worlds)
     of ``v``'s first clearance or collision violation (the deepest of
     :data:`TUNNEL_PROBES` configurations along it, :func:`contact_depth`); 0 when they do
     not, and for a reach goal."""
-    if not isinstance(scene.goal, WrapGoal):
+    i = _violated_segment(path, v) if isinstance(scene.goal, WrapGoal) else None
+    if i is None:
         return 0.0
+    return max(contact_depth(scene, q, worlds) for q in _probes(path, i))
+
+
+def _violated_segment(path: np.ndarray, v: Verification) -> int | None:
+    """The first waypoint of the segment of ``v``'s first clearance or collision violation
+    (the last segment for one at the final waypoint), or None."""
     where = next((x for x in v.violations if x.waypoint is not None
                   and x.kind in (ViolationKind.CLEARANCE, ViolationKind.COLLISION)), None)
     if where is None or len(path) < 2:
-        return 0.0
-    i = min(where.waypoint, len(path) - 2)
-    return max(contact_depth(scene, (1.0 - t) * path[i] + t * path[i + 1], worlds)
-               for t in np.linspace(0.0, 1.0, TUNNEL_PROBES))
+        return None
+    return min(where.waypoint, len(path) - 2)
+
+
+def _probes(path: np.ndarray, i: int) -> Iterator[np.ndarray]:
+    """:data:`TUNNEL_PROBES` configurations evenly along segment ``i`` of ``path``, its
+    ends included."""
+    for t in np.linspace(0.0, 1.0, TUNNEL_PROBES):
+        yield (1.0 - t) * path[i] + t * path[i + 1]
 
 
 def clearance_deficit(scene: Scene, v: Verification) -> float | None:
@@ -325,9 +334,11 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             start_path, won = r.path, f"{won}:later"
             continue
         attempt += 1
-        depth = max(contact_depth(scene, r.path[-1], ctx.worlds),
-                    entry_depth(scene, r.path, v, ctx.worlds))
-        if depth > 0.0 and touch < TOUCH_CAP * scene.goal.gap:
+        depth = 0.0
+        if isinstance(scene.goal, WrapGoal) and touch < TOUCH_CAP * scene.goal.gap:
+            depth = max(contact_depth(scene, r.path[-1], ctx.worlds),
+                        entry_depth(scene, r.path, v, ctx.worlds))
+        if depth > 0.0:
             # A wrapping section enters the object at the goal (an edge reached between two
             # of its samples) or on the way there (between two waypoints). Again from this
             # path, its samples kept farther off.

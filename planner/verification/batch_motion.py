@@ -251,6 +251,8 @@ class _Store:
         self.names = [np.zeros((0, n), object) for _ in range(n_parts)]
         self.lazies = [None if p.meshes is None else np.zeros((0, n), object)
                        for p in queries.parts]
+        #: ``(n_parts,)``: which parts measure meshes (their values start as bounds)
+        self.is_mesh = np.array([p.meshes is not None for p in queries.parts], bool)
         self.d = np.zeros((0, n))
         self.m = np.zeros((0, n))
         self.exact = np.zeros((0, n), bool)
@@ -345,18 +347,16 @@ class _Store:
     def bounded(self, rows: np.ndarray) -> np.ndarray:
         """``(len(rows), n)``: whether each entry's smallest margin is a mesh part's value
         that is still a bound (not exact), the only kind that measuring closer can raise."""
-        mesh = np.array([lz is not None for lz in self.lazies])
-        return mesh[self.which[rows]] & ~self.exact[rows]
+        return self.is_mesh[self.which[rows]] & ~self.exact[rows]
 
     def final(self, rows: np.ndarray) -> np.ndarray:
         """``(len(rows), n)``: whether each entry's distance ``d`` is exact: measured
         exactly, or smaller than every mesh bound of the entry (a bound only rises when
         measured closer, so the minimum stays the primitive's exact value)."""
         low = np.full((rows.size, self.q.n_sections), math.inf)
-        for p, lz in enumerate(self.lazies):
-            if lz is not None:
-                low = np.minimum(low, np.where(self.counts[p][None], self.values[p][rows],
-                                               math.inf))
+        for p in np.flatnonzero(self.is_mesh).tolist():
+            low = np.minimum(low, np.where(self.counts[p][None], self.values[p][rows],
+                                           math.inf))
         return self.exact[rows] | (low > self.d[rows])
 
     def nearest(self, r: int, k: int) -> str:
