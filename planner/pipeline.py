@@ -38,10 +38,10 @@
    wrap whose wrapping sections enter the object at the goal (an edge reaching between
    two samples, :func:`contact_depth`) or between two waypoints (:func:`entry_depth`) is
    solved again from itself with those samples kept farther off (``":touch+<r>"``). A
-   seed's first solve may take :data:`SEED_SHARE` of the time left; one stopped there is
-   paused and solved again from its last path, with the time then left, once every seed
-   has had its turn (``":later"``); a plan whose time runs out with paused solves left is
-   a time limit.
+   seed's first solve may take :data:`SEED_SHARE` of the time left; one stopped there, or
+   where its infeasibility has stalled (:data:`SEED_STALL`), is paused and solved again
+   from its last path, with the time then left, once every seed has had its turn
+   (``":later"``); a plan whose time runs out with paused solves left is a time limit.
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
 
@@ -77,6 +77,7 @@ from planner.guesses.pushed import PushedLine, waypoint_problem
 from planner.guesses.straight import StraightLine
 from planner.nlp import PlannerWorkspace, SolverOptions
 from planner.nlp.context import WRAP_TOUCH
+from planner.nlp.deadline import InfeasibleStall
 from planner.nlp.ik import IKStatus, goal_miss, goal_search
 from planner.nlp.ik_starts import single_arc
 from planner.nlp.refine import refine, step_bound
@@ -107,6 +108,10 @@ SEEDS: tuple[str, ...] = ("curl", "straight", "arc", "leader", "ompl")
 #: once every seed has had its turn (one seed whose solve wanders does not starve the
 #: others).
 SEED_SHARE = 0.4
+#: A seed's first NLP solve is also paused, as by its share, where its infeasibility has
+#: stalled (:class:`~planner.nlp.deadline.InfeasibleStall`): such a solve seldom ends at a
+#: path that verify accepts, and its share is the other seeds' time.
+SEED_STALL = InfeasibleStall()
 #: Re-solves of a candidate that verify rejected for clearance alone, each from the rejected
 #: path with the clearance raised by twice the deficit (at least a quarter of the scene's),
 #: or, for a path through an obstacle, from the guess with half the step bound, or, for a
@@ -288,7 +293,8 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
     """The trajectory NLP from ``seed`` and its retries, each judged: yields every judged
     candidate; ends after an accepted one or when a retry cannot help. With ``share``, the
     first solve (from the seed's guess) may take that fraction of the time left before the
-    solve deadline; when that stops it, its candidate is followed by None (a pause), and
+    solve deadline; when that stops it, or its infeasibility stalls (:data:`SEED_STALL`),
+    its candidate is followed by None (a pause), and
     when the generator is next advanced it is solved again from its last path, to the solve
     deadline (``":later"``). The solves that go on from a solution's path (resumed after an
     early stop, retried for clearance or touch) are not bounded: they refine a path the
@@ -305,11 +311,11 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
         if not first and ctx.clock.expired():
             return
         first = False
-        deadline = ctx.clock.solve_deadline()
+        deadline, stall = ctx.clock.solve_deadline(), None
         if share is not None:  # the first solve only: those from its paths make progress
-            deadline, share = min(deadline, ctx.clock.share(share)), None
+            deadline, share, stall = min(deadline, ctx.clock.share(share)), None, SEED_STALL
         r = refine(scene, built, ctx.workspace, start_path, deadline,
-                   ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch)
+                   ctx.wrap_sign, step, clearance, ctx.margin_scale, early, touch, stall)
         ctx.timings["solve"] += r.seconds
         ctx.timings["trajectory_solves"] += 1
         v = ctx.judge(r.path)
@@ -325,10 +331,11 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             yield cand, v
             start_path, early, won = r.path, None, f"{won}:resumed"
             continue
-        if (r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
+        if r.status is SolveStatus.STALLED or (
+                r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
                 and time.perf_counter() >= deadline):
-            # stopped by its share (its deadline reached, and that was the share's, not the
-            # plan's): the other seeds take their turns before it goes on
+            # stalled, or stopped by its share (its deadline reached, and that was the
+            # share's, not the plan's): the other seeds take their turns before it goes on
             yield cand, v
             yield None
             start_path, won = r.path, f"{won}:later"

@@ -27,6 +27,7 @@ from planner.nlp.context import (
     goal_rows,
     mesh_data,
 )
+from planner.nlp.deadline import Deadline
 from planner.nlp.distance import N_SHAPE_PARAMS
 from planner.nlp.keys import ProblemKey, piece_store
 from planner.nlp.layout import N_REACH_PARAMS, N_WRAP_PARAMS, z_bounds
@@ -34,7 +35,6 @@ from planner.nlp.options import CostWeights, SolverOptions
 from planner.nlp.solve import (
     SQP_TOL_PR,
     BuiltProblem,
-    Deadline,
     GaussNewton,
     nlpsol,
     nlpsol_library,

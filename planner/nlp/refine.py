@@ -12,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from planner.nlp.context import WRAP_TOUCH
+from planner.nlp.deadline import InfeasibleStall
 from planner.nlp.keys import points_per_section
 from planner.nlp.layout import Scaling, slot_configs
 from planner.nlp.options import EarlyStop
@@ -79,7 +80,8 @@ class Refined:
 def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
            guess: np.ndarray, deadline: float, wrap_sign: float, step: StepBound,
            clearance: float | None = None, margin_scale: float = 1.0,
-           early: EarlyStop | None = None, touch: float = WRAP_TOUCH) -> Refined:
+           early: EarlyStop | None = None, touch: float = WRAP_TOUCH,
+           stall: InfeasibleStall | None = None) -> Refined:
     """The trajectory NLP ``built`` (:meth:`PlannerWorkspace.trajectory`) from ``guess``
     ``(K, n, 3)`` with steps bounded by ``step`` (:func:`step_bound`) keeping ``clearance``
     [m] (None: the scene's) with sample margins scaled by ``margin_scale``, the goal's
@@ -88,7 +90,9 @@ def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
     stalled (:class:`planner.nlp.options.EarlyStop`; the path's status is then
     :attr:`SolveStatus.FEASIBLE`); ``touch`` [m]: a wrap goal's least distance of the
     wrapping sections' samples from the object at the goal
-    (:func:`planner.nlp.params.goal_params`).
+    (:func:`planner.nlp.params.goal_params`); ``stall``: each solve ends where its
+    infeasibility has stalled (:class:`~planner.nlp.deadline.InfeasibleStall`; the path's
+    status is then :attr:`SolveStatus.STALLED`, and no solve follows it).
 
     The obstacle slots are the guess's (:mod:`planner.nlp.slots`); when the solution comes
     closer than its need to an obstacle outside its slots, it is solved again from there
@@ -109,7 +113,7 @@ def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
         p = parameters(scene, built, slots, wrap_sign=wrap_sign, step=step.z, travel=step.travel,
                        clearance=clearance, margin_scale=margin_scale, goal_q=goal_q,
                        touch=touch)
-        x, stats, _ = solve(built, p, x, deadline, early=early)
+        x, stats, _ = solve(built, p, x, deadline, early=early, stall=stall)
         iterations += int(stats.get("iter_count", 0))
         if not np.all(np.isfinite(x)):  # whatever IPOPT says: this candidate ends here
             logger.warning("trajectory: the solver returned non-finite values (%s)",
@@ -118,6 +122,7 @@ def refine(scene: Scene, built: BuiltProblem, workspace: PlannerWorkspace,
                            time.perf_counter() - t0)
         path = np.concatenate([scene.start[None], built.scaling.to_q(built.x_layout.z_of(x))])
         if (attempt == SLOT_RETRIES or time.perf_counter() > deadline
+                or SolveStatus.from_ipopt(stats) is SolveStatus.STALLED
                 or not uncovered(ctx.slotted(scene), ctx.points(slot_configs(path)), slots,
                                  need)):
             break

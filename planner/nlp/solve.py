@@ -1,11 +1,10 @@
 """Built solvers and running them: :class:`BuiltProblem` (an ``nlpsol`` with its bounds
-and layouts), :func:`solve` (IPOPT under a wall-clock deadline, or the IK's Gauss-Newton
-SQP) and :func:`clearance_holds`."""
+and layouts), :func:`solve` (IPOPT under a wall-clock deadline and the stopping rules of
+:mod:`planner.nlp.deadline`, or the IK's Gauss-Newton SQP) and :func:`clearance_holds`."""
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,6 +12,7 @@ import casadi as ca
 import numpy as np
 
 from planner.nlp.context import Context
+from planner.nlp.deadline import Deadline, InfeasibleStall
 from planner.nlp.keys import ProblemKey
 from planner.nlp.layout import ParameterLayout, Scaling, VariableLayout
 from planner.nlp.options import EarlyStop, SolverOptions
@@ -20,67 +20,6 @@ from planner.nlp.status import SolveStatus
 
 #: Primal feasibility tolerance of the IK's Gauss-Newton SQP (``sqpmethod``'s ``tol_pr``).
 SQP_TOL_PR = 1e-8
-
-
-class Deadline(ca.Callback):
-    """IPOPT iteration callback that stops the solve once ``deadline`` has passed (the
-    wall-clock limit without rebuilding the solver for every budget), or, when armed
-    with an :class:`EarlyStop` and the row bounds (:meth:`arm`), at the first iterate that
-    keeps every row to its ``feasibility`` and whose cost fell by at most ``stall`` of its
-    size over the last ``window`` iterations (``early`` then records that the stop was
-    this one)."""
-
-    def __init__(self, name: str, nx: int, ng: int, n_p: int) -> None:
-        ca.Callback.__init__(self)
-        self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p, "f": 1}
-        self.deadline = math.inf
-        self.rule: EarlyStop | None = None
-        self.bounds: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
-        self.costs: list[float] = []
-        self.early = False
-        self._g, self._f = ca.nlpsol_out().index("g"), ca.nlpsol_out().index("f")
-        self.construct(name, {})
-
-    def arm(self, rule: EarlyStop | None, lbg: np.ndarray, ubg: np.ndarray) -> None:
-        """Stop the next solve early by ``rule`` (None: at the deadline only), its rows'
-        bounds ``lbg, ubg`` ``(ng,)``."""
-        self.rule, self.bounds = rule, (lbg, ubg)
-        self.costs, self.early = [], False
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:
-        return "stop"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        n = self.sizes.get(ca.nlpsol_out(i), 0)
-        return ca.Sparsity.dense(n) if n else ca.Sparsity(0, 0)
-
-    def eval(self, arg: Any) -> list[Any]:
-        if time.perf_counter() > self.deadline:
-            return [1]
-        rule = self.rule
-        if rule is None:
-            return [0]
-        lbg, ubg = self.bounds
-        g = np.asarray(arg[self._g]).ravel()
-        f = float(arg[self._f])
-        feasible = bool(np.all(g >= lbg - rule.feasibility)
-                        and np.all(g <= ubg + rule.feasibility))
-        self.costs.append(f if feasible else math.nan)
-        k = len(self.costs) - 1 - rule.window
-        # NaN (an infeasible iterate then) compares False: no stop
-        if feasible and k >= 0 and self.costs[k] - f <= rule.stall * abs(f):
-            self.early = True
-            return [1]
-        return [0]
 
 
 def nlpsol(name: str, x: Any, p: Any, f: Any, g: Any, options: SolverOptions,
@@ -156,11 +95,14 @@ def row_bounds(built: BuiltProblem, p: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
           gauss_newton: bool = False, clearance: bool = True,
-          early: EarlyStop | None = None) -> tuple[np.ndarray, dict[str, Any], float]:
+          early: EarlyStop | None = None, stall: InfeasibleStall | None = None
+          ) -> tuple[np.ndarray, dict[str, Any], float]:
     """Run IPOPT silently until it converges or ``time.perf_counter()`` passes
     ``deadline`` [s] (checked every iteration): ``(x, stats, cost)``. ``early``: stop at
     a feasible iterate whose cost has stalled (:class:`EarlyStop`; ``stats["return_status"]``
-    is then :attr:`SolveStatus.FEASIBLE`'s). ``gauss_newton``
+    is then :attr:`SolveStatus.FEASIBLE`'s); ``stall``: stop where the infeasibility has
+    stalled (:class:`~planner.nlp.deadline.InfeasibleStall`; then
+    :attr:`SolveStatus.STALLED`'s). ``gauss_newton``
     (an IK with a least-squares goal, ``built.gauss_newton`` set): the Gauss-Newton SQP
     instead, bounded by its iteration count, not the deadline; with ``clearance=False`` the
     SQP of the same problem without its clearance rows (see :func:`clearance_holds`).
@@ -179,13 +121,15 @@ def solve(built: BuiltProblem, p: np.ndarray, x0: np.ndarray, deadline: float,
             stats = {"return_status": "QP_failure", "success": False, "iter_count": 0}
         return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
     stop = built.stop
-    stop.arm(early, lbg, ubg)
+    stop.arm(early, lbg, ubg, stall)
     stop.deadline = deadline
     sol = built.solver(x0=x0, p=p, lbx=built.lbx, ubx=built.ubx, lbg=lbg, ubg=ubg)
     stop.deadline = math.inf
     stats = dict(built.solver.stats())
     if stop.early:
         stats["return_status"] = SolveStatus.FEASIBLE.value
+    elif stop.stalled:
+        stats["return_status"] = SolveStatus.STALLED.value
     stop.arm(None, lbg, ubg)
     return np.asarray(sol["x"]).ravel(), stats, float(sol["f"])
 

@@ -17,11 +17,14 @@ class SolveStatus(enum.Enum):
     ACCEPTABLE = "Solved_To_Acceptable_Level"
     INFEASIBLE = "Infeasible_Problem_Detected"
     #: the iteration callback stopped the solve: its deadline passed
-    #: (:class:`planner.nlp.solve.Deadline`)
+    #: (:class:`planner.nlp.deadline.Deadline`)
     STOPPED = "User_Requested_Stop"
     #: the iteration callback stopped the solve at a feasible iterate whose cost had
     #: stalled (:attr:`planner.nlp.options.SolverOptions.early_stop`)
     FEASIBLE = "Feasible_Cost_Stalled"
+    #: the iteration callback stopped the solve where its infeasibility had stalled
+    #: (:class:`planner.nlp.deadline.InfeasibleStall`)
+    STALLED = "Infeasibility_Stalled"
     MAX_ITERATIONS = "Maximum_Iterations_Exceeded"
     #: any other return status (restoration failure, evaluation errors, time limits of
     #: IPOPT's own, an empty status ...)

@@ -423,6 +423,41 @@ def test_a_solve_its_share_stops_waits_for_the_other_seeds_then_goes_on(monkeypa
     assert result.seed.startswith("nlp:straight:later")
 
 
+def test_a_solve_whose_infeasibility_stalls_is_paused_as_its_share_would(monkeypatch
+                                                                        ) -> None:
+    """Each seed's first solve gets the stall rule (``SEED_STALL``). The straight seed's
+    stalls at once, well inside its share: the next seed is solved before it, and it is
+    solved again from its last path only after that one stalls too, without the rule and
+    to the solve deadline (``":later"``)."""
+    import planner.pipeline as pp
+
+    scene, q0, qg = _detour_scene()
+    line = straight_line(q0, qg, scene.planner.waypoints)
+    first, second = line.copy(), line.copy()  # the stalled solves' paths (planes turned)
+    first[1:-1, :, 2] += 0.05
+    second[1:-1, :, 2] += 0.1
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, *args, **kwargs):
+        calls.append((guess.copy(), deadline, args[-1]))
+        if len(calls) <= 2:
+            path = first if len(calls) == 1 else second
+            return Refined(path, SolveStatus.STALLED, SolveStatus.STALLED.value, 41, 0.0)
+        return Refined(guess, SolveStatus.SUCCEEDED, "Solve_Succeeded", 9, 0.0)
+
+    result, solve_deadline = _share_plan(monkeypatch, refine, 3.0)
+    assert not result.success
+    assert len(calls) >= 3
+    (g0, _, s0), (g1, _, s1), (g2, d2, s2) = calls[:3]
+    assert s0 is pp.SEED_STALL and s1 is pp.SEED_STALL
+    assert not np.array_equal(g0, first)  # the straight seed's guess
+    assert not np.array_equal(g1, first)  # the other seed's guess, not the paused path
+    np.testing.assert_array_equal(g2, first)  # the straight seed's stalled path
+    assert s2 is None
+    assert d2 == pytest.approx(solve_deadline, abs=0.05)
+    assert any(np.array_equal(g, second) for g, _, _ in calls[3:])  # the other's, later
+
+
 def test_the_solves_from_a_solution_s_path_are_not_bounded_by_the_share(monkeypatch
                                                                        ) -> None:
     """Only a seed's first solve has the share: its early stop, rejected, goes on from its
@@ -556,18 +591,19 @@ def test_an_early_stop_verify_rejects_is_resumed_to_convergence(monkeypatch) -> 
     calls = []
 
     def refine(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
-               margin_scale, early, touch):
-        calls.append((guess.copy(), early))
+               margin_scale, early, touch, stall):
+        calls.append((guess.copy(), early, stall))
         if len(calls) == 1:
             return Refined(jump, SolveStatus.FEASIBLE, SolveStatus.FEASIBLE.value, 4, 0.0)
         return real(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
-                    margin_scale, early, touch)
+                    margin_scale, early, touch, stall)
 
     monkeypatch.setattr(pp, "refine", refine)
     result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False)
     assert result.success and result.seed == "nlp:straight:resumed"
     assert len(calls) == 2
     assert calls[0][1] is not None and calls[1][1] is None
+    assert calls[0][2] is pp.SEED_STALL and calls[1][2] is None  # the first solve's only
     np.testing.assert_array_equal(calls[1][0], jump)  # from the rejected path
     assert result.timings["nlp_early"] == 1 and result.timings["nlp_early_rejected"] == 1
     assert result.timings["nlp_converged"] == 2 and result.timings["nlp_rejected"] == 1

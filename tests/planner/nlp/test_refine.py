@@ -126,6 +126,18 @@ def test_the_travel_bound_holds_the_nlp_path() -> None:
     assert steps2.max() > 0.99 * tight.travel  # the bound is what holds it
 
 
+def _from_the_straight_line():
+    """The detour scene's trajectory NLP from the straight line through its ball, solved to
+    IPOPT's convergence: ``(scene, workspace, built, guess, step bound, refined)``."""
+    scene, q0, qg = _detour_scene()
+    ws = PlannerWorkspace()
+    built = ws.trajectory(scene, 12)
+    guess = straight_line(q0, qg, 12)
+    step = step_bound(scene, guess)
+    return scene, ws, built, guess, step, refine(scene, built, ws, guess, float("inf"), 1.0,
+                                                 step)
+
+
 def test_an_early_stop_ends_at_a_feasible_verified_path_in_fewer_iterations() -> None:
     """From the straight line through the detour scene's ball: IPOPT's own convergence,
     then the same solve stopped at the first feasible iterate whose cost stalled. The
@@ -133,12 +145,7 @@ def test_an_early_stop_ends_at_a_feasible_verified_path_in_fewer_iterations() ->
     from planner.nlp.options import EarlyStop
     from planner.verification import verify
 
-    scene, q0, qg = _detour_scene()
-    ws = PlannerWorkspace()
-    built = ws.trajectory(scene, 12)
-    guess = straight_line(q0, qg, 12)
-    step = step_bound(scene, guess)
-    full = refine(scene, built, ws, guess, float("inf"), 1.0, step)
+    scene, ws, built, guess, step, full = _from_the_straight_line()
     early = refine(scene, built, ws, guess, float("inf"), 1.0, step, early=EarlyStop())
     assert full.status is SolveStatus.SUCCEEDED
     assert early.status is SolveStatus.FEASIBLE and early.status.converged
@@ -148,32 +155,34 @@ def test_an_early_stop_ends_at_a_feasible_verified_path_in_fewer_iterations() ->
     assert not verify(scene, guess).accepted  # the stop is not at the start
 
 
-def test_the_iteration_callback_stops_where_the_rule_says() -> None:
-    """The callback's rule on a hand-made sequence of iterates of one row ``g >= 0`` (stall
-    0.1, window 2): an infeasible iterate, then feasible ones of cost 5, 4.8, 4.7. At
-    4.8 the iterate two before is infeasible: no stop; at 4.7 the cost fell 0.3 over two
-    iterations, below a tenth of 4.7: stop. Unarmed, only the deadline stops."""
-    import casadi as ca
+def test_a_solve_whose_infeasibility_stalls_ends_there_without_a_slot_retry(monkeypatch
+                                                                           ) -> None:
+    """From the straight line through the detour scene's ball, a stall rule that calls
+    every iterate still 1 mm infeasible after the second a stall ends the solve at once
+    (``Infeasibility_Stalled``, a handful of iterations where IPOPT's own convergence takes
+    more), and no slot retry follows it even where one is asked for; a rule whose floor no
+    violation reaches leaves the solve as it was."""
+    import planner.nlp.refine as nr
+    from planner.nlp.deadline import InfeasibleStall
 
-    from planner.nlp.solve import Deadline
+    scene, ws, built, guess, step, full = _from_the_straight_line()
+    never = refine(scene, built, ws, guess, float("inf"), 1.0, step,
+                   stall=InfeasibleStall(floor=math.inf))
+    assert never.status is full.status is SolveStatus.SUCCEEDED
+    assert never.iterations == full.iterations
+    np.testing.assert_array_equal(never.path, full.path)
+    calls = []
+    real_solve = nr.solve
 
-    names = ca.nlpsol_out()
+    def solve(*args, **kw):
+        calls.append(kw.get("stall"))
+        return real_solve(*args, **kw)
 
-    def arg(g: float, f: float) -> list:
-        values = {"g": g, "f": f}
-        return [ca.DM(values[n]) if n in values else ca.DM() for n in names]
-
-    from planner.nlp.options import EarlyStop
-
-    bounds = (np.zeros(1), np.full(1, np.inf))
-    stop = Deadline("test_gate", 1, 1, 0)
-    stop.arm(EarlyStop(0.1, 2, 1e-6), *bounds)
-    said = [int(stop.eval(arg(g, f))[0]) for g, f in ((-1.0, 10.0), (0.5, 5.0), (0.5, 4.8),
-                                                        (0.5, 4.7))]
-    assert said == [0, 0, 0, 1] and stop.early
-    stop.arm(EarlyStop(0.01, 2, 1e-6), *bounds)  # 0.3 > 0.047: goes on
-    assert [int(stop.eval(arg(0.5, f))[0]) for f in (5.0, 4.8, 4.7)] == [0, 0, 0]
-    stop.arm(None, *bounds)
-    assert [int(stop.eval(arg(0.5, 1.0))[0]) for _ in range(5)] == [0] * 5
-    stop.deadline = 0.0  # passed
-    assert int(stop.eval(arg(-1.0, 1.0))[0]) == 1 and not stop.early
+    monkeypatch.setattr(nr, "solve", solve)
+    monkeypatch.setattr(nr, "uncovered", lambda *args: True)  # would ask for a retry
+    rule = InfeasibleStall(after=2, window=1, ratio=0.0, floor=1e-3)
+    stalled = nr.refine(scene, built, ws, guess, float("inf"), 1.0, step, stall=rule)
+    assert stalled.status is SolveStatus.STALLED and not stalled.status.converged
+    assert stalled.return_status == "Infeasibility_Stalled"
+    assert 0 < stalled.iterations <= 3 < full.iterations
+    assert calls == [rule]  # one solve, the rule handed to it

@@ -70,7 +70,9 @@ def test_the_digest_names_what_the_functions_are_built_from():
 def test_the_digested_sources_cover_every_module_the_builders_import():
     """A module the builders import (directly or through others) is in the digest; one
     that only drives built solvers (the IK's search) is not, so editing it keeps the
-    compiled structures."""
+    compiled structures. The one exception the builders import is the iteration callback
+    (:mod:`planner.nlp.deadline`): they hand it to IPOPT, but no compiled library holds
+    its code, and it imports no formula of its own (only digested modules)."""
     from pathlib import Path
 
     import grimp
@@ -84,10 +86,17 @@ def test_the_digested_sources_cover_every_module_the_builders_import():
     needed = set(builders)
     for module in builders:
         needed |= graph.find_upstream_modules(module)
-    for module in needed:
+    runtime_only = {"planner.nlp.deadline"}
+
+    def path_of(module: str) -> Path:
         path = root / Path(*module.split("."))
-        path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
-        assert path.resolve() in digested, module
+        return (path / "__init__.py" if path.is_dir() else path.with_suffix(".py")).resolve()
+
+    for module in needed - runtime_only:
+        assert path_of(module) in digested, module
+    for module in runtime_only:
+        assert module in needed and path_of(module) not in digested
+        assert all(path_of(m) in digested for m in graph.find_upstream_modules(module)), module
     assert (root / "planner/nlp/ik.py").resolve() not in digested
     assert (root / "planner/nlp/ik_starts.py").resolve() not in digested
 
