@@ -29,18 +29,20 @@
    follow-the-leader guess (``"nlp:leader"``) and from OMPL paths
    (``"nlp:ompl:<planner>:<i>"``), each judged after its solve. A solve ends at the
    first feasible iterate whose cost has stalled
-   (:class:`~planner.nlp.options.EarlyStop`); when verify rejects that path, the solve
-   goes on from it to IPOPT's convergence (``":resumed"``). A candidate rejected
-   for clearance alone is solved again from itself keeping more clearance
-   (``":clearance+<r>"``, :data:`CLEARANCE_RETRIES`), unless it passes through an
-   obstacle between its samples (:func:`tunnels`): then, if its guess went round the
-   obstacle there, again from the guess with half the step bound (``":steps/2"``). A
-   wrap whose wrapping sections enter the object at the goal (an edge reaching between
-   two samples, :func:`contact_depth`) or between two waypoints (:func:`entry_depth`) is
-   solved again from itself with those samples kept farther off (``":touch+<r>"``). A
-   seed's first solve may take :data:`SEED_SHARE` of the time left; one stopped there, or
-   where its infeasibility has stalled (:data:`SEED_STALL`), is paused and solved again
-   from its last path, with the time then left, once every seed has had its turn
+   (:class:`~planner.nlp.options.EarlyStop`). A candidate rejected for clearance alone
+   is solved again from itself keeping more clearance (``":clearance+<r>"``,
+   :data:`CLEARANCE_RETRIES`; for a reach goal, an early stop's retry stops early too),
+   unless it passes through an obstacle between its samples (:func:`tunnels`): then, if
+   its guess went round the obstacle there, again from the guess with half the step
+   bound (``":steps/2"``). An early stop that verify rejects for anything else (a path
+   through an obstacle included), a wrap's, or one with the retries used up, goes on from
+   its path to IPOPT's convergence (``":resumed"``). A wrap whose wrapping sections enter
+   the object at the goal (an edge reaching between two samples, :func:`contact_depth`)
+   or between two waypoints (:func:`entry_depth`) is solved again from itself with those
+   samples kept farther off (``":touch+<r>"``). A seed's first solve may take
+   :data:`SEED_SHARE` of the time left; one stopped there, or where its infeasibility has
+   stalled (:data:`SEED_STALL`), is paused and solved again from its last path, with the
+   time then left, once every seed has had its turn
    (``":later"``); a plan whose time runs out with paused solves left is a time limit.
 5. **Result**: the first verified path (or, ``keep_best``, the one of least
    :func:`path_cost`); ``success`` only if the judge accepts it.
@@ -325,12 +327,6 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
         if v.accepted:
             yield cand, v
             return
-        if r.status is SolveStatus.FEASIBLE:
-            # Stopped early and rejected: the same solve goes on from there to IPOPT's
-            # convergence (no retry used up).
-            yield cand, v
-            start_path, early, won = r.path, None, f"{won}:resumed"
-            continue
         if r.status is SolveStatus.STALLED or (
                 r.status is SolveStatus.STOPPED and deadline < ctx.clock.solve_deadline()
                 and time.perf_counter() >= deadline):
@@ -340,11 +336,23 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             yield None
             start_path, won = r.path, f"{won}:later"
             continue
-        attempt += 1
+        stopped_early = r.status is SolveStatus.FEASIBLE
+        wrap = isinstance(scene.goal, WrapGoal)
+        # the retries follow a converged solve, and a reach's early stop while they last
+        retry = not stopped_early or (not wrap and attempt < CLEARANCE_RETRIES)
         depth = 0.0
-        if isinstance(scene.goal, WrapGoal) and touch < TOUCH_CAP * scene.goal.gap:
+        if retry and wrap and touch < TOUCH_CAP * scene.goal.gap:
             depth = max(contact_depth(scene, r.path[-1], ctx.worlds),
                         entry_depth(scene, r.path, v, ctx.worlds))
+        deficit = clearance_deficit(scene, v) if retry and depth == 0.0 else None
+        through = None if deficit is None else tunnels(scene, r.path, v, ctx.worlds)
+        if stopped_early and (not retry or deficit is None or through):
+            # Stopped early and rejected where no retry applies: the same solve goes on
+            # from there to IPOPT's convergence (no retry used up).
+            yield cand, v
+            start_path, early, won = r.path, None, f"{won}:resumed"
+            continue
+        attempt += 1
         if depth > 0.0:
             # A wrapping section enters the object at the goal (an edge reached between two
             # of its samples) or on the way there (between two waypoints). Again from this
@@ -353,8 +361,6 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             touch = min(touch + 2.0 * depth, TOUCH_CAP * scene.goal.gap)
             start_path, won = r.path, f"{label}:touch+{attempt}"
             continue
-        deficit = clearance_deficit(scene, v)
-        through = None if deficit is None else tunnels(scene, r.path, v, ctx.worlds)
         if through:
             cand = Candidate(r.path, won, r.status, r.return_status, r.iterations,
                              f"the path passes {through}")

@@ -609,6 +609,42 @@ def test_an_early_stop_verify_rejects_is_resumed_to_convergence(monkeypatch) -> 
     assert result.timings["nlp_converged"] == 2 and result.timings["nlp_rejected"] == 1
 
 
+def test_an_early_stop_rejected_for_clearance_alone_is_retried_still_stopping_early(
+        monkeypatch) -> None:
+    """An early stop that verify rejects for clearance alone (``clearance_deficit`` says
+    1 mm, ``tunnels`` finds no obstacle crossed) is solved again from its path with the
+    clearance raised (``":clearance+1"``) and still stopping early; so is the next. Once the
+    retries are used up, an early stop is resumed to convergence instead (no early stop),
+    with the clearance it had."""
+    import planner.pipeline as pp
+
+    scene, q0, qg = _detour_scene()
+    rejected = straight_line(q0, qg, scene.planner.waypoints)  # through the ball
+    calls = []
+
+    def refine(scene, built, workspace, guess, deadline, wrap_sign, step, clearance,
+               margin_scale, early, touch, stall):
+        calls.append((guess.copy(), clearance, early))
+        status = SolveStatus.FEASIBLE if len(calls) <= 3 else SolveStatus.SUCCEEDED
+        return Refined(rejected + 0.001 * len(calls), status, status.value, 5, 0.0)
+
+    monkeypatch.setattr(pp, "refine", refine)
+    monkeypatch.setattr(pp, "clearance_deficit", lambda scene, v: 0.001)
+    monkeypatch.setattr(pp, "tunnels", lambda *args: None)
+    result = plan(scene, use_ompl=False, use_leader=False, use_arc=False, use_pushed=False)
+    assert not result.success
+    assert len(calls) == 4
+    c0 = scene.planner.clearance
+    step = max(2.0 * 0.001, 0.25 * c0)
+    early = calls[0][2]
+    assert early is not None
+    assert [c for _, c, _ in calls] == pytest.approx([c0, c0 + step, c0 + 2 * step,
+                                                      c0 + 2 * step])
+    assert [e for _, _, e in calls] == [early, early, early, None]
+    for i in (1, 2, 3):  # each from the path before it
+        np.testing.assert_allclose(calls[i][0], rejected + 0.001 * i)
+
+
 def _cluttered_detour(shift: float = 0.0):
     """The detour scene with three more balls out of the way (four primitives: more than
     the trajectory NLP's three slots), all four moved by ``shift`` [m] along y."""
