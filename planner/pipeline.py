@@ -307,6 +307,7 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
     start_path, clearance = guess, scene.planner.clearance
     step = step_bound(scene, start_path)  # the guess's: clearance retries keep it
     label = won = f"nlp:{seed.source}"
+    wrap = isinstance(scene.goal, WrapGoal)
     early = ctx.workspace.options.early_stop
     attempt, first, touch = 0, True, WRAP_TOUCH
     while attempt <= CLEARANCE_RETRIES:
@@ -337,7 +338,6 @@ def _refinements(ctx: PlanContext, seed: Candidate, share: float | None = None
             start_path, won = r.path, f"{won}:later"
             continue
         stopped_early = r.status is SolveStatus.FEASIBLE
-        wrap = isinstance(scene.goal, WrapGoal)
         # the retries follow a converged solve, and a reach's early stop while they last
         retry = not stopped_early or (not wrap and attempt < CLEARANCE_RETRIES)
         depth = 0.0
