@@ -48,6 +48,7 @@ __all__ = [
     "collisions",
     "contained",
     "deepest",
+    "inside_along",
     "outward_normal",
     "penetration",
     "surface_pairs",
@@ -148,18 +149,36 @@ def _mesh_penetration(shape: Mesh, tri: np.ndarray, caps: ArmCapsules, i: int, j
     t = np.linspace(0.0, 1.0, n)
     a_loc, b_loc = to_local(shape, np.stack([a, b]))
 
-    def sdf(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p = a_loc + t[:, None] * (b_loc - a_loc)
-        dist, near = closest_points_on_triangles(tri, p)
-        return np.where(inside_mesh(tri, p), -dist, dist), p, near
+    axis = b_loc - a_loc
+    centre = tri.mean(axis=1)
+    ball = np.sqrt(((tri - centre[:, None, :]) ** 2).sum(axis=-1)).max(axis=1)
 
-    k = int(sdf(t)[0].argmin())
+    def sdf(t: np.ndarray, faces: np.ndarray | slice = slice(None)
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = a_loc + t[:, None] * axis
+        dist, near = closest_points_on_triangles(tri[faces], p)
+        return np.where(inside_along(tri, p, dist), -dist, dist), p, near
+
+    sd = sdf(t)[0]
+    k = int(sd.argmin())
     # Polish inside the best sample's bracket (a local minimum of the signed distance):
-    # each round samples the bracket at once and keeps the best sample's neighbours.
+    # each round samples the bracket at once and keeps the best sample's neighbours. The
+    # best sample lies in the bracket, so every point of it is within the best's distance
+    # plus the bracket's width of the surface, and its nearest triangle within that plus
+    # half the width of the bracket's middle: only the triangles whose balls come that
+    # near are measured (the inside test still counts every triangle).
     lo, hi = t[max(k - 1, 0)], t[min(k + 1, n - 1)]
+    best = abs(float(sd[k]))
+    length = float(np.linalg.norm(axis))
     for _ in range(_POLISH_ROUNDS):
         grid = np.linspace(lo, hi, _POLISH_POINTS)
-        k = int(sdf(grid)[0].argmin())
+        half = 0.5 * (hi - lo) * length
+        middle = a_loc + 0.5 * (lo + hi) * axis
+        near_faces = np.flatnonzero(np.linalg.norm(centre - middle, axis=1) - ball
+                                    <= (best + 3.0 * half) * (1.0 + 1e-9) + 1e-12)
+        sd = sdf(grid, near_faces)[0]
+        k = int(sd.argmin())
+        best = abs(float(sd[k]))
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, _POLISH_POINTS - 1)]
     sd, p, near = sdf(np.array([grid[k]]))
     u = near[0] - p[0]
@@ -170,6 +189,27 @@ def _mesh_penetration(shape: Mesh, tri: np.ndarray, caps: ArmCapsules, i: int, j
     p_arm = T[:3, :3] @ (p[0] + r * into) + T[:3, 3]
     p_obs = T[:3, :3] @ near[0] + T[:3, 3]
     return min(float(sd[0]) - r, 0.0), i, j, p_arm, p_obs
+
+
+def inside_along(tri: np.ndarray, points: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: which of the ``points`` ``(N, 3)``, in order along a line, lie inside
+    the closed mesh of triangles ``tri`` ``(F, 3, 3)`` (same frame), given each point's
+    unsigned distance to it ``dist`` ``(N,)`` [m]; :func:`~planner.geometry.sdf.inside_mesh`'s
+    answer, with one winding number per run of neighbours.
+
+    The open ball about a point through its nearest surface point meets no triangle, and
+    the winding number of a closed mesh is constant off its surface, so two neighbours of
+    which one lies in the other's ball are inside or outside together. A run of such
+    neighbours takes its first point's winding number: an axis deep inside or far outside
+    a mesh costs one winding number, not one per sample."""
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, bool)
+    gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    linked = gap < np.maximum(dist[:-1], dist[1:]) * (1.0 - 1e-9)
+    run = np.concatenate([[0], np.cumsum(~linked)])  # each point's run
+    first = np.flatnonzero(np.concatenate([[True], ~linked]))
+    return inside_mesh(tri, points[first])[run]
 
 
 def deepest(shapes: Sequence[Shape], meshes: MeshData, caps: ArmCapsules,
