@@ -116,6 +116,26 @@ class CollisionWorld:
         """The world of ``shapes`` (Box, Sphere, Cylinder, Capsule, Mesh; unique names)."""
         return cls(shapes)
 
+    def restricted(self, shapes: Iterable[Shape]) -> CollisionWorld:
+        """The world of ``shapes``, some of this world's (in any order), answering every
+        query as ``from_shapes(shapes)`` would: it shares their FCL objects (queries never
+        change them) and their triangles, so a mesh's BVH is not built again.
+
+        Raises:
+            ValueError: a shape this world does not hold."""
+        shapes = tuple(shapes)
+        idx = [self._by_name.get(s.name) for s in shapes]
+        if any(j is None or self.shapes[j] != s for j, s in zip(idx, shapes, strict=True)):
+            raise ValueError("a restricted world takes only shapes of its world")
+        world = object.__new__(CollisionWorld)
+        world.shapes = shapes
+        world._geoms = [self._geoms[j] for j in idx]
+        world._objects = [self._objects[j] for j in idx]
+        world._by_name = {s.name: k for k, s in enumerate(shapes)}
+        world._boxes = ObstacleBoxes.of(shapes)
+        world._meshes = {k: self._meshes[j] for k, j in enumerate(idx) if j in self._meshes}
+        return world
+
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.shapes)

@@ -95,9 +95,12 @@ class BatchWorld:
         return cls(Primitives.of(s for s in shapes if not isinstance(s, Mesh)), meshes, pool)
 
     def adopt(self, world: CollisionWorld) -> None:
-        """Use ``world`` (of exactly these meshes) as the meshes' FCL world."""
-        if self._mesh_world is None and world.shapes == self.meshes:
-            self._mesh_world = world
+        """Take the meshes' FCL world from ``world``, one already built that holds them
+        all: ``world`` itself when it holds only them, else its restriction to them
+        (:meth:`~planner.geometry.world.CollisionWorld.restricted`: no BVH built again)."""
+        if self._mesh_world is None and self.meshes:
+            self._mesh_world = (world if world.shapes == self.meshes
+                                else world.restricted(self.meshes))
 
     def mesh_world(self) -> CollisionWorld | None:
         """The FCL world of the meshes (None without meshes)."""
@@ -131,8 +134,8 @@ class Worlds:
         out = []
         for world in (self.main, self.wrapped):
             batch = None if world is None else pool.batch(world.shapes)
-            if batch is not None and batch.meshes and not len(batch.primitives):
-                batch.adopt(world)  # only meshes: the FCL world is the one already built
+            if batch is not None:
+                batch.adopt(world)  # the meshes' FCL world from the one already built
             out.append(batch)
         return out[0], out[1]
 

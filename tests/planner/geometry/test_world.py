@@ -1035,3 +1035,41 @@ def test_clearance_without_depth_only_says_which_pair_overlaps():
             assert quick.distance == full.distance > 0.0
     with pytest.raises(ValueError, match="depth=False needs refine=False"):
         world.capsule_clearance(caps, depth=False)
+
+
+def test_a_restricted_world_answers_as_a_world_built_of_its_shapes(monkeypatch):
+    """The meshes of a mixed world, restricted: the same clearances (distance, obstacle,
+    witnesses) and overlaps as a world built from those meshes alone, on random capsules
+    near, through and inside them, and no FCL geometry built for it."""
+    torus = trimesh.creation.torus(major_radius=0.1, minor_radius=0.03)
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.07)
+    shifted = pose_tuple(_shift([0.3, 0, 0]))
+    meshes = (Mesh.from_arrays("torus", torus.vertices, torus.faces, shifted),
+              Mesh.from_arrays("ico", ico.vertices, ico.faces))
+    mixed = CollisionWorld.from_shapes(
+        [Box("box", (0.05, 0.05, 0.05), pose_tuple(_shift([0, 0.3, 0]))), *meshes])
+    alone = CollisionWorld.from_shapes(meshes[::-1])
+
+    def built(_shape):
+        raise AssertionError("a restricted world builds no FCL geometry")
+
+    monkeypatch.setattr("planner.geometry.world.fcl_geometry", built)
+    part = mixed.restricted(meshes[::-1])
+    assert part.names == ("ico", "torus")
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        a = rng.uniform([-0.1, -0.15, -0.05], [0.45, 0.15, 0.05])
+        b = a + rng.normal(size=3) * 0.05
+        caps = ArmCapsules.from_segments([a], [b], float(rng.uniform(0.003, 0.02)))
+        got, want = part.capsule_clearance(caps), alone.capsule_clearance(caps)
+        assert (got.obstacle, got.distance) == (want.obstacle, want.distance)
+        np.testing.assert_array_equal(got.point_arm, want.point_arm)
+        assert part.capsule_collisions(caps).overlaps == alone.capsule_collisions(caps).overlaps
+
+
+def test_a_restricted_world_takes_only_its_worlds_shapes():
+    world = CollisionWorld.from_shapes([Sphere("ball", 0.05)])
+    with pytest.raises(ValueError, match="only shapes of its world"):
+        world.restricted([Sphere("ball", 0.06)])
+    with pytest.raises(ValueError, match="only shapes of its world"):
+        world.restricted([Sphere("other", 0.05)])
