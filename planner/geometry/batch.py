@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,110 +54,37 @@ from planner.geometry.capsules import (
     MAX_SUBARC_ANGLE,
     sagitta,
 )
+from planner.geometry.primitives import (
+    BOX,
+    CAPSULE,
+    CYLINDER,
+    SPHERE,
+    Primitives,
+    box2_distance,
+    point_distances,
+)
 from planner.geometry.sdf import segment_segment_closest
-from planner.geometry.shapes import Box, Capsule, Cylinder, Shape, Sphere, pose_matrix
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
-    "BOX",
-    "CAPSULE",
-    "CYLINDER",
     "SEARCH_POINTS",
     "SEARCH_ROUNDS",
-    "SPHERE",
     "CapsuleBatch",
     "Minima",
-    "Primitives",
     "capsule_batch",
     "capsule_distances",
     "chords_batch",
     "group_minima",
     "pair_distances",
-    "point_distances",
 ]
 
-#: Kind codes of :attr:`Primitives.kind`.
-BOX, SPHERE, CYLINDER, CAPSULE = 0, 1, 2, 3
 #: Samples per round of a cylinder pair's search (odd: the bracket shrinks by 8 a round).
 SEARCH_POINTS = 17
 #: Rounds of that search: the final bracket is 8^-12 (1.5e-11) of the capsule's axis.
 SEARCH_ROUNDS = 12
 #: Relative rounding guard of the rigorous lower bounds.
 _ROUNDING = 1e-12
-
-
-@dataclass(frozen=True, eq=False)
-class Primitives:
-    """Primitive obstacles as arrays, in the order given.
-
-    Attributes:
-        names: ``(J,)`` obstacle names.
-        kind: ``(J,)`` int, :data:`BOX`, :data:`SPHERE`, :data:`CYLINDER` or :data:`CAPSULE`.
-        rot: ``(J, 3, 3)`` world rotation of each shape's frame.
-        origin: ``(J, 3)`` world position of each shape's frame [m].
-        half: ``(J, 3)`` half sizes [m] of a box (others: zero).
-        radius: ``(J,)`` radius [m] of a sphere, cylinder or capsule (boxes: zero).
-        half_length: ``(J,)`` half the length [m] of a cylinder or capsule along local z.
-    """
-
-    names: tuple[str, ...]
-    kind: np.ndarray
-    rot: np.ndarray
-    origin: np.ndarray
-    half: np.ndarray
-    radius: np.ndarray
-    half_length: np.ndarray
-
-    @classmethod
-    def of(cls, shapes: Iterable[Shape]) -> Primitives:
-        """The primitives ``shapes`` (Box, Sphere, Cylinder, Capsule), grouped by kind (in
-        the order of the kind codes), in the order given within a kind.
-
-        Raises:
-            TypeError: a shape is not one of those (a mesh).
-        """
-        names, kinds, rot, origin, half, radius, half_length = [], [], [], [], [], [], []
-        order = {Box: BOX, Sphere: SPHERE, Cylinder: CYLINDER, Capsule: CAPSULE}
-        shapes = sorted(shapes, key=lambda s: order.get(type(s), -1))
-        for s in shapes:
-            T = pose_matrix(s.pose)
-            h, r, hl = np.zeros(3), 0.0, 0.0
-            if isinstance(s, Box):
-                kind, h = BOX, 0.5 * np.asarray(s.size, float)
-            elif isinstance(s, Sphere):
-                kind, r = SPHERE, float(s.radius)
-            elif isinstance(s, Cylinder):
-                kind, r, hl = CYLINDER, float(s.radius), 0.5 * float(s.length)
-            elif isinstance(s, Capsule):
-                kind, r, hl = CAPSULE, float(s.radius), 0.5 * float(s.length)
-            else:
-                raise TypeError(f"not a primitive: {type(s).__name__} {s.name!r}")
-            names.append(s.name)
-            kinds.append(kind)
-            rot.append(T[:3, :3])
-            origin.append(T[:3, 3])
-            half.append(h)
-            radius.append(r)
-            half_length.append(hl)
-        arrays = [np.array(kinds, np.int64), np.array(rot, float).reshape(-1, 3, 3),
-                  np.array(origin, float).reshape(-1, 3), np.array(half, float).reshape(-1, 3),
-                  np.array(radius, float), np.array(half_length, float)]
-        for a in arrays:
-            a.flags.writeable = False
-        return cls(tuple(names), *arrays)
-
-    def __len__(self) -> int:
-        return len(self.names)
-
-    def slices(self) -> list[tuple[int, slice]]:
-        """``(kind code, columns)`` of every kind present (the kinds are contiguous)."""
-        out = []
-        for code in (BOX, SPHERE, CYLINDER, CAPSULE):
-            cols = np.flatnonzero(self.kind == code)
-            if cols.size:
-                out.append((code, slice(int(cols[0]), int(cols[-1]) + 1)))
-        return out
 
 
 def _local(prims: Primitives, points: np.ndarray, obstacle: np.ndarray | None = None
@@ -170,42 +96,6 @@ def _local(prims: Primitives, points: np.ndarray, obstacle: np.ndarray | None = 
         return np.einsum("pjk,jkl->pjl", rel, prims.rot)
     rel = points - prims.origin[obstacle]
     return np.einsum("mk,mkl->ml", rel, prims.rot[obstacle])
-
-
-def _box2(x: np.ndarray, y: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
-    """Signed distance of 2-D points ``(x, y)`` to the rectangles ``|x| <= hx, |y| <= hy``."""
-    dx, dy = np.abs(x) - hx, np.abs(y) - hy
-    ox, oy = np.maximum(dx, 0.0), np.maximum(dy, 0.0)
-    return np.sqrt(ox * ox + oy * oy) + np.minimum(np.maximum(dx, dy), 0.0)
-
-
-def point_distances(prims: Primitives, points: np.ndarray) -> np.ndarray:
-    """Signed distance [m] of world ``points`` ``(P, 3)`` to every primitive, ``(P, J)``
-    (negative inside)."""
-    p = np.asarray(points, float).reshape(-1, 3)
-    n_j = len(prims)
-    # every frame at once: local_j = (p - o_j) R_j = p R_j - o_j R_j, one matrix product
-    rot = prims.rot.transpose(1, 0, 2).reshape(3, 3 * n_j)
-    shift = np.einsum("jk,jkl->jl", prims.origin, prims.rot).reshape(3 * n_j)
-    local = (p @ rot - shift).reshape(-1, n_j, 3)
-    out = np.empty((p.shape[0], n_j))
-    for code, cols in prims.slices():
-        q = local[:, cols]
-        if code == BOX:
-            d = np.abs(q) - prims.half[cols]
-            out[:, cols] = (np.sqrt((np.maximum(d, 0.0) ** 2).sum(axis=-1))
-                            + np.minimum(d.max(axis=-1), 0.0))
-        elif code == SPHERE:
-            out[:, cols] = np.sqrt((q * q).sum(axis=-1)) - prims.radius[cols]
-        elif code == CYLINDER:
-            rho = np.sqrt(q[..., 0] ** 2 + q[..., 1] ** 2)
-            out[:, cols] = _box2(rho, q[..., 2], prims.radius[cols], prims.half_length[cols])
-        else:
-            hl = prims.half_length[cols]
-            z = q[..., 2] - np.clip(q[..., 2], -hl, hl)
-            out[:, cols] = (np.sqrt(q[..., 0] ** 2 + q[..., 1] ** 2 + z * z)
-                            - prims.radius[cols])
-    return out
 
 
 # ---- exact segment minima, per (segment, obstacle) pair, in the obstacle's frame ----
@@ -307,7 +197,7 @@ def _cylinder_min(a: np.ndarray, b: np.ndarray, radius: np.ndarray, half_length:
     for _ in range(rounds):
         x = lo[:, None] + (hi - lo)[:, None] * grid[None]  # (M, points)
         p = a[:, None, :] + x[..., None] * d[:, None, :]
-        fx = _box2(np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2), p[..., 2], radius[:, None],
+        fx = box2_distance(np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2), p[..., 2], radius[:, None],
                    half_length[:, None])
         j = fx.argmin(axis=1)
         f_j = fx[rows, j]
@@ -430,7 +320,7 @@ def group_minima(prims: Primitives, starts: np.ndarray, ends: np.ndarray, radii:
         la, lb = _local(prims, a[ci], co), _local(prims, b[ci], co)
         enclosing, t = _capsule_min(la, lb, prims.radius[co], prims.half_length[co])
         p = la + t[:, None] * (lb - la)
-        at_t = _box2(np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2), p[:, 2], prims.radius[co],
+        at_t = box2_distance(np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2), p[:, 2], prims.radius[co],
                      prims.half_length[co])
         np.minimum.at(upper2, g[ci], at_t - r[ci])
         keep = enclosing - r[ci] <= upper2[g[ci]] + _ROUNDING * (1.0 + np.abs(upper2[g[ci]]))

@@ -19,12 +19,13 @@ here like any other; a wrap goal's object keeps rows of its own (:mod:`planner.n
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from planner.geometry.sdf import signed_distance
+from planner.geometry.primitives import Primitives, point_distances
 from planner.geometry.shapes import Shape
 from planner.nlp.distance import N_GENERIC_PARAMS, generic_params
 
@@ -45,15 +46,29 @@ class Slots:
         return self.index.shape[2]
 
 
+@functools.lru_cache(maxsize=32)
+def _prepared(shapes: tuple[Shape, ...]) -> tuple[Primitives, np.ndarray]:
+    """``shapes`` as arrays (:class:`~planner.geometry.batch.Primitives`) and their
+    kind-generic parameters ``(n_shapes, 17)``, kept for the last few sets of shapes: a
+    plan assigns the slots of the same obstacles at every IK start and every solve."""
+    table = (np.stack([generic_params(s) for s in shapes]) if shapes
+             else np.zeros((0, N_GENERIC_PARAMS)))
+    table.flags.writeable = False
+    return Primitives.of(shapes), table
+
+
 def distances(shapes: Sequence[Shape], points: np.ndarray) -> np.ndarray:
     """``(n_shapes, ...)``: the exact signed distance [m] of every point ``(..., 3)`` to
-    every shape."""
+    every shape (primitives), in one vectorised call
+    (:func:`~planner.geometry.batch.point_distances`)."""
     pts = np.asarray(points, float)
-    flat = pts.reshape(-1, 3)
     if not shapes:
         return np.zeros((0, *pts.shape[:-1]))
-    return np.stack([signed_distance(s, flat) for s in shapes]).reshape(
-        len(shapes), *pts.shape[:-1])
+    prims, _ = _prepared(tuple(shapes))
+    by_column = point_distances(prims, pts.reshape(-1, 3))  # (P, n) in the arrays' order
+    out = np.empty((len(shapes), by_column.shape[0]))
+    out[prims.source] = by_column.T
+    return out.reshape(len(shapes), *pts.shape[:-1])
 
 
 def assign(shapes: Sequence[Shape], points: np.ndarray, count: int) -> Slots:
@@ -64,8 +79,7 @@ def assign(shapes: Sequence[Shape], points: np.ndarray, count: int) -> Slots:
     C, M = points.shape[:2]
     D = distances(shapes, points)  # (n, C, M)
     index = np.argsort(D, axis=0, kind="stable")[:count].transpose(1, 2, 0)  # (C, M, S)
-    table = (np.stack([generic_params(s) for s in shapes]) if shapes
-             else np.zeros((0, N_GENERIC_PARAMS)))
+    table = _prepared(tuple(shapes))[1] if shapes else np.zeros((0, N_GENERIC_PARAMS))
     return Slots(index, table[index].reshape(C, M * count * N_GENERIC_PARAMS))
 
 

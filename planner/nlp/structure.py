@@ -56,7 +56,8 @@ _SOURCES = ("kinematics/*.py",
                 "assembly", "compiled", "context", "distance", "field_derivatives",
                 "ik_problem", "keys", "layout", "mesh_field", "options", "slots", "solve",
                 "status", "structure", "trajectory")),
-            *(f"planner/geometry/{name}.py" for name in ("convex", "sdf", "shapes", "wrap")),
+            *(f"planner/geometry/{name}.py" for name in (
+                "convex", "primitives", "sdf", "shapes", "wrap")),
             *(f"planner/scene/{name}.py" for name in ("mesh", "model", "reader")))
 #: Which Functions share a library (compiled concurrently, one compiler each).
 _GROUPS = (("hess_inner",), ("hess_last",), ("jac_inner", "jac_last"),

@@ -48,9 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinematics import Robot
-from planner.geometry.batch import CapsuleBatch, Primitives, capsule_batch, group_minima
+from planner.geometry.batch import CapsuleBatch, capsule_batch, group_minima
 from planner.geometry.broadphase import ObstacleBoxes
 from planner.geometry.capsules import ArmCapsules
+from planner.geometry.primitives import Primitives
 from planner.geometry.results import Clearance, LazyClearance
 from planner.geometry.world import ArmObjects, CollisionWorld
 from planner.scene.model import Scene, WrapGoal

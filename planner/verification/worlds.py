@@ -13,7 +13,7 @@ from collections import OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from planner.geometry.batch import Primitives
+from planner.geometry.primitives import Primitives
 from planner.geometry.shapes import Mesh, Shape
 from planner.geometry.world import ArmObjects, CollisionWorld
 from planner.scene.model import Scene, WrapGoal

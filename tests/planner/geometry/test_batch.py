@@ -21,16 +21,15 @@ from scipy.spatial.transform import Rotation
 from kinematics.robot import Robot
 from planner.geometry.batch import (
     CapsuleBatch,
-    Primitives,
     capsule_batch,
     capsule_distances,
     chords_batch,
     group_minima,
     pair_distances,
-    point_distances,
 )
 from planner.geometry.capsules import arm_capsules, chords_for_tolerance
 from planner.geometry.fcl_objects import fcl_geometry, fcl_transform
+from planner.geometry.primitives import Primitives
 from planner.geometry.sdf import signed_distance
 from planner.geometry.shapes import Box, Capsule, Cylinder, Shape, Sphere, pose_tuple
 
@@ -236,28 +235,6 @@ def test_group_minima_are_the_dense_minima(seed: int) -> None:
         assert value[found.capsule[g], found.obstacle[g]] == found.value[g]
 
 
-def test_point_distances_match_the_point_sdf() -> None:
-    rng = np.random.default_rng(3)
-    shapes = [Box("b", (0.1, 0.2, 0.3), pose_tuple(rigid(1))),
-              Sphere("s", 0.1, pose_tuple(rigid(2))),
-              Cylinder("c", 0.05, 0.2, pose_tuple(rigid(3))),
-              Capsule("k", 0.03, 0.1, pose_tuple(rigid(4)))]
-    prims = Primitives.of(shapes)
-    pts = rng.uniform(-0.4, 0.4, (500, 3))
-    got = point_distances(prims, pts)
-    for s in shapes:
-        np.testing.assert_allclose(got[:, prims.names.index(s.name)], signed_distance(s, pts),
-                                   atol=1e-14)
-
-
-def test_meshes_are_not_primitives() -> None:
-    from planner.geometry.shapes import Mesh
-
-    mesh = Mesh.from_arrays("m", np.eye(3), np.array([[0, 1, 2]]))
-    with pytest.raises(TypeError, match="not a primitive"):
-        Primitives.of([mesh])
-
-
 # ---- the capsule chains of many configurations ----
 
 def _robot() -> Robot:
@@ -298,3 +275,4 @@ def test_capsule_batch_is_arm_capsules_per_configuration() -> None:
         np.testing.assert_array_equal(batch.section[rows], caps.sections)
         np.testing.assert_array_equal(batch.chords[s], caps.chords)
         np.testing.assert_array_equal(batch.group[rows], s * 3 + caps.sections)
+

@@ -185,3 +185,36 @@ def test_the_ik_with_one_slot_keeps_clear_of_every_obstacle() -> None:
         for o in data.obstacles:
             d = indep_distance(o, pts.reshape(-1, 3))
             assert d.min() >= sec.diameter / 2 + scene.planner.clearance - 1e-6, o.name
+
+
+def test_distances_of_mixed_kinds_keep_the_order_given() -> None:
+    """Boxes, spheres, cylinders and capsules interleaved, posed at random: each row is its
+    own shape's signed distance (:func:`planner.geometry.sdf.signed_distance`, per shape),
+    whatever order the kinds come in, and ``assign`` indexes the shapes as given."""
+    from scipy.spatial.transform import Rotation
+
+    from planner.geometry.sdf import signed_distance
+    from planner.geometry.shapes import Box, Capsule, Cylinder
+    from planner.nlp.slots import distances
+
+    rng = np.random.default_rng(3)
+
+    def pose() -> tuple:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        T[:3, 3] = rng.uniform(-0.2, 0.2, 3)
+        return pose_tuple(T)
+
+    makers = [lambda k: Capsule(f"c{k}", 0.02, 0.1, pose()),
+              lambda k: Box(f"b{k}", (0.05, 0.08, 0.03), pose()),
+              lambda k: Sphere(f"s{k}", 0.04, pose()),
+              lambda k: Cylinder(f"y{k}", 0.03, 0.12, pose())]
+    shapes = [makers[int(rng.integers(4))](k) for k in range(12)]
+    pts = rng.uniform(-0.3, 0.3, (2, 7, 3))
+    want = np.stack([signed_distance(s, pts.reshape(-1, 3)).reshape(2, 7) for s in shapes])
+    np.testing.assert_allclose(distances(shapes, pts), want, rtol=0, atol=1e-12)
+    slots = assign(shapes, pts, 3)
+    nearest = np.argsort(want, axis=0, kind="stable")[:3].transpose(1, 2, 0)
+    np.testing.assert_array_equal(slots.index, nearest)
+    np.testing.assert_array_equal(
+        slots.params.reshape(2, 7, 3, -1)[0, 0, 0], generic_params(shapes[nearest[0, 0, 0]]))
