@@ -48,7 +48,7 @@ class Slots:
 
 @functools.lru_cache(maxsize=32)
 def _prepared(shapes: tuple[Shape, ...]) -> tuple[Primitives, np.ndarray]:
-    """``shapes`` as arrays (:class:`~planner.geometry.batch.Primitives`) and their
+    """``shapes`` as arrays (:class:`~planner.geometry.primitives.Primitives`) and their
     kind-generic parameters ``(n_shapes, 17)``, kept for the last few sets of shapes: a
     plan assigns the slots of the same obstacles at every IK start and every solve."""
     table = (np.stack([generic_params(s) for s in shapes]) if shapes
@@ -60,7 +60,7 @@ def _prepared(shapes: tuple[Shape, ...]) -> tuple[Primitives, np.ndarray]:
 def distances(shapes: Sequence[Shape], points: np.ndarray) -> np.ndarray:
     """``(n_shapes, ...)``: the exact signed distance [m] of every point ``(..., 3)`` to
     every shape (primitives), in one vectorised call
-    (:func:`~planner.geometry.batch.point_distances`)."""
+    (:func:`~planner.geometry.primitives.point_distances`)."""
     pts = np.asarray(points, float)
     if not shapes:
         return np.zeros((0, *pts.shape[:-1]))

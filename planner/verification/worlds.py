@@ -78,7 +78,7 @@ class JudgePool:
 @dataclass(eq=False)
 class BatchWorld:
     """A set of obstacles as the batched judge measures it: the primitives as arrays
-    (:class:`planner.geometry.batch.Primitives`, measured in NumPy) and the meshes as an
+    (:class:`planner.geometry.primitives.Primitives`, measured in NumPy) and the meshes as an
     FCL :class:`~planner.geometry.world.CollisionWorld` (None without meshes), built on
     first use (:meth:`mesh_world`)."""
 
