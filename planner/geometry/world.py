@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import fcl
 import numpy as np
@@ -99,17 +99,23 @@ class CollisionWorld:
     Build with :meth:`from_shapes`. Holds FCL state: make one per process, do not pickle.
     """
 
-    def __init__(self, shapes: Iterable[Shape]) -> None:
+    def __init__(self, shapes: Iterable[Shape],
+                 geometry: Sequence[fcl.CollisionGeometry] | None = None,
+                 meshes: MeshData | None = None) -> None:
+        """The world of ``shapes``; ``geometry`` (one per shape) and ``meshes`` (by index
+        into ``shapes``): their FCL geometry and mesh data where already built
+        (:meth:`restricted`), else built here."""
         self.shapes: tuple[Shape, ...] = tuple(shapes)
         names = [s.name for s in self.shapes]
         if len(set(names)) != len(names):
             raise ValueError(f"obstacle names must be unique, got {names}")
-        self._geoms = [fcl_geometry(s) for s in self.shapes]
+        self._geoms = ([fcl_geometry(s) for s in self.shapes] if geometry is None
+                       else list(geometry))
         self._objects = [fcl.CollisionObject(g, fcl_transform(s.pose))
                          for g, s in zip(self._geoms, self.shapes, strict=True)]
         self._by_name = {s.name: j for j, s in enumerate(self.shapes)}
         self._boxes = ObstacleBoxes.of(self.shapes)
-        self._meshes = _mesh_data(self.shapes)
+        self._meshes = _mesh_data(self.shapes) if meshes is None else meshes
 
     @classmethod
     def from_shapes(cls, shapes: Iterable[Shape]) -> CollisionWorld:
@@ -118,8 +124,8 @@ class CollisionWorld:
 
     def restricted(self, shapes: Iterable[Shape]) -> CollisionWorld:
         """The world of ``shapes``, some of this world's (in any order), answering every
-        query as ``from_shapes(shapes)`` would: it shares their FCL objects (queries never
-        change them) and their triangles, so a mesh's BVH is not built again.
+        query as ``from_shapes(shapes)`` would: it shares their FCL geometry (queries never
+        change it) and their triangles, so a mesh's BVH is not built again.
 
         Raises:
             ValueError: a shape this world does not hold."""
@@ -127,14 +133,9 @@ class CollisionWorld:
         idx = [self._by_name.get(s.name) for s in shapes]
         if any(j is None or self.shapes[j] != s for j, s in zip(idx, shapes, strict=True)):
             raise ValueError("a restricted world takes only shapes of its world")
-        world = object.__new__(CollisionWorld)
-        world.shapes = shapes
-        world._geoms = [self._geoms[j] for j in idx]
-        world._objects = [self._objects[j] for j in idx]
-        world._by_name = {s.name: k for k, s in enumerate(shapes)}
-        world._boxes = ObstacleBoxes.of(shapes)
-        world._meshes = {k: self._meshes[j] for k, j in enumerate(idx) if j in self._meshes}
-        return world
+        return CollisionWorld(shapes, [self._geoms[j] for j in idx],
+                              {k: self._meshes[j] for k, j in enumerate(idx)
+                               if j in self._meshes})
 
     @property
     def names(self) -> tuple[str, ...]:
